@@ -1,0 +1,13 @@
+//! The one authority on what crosses a process boundary in dribble: wire layouts with versions,
+//! service names, per-run isolation and the iceoryx2 zero-copy transport built on them.
+
+pub mod run;
+pub mod transport;
+pub mod wire;
+
+pub use run::{RunId, RunIdError};
+pub use transport::{
+    Backpressure, RolloutPublisher, RolloutSample, RolloutSpec, RolloutSubscriber, Transport,
+    TransportError, WeightsPublisher, WeightsSample, WeightsSpec, WeightsSubscriber,
+};
+pub use wire::{RolloutHeader, WeightsHeader, WIRE_VERSION};

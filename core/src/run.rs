@@ -1,0 +1,207 @@
+//! Run identity and isolation: run ids, service names and the per-run iceoryx2 config.
+//!
+//! Every run (and every test) gets its own iceoryx2 `global.prefix`, so two runs on one machine
+//! never see each other's services, nodes or shared-memory files, and the files of one run can
+//! be found and removed by that prefix.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
+
+/// Longest accepted run id, in bytes.
+pub const MAX_RUN_ID_LEN: usize = 64;
+
+/// A validated run id: 1 to [`MAX_RUN_ID_LEN`] characters from `[A-Za-z0-9_-]`.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct RunId(String);
+
+/// A run id that was refused, with the reason.
+#[derive(Debug, thiserror::Error)]
+#[error("run id {value:?} is not allowed: {reason} (allowed: 1 to {MAX_RUN_ID_LEN} characters from [A-Za-z0-9_-])")]
+pub struct RunIdError {
+    /// The refused value.
+    pub value: String,
+    /// What is wrong with it.
+    pub reason: &'static str,
+}
+
+impl RunId {
+    /// Validates `value` as a run id.
+    pub fn new(value: &str) -> Result<Self, RunIdError> {
+        let err = |reason| RunIdError { value: value.to_owned(), reason };
+        if value.is_empty() {
+            return Err(err("it is empty"));
+        }
+        if value.len() > MAX_RUN_ID_LEN {
+            return Err(err("it is too long"));
+        }
+        if !value.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') {
+            return Err(err("it contains a character outside the allowed set"));
+        }
+        Ok(Self(value.to_owned()))
+    }
+
+    /// A fresh run id that no other process on this machine uses: `<stem>-<pid>-<nanos>`.
+    #[must_use]
+    pub fn unique(stem: &str) -> Self {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() % 1_000_000_000_000)
+            .unwrap_or(0);
+        let stem: String = stem
+            .chars()
+            .filter(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == '-')
+            .take(24)
+            .collect();
+        let stem = if stem.is_empty() { "run".to_owned() } else { stem };
+        Self(format!("{stem}-{}-{nanos}", std::process::id()))
+    }
+
+    /// The id as a string.
+    #[must_use]
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The iceoryx2 file prefix of this run: `dr_<run-id>_`. Every file of the run starts with it.
+    #[must_use]
+    pub fn prefix(&self) -> String {
+        format!("dr_{}_", self.0)
+    }
+
+    /// Name of one of the run's services: `dribble/<run-id>/<service>`.
+    pub fn service_name(&self, service: &str) -> Result<ServiceName, crate::TransportError> {
+        let name = format!("dribble/{}/{}", self.0, service);
+        ServiceName::new(&name).map_err(|e| crate::TransportError::Name {
+            name,
+            reason: format!("{e:?}"),
+        })
+    }
+
+    /// The iceoryx2 configuration of this run: the global config with the run's prefix.
+    pub fn iceoryx_config(&self) -> Result<Config, crate::TransportError> {
+        let mut cfg = Config::global_config().clone();
+        let prefix = self.prefix();
+        cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| {
+            crate::TransportError::Name { name: prefix.clone(), reason: format!("{e:?}") }
+        })?;
+        Ok(cfg)
+    }
+
+    /// Every file of this run left in `/dev/shm` or under the iceoryx2 root directory.
+    #[must_use]
+    pub fn leftover_files(&self) -> Vec<PathBuf> {
+        let prefix = self.prefix();
+        let mut found = Vec::new();
+        collect_with_prefix(Path::new("/dev/shm"), &prefix, false, &mut found);
+        collect_with_prefix(Path::new(ICEORYX2_ROOT), &prefix, true, &mut found);
+        found
+    }
+}
+
+impl fmt::Display for RunId {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// The iceoryx2 root directory of the default platform configuration.
+pub const ICEORYX2_ROOT: &str = "/tmp/iceoryx2";
+
+fn collect_with_prefix(dir: &Path, prefix: &str, recurse: bool, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        let name = entry.file_name();
+        let is_dir = entry.file_type().map(|t| t.is_dir()).unwrap_or(false);
+        if name.to_string_lossy().starts_with(prefix) {
+            out.push(path.clone());
+        }
+        if recurse && is_dir {
+            collect_with_prefix(&path, prefix, true, out);
+        }
+    }
+}
+
+/// What a clean-up of a run's stale resources did.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct CleanupReport {
+    /// Nodes found alive (their resources were left alone).
+    pub alive_nodes: usize,
+    /// Dead nodes whose resources were removed.
+    pub dead_nodes_removed: usize,
+    /// Dead nodes whose resources could not be removed.
+    pub dead_nodes_failed: usize,
+}
+
+/// Counts the run's nodes: `(alive, dead)`. Dead nodes are crashed processes whose resources
+/// nobody has removed yet.
+pub fn node_census(run: &RunId) -> Result<(usize, usize), crate::TransportError> {
+    let cfg = run.iceoryx_config()?;
+    let (mut alive, mut dead) = (0, 0);
+    Node::<ipc::Service>::list(&cfg, |state| {
+        match state {
+            NodeState::Alive(_) => alive += 1,
+            NodeState::Dead(_) => dead += 1,
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| crate::TransportError::Iceoryx { op: "list nodes", detail: format!("{e:?}") })?;
+    Ok((alive, dead))
+}
+
+/// Removes the resources of every dead node of the run (a crashed earlier run with the same id,
+/// a killed worker). Alive nodes are counted and left alone.
+pub fn cleanup_dead_nodes(run: &RunId) -> Result<CleanupReport, crate::TransportError> {
+    let cfg = run.iceoryx_config()?;
+    let mut report = CleanupReport::default();
+    let mut dead = Vec::new();
+    Node::<ipc::Service>::list(&cfg, |state| {
+        match state {
+            NodeState::Alive(_) => report.alive_nodes += 1,
+            NodeState::Dead(view) => dead.push(view),
+            NodeState::Inaccessible(_) | NodeState::Undefined(_) => {}
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| crate::TransportError::Iceoryx { op: "list nodes", detail: format!("{e:?}") })?;
+    for view in dead {
+        match view.try_remove_stale_resources() {
+            Ok(()) => report.dead_nodes_removed += 1,
+            Err(_) => report.dead_nodes_failed += 1,
+        }
+    }
+    Ok(report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_ids_outside_the_allowed_set_are_refused_with_the_value() {
+        for bad in ["", "a/b", "a b", "ä", &"x".repeat(65)] {
+            let err = RunId::new(bad).expect_err(bad);
+            assert!(err.to_string().contains(&format!("{bad:?}")), "{err}");
+        }
+        assert!(RunId::new("exp_1-a").is_ok());
+    }
+
+    #[test]
+    fn service_names_are_namespaced_by_the_run() {
+        let run = RunId::new("r1").expect("valid");
+        let name = run.service_name("rollouts").expect("valid name");
+        assert_eq!(name.as_str(), "dribble/r1/rollouts");
+    }
+
+    #[test]
+    fn unique_run_ids_differ_and_are_valid() {
+        let a = RunId::unique("t");
+        let b = RunId::unique("t");
+        assert_ne!(a, b);
+        assert!(RunId::new(a.as_str()).is_ok());
+    }
+}

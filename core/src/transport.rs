@@ -1,0 +1,864 @@
+//! The zero-copy transport: rollouts (many workers → one learner) and weights (one learner → many
+//! workers) as iceoryx2 publish-subscribe services with `[f32]` slices, each paired with an event
+//! service so that receivers block instead of polling.
+//!
+//! Writers fill the loaned shared-memory sample in place (no intermediate buffer, no
+//! serialization); readers get a view of the same memory. Every received sample's wire version,
+//! layout hash and length are checked, and a mismatch is refused with an error and counted.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
+use iceoryx2::sample::Sample;
+use iceoryx2::sample_mut::SampleMut;
+use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
+
+use crate::run::RunId;
+use crate::wire::{
+    payload_checksum, RolloutHeader, WeightsHeader, ROLLOUT_FLAG_ACK_REQUEST, WIRE_VERSION,
+};
+
+/// Name of the rollout service inside a run.
+pub const ROLLOUTS: &str = "rollouts";
+/// Name of the event service on which the learner acknowledges handshake chunks.
+pub const ROLLOUT_ACKS: &str = "rollouts-ack";
+/// Name of the weights service inside a run.
+pub const WEIGHTS: &str = "weights";
+
+/// Errors of the transport layer.
+#[derive(Debug, thiserror::Error)]
+pub enum TransportError {
+    /// A service, node or prefix name was refused by iceoryx2.
+    #[error("name {name:?} is not a valid iceoryx2 name: {reason}")]
+    Name { name: String, reason: String },
+    /// An iceoryx2 operation failed.
+    #[error("iceoryx2 failed to {op}: {detail}")]
+    Iceoryx { op: &'static str, detail: String },
+    /// A received sample was written with another wire version; it was dropped, not read.
+    #[error("refused a {service} sample from wire version {got} (this build speaks wire version {expected}); rebuild both sides from the same dribble-core")]
+    WireVersion { service: &'static str, expected: u32, got: u32 },
+    /// A received sample describes another payload layout; it was dropped, not read.
+    #[error("refused a {service} sample with layout hash {got:#018x} (expected {expected:#018x}): the sender uses another observation/parameter layout")]
+    LayoutHash { service: &'static str, expected: u64, got: u64 },
+    /// A received sample's length disagrees with its header or the expected length.
+    #[error("refused a {service} sample of {got} floats (expected {expected})")]
+    Length { service: &'static str, expected: usize, got: usize },
+    /// A received sample's checksum does not match its payload.
+    #[error("refused a {service} sample whose checksum {got:#018x} does not match its payload ({expected:#018x})")]
+    Checksum { service: &'static str, expected: u64, got: u64 },
+    /// A spec value is out of range.
+    #[error("{field} = {value} is not allowed: {allowed}")]
+    Spec { field: &'static str, value: String, allowed: &'static str },
+    /// A publisher waited in vain for its subscriber.
+    #[error("no subscriber on {service} after {waited:?}")]
+    NoSubscriber { service: &'static str, waited: Duration },
+    /// SIGINT or SIGTERM was received while waiting.
+    #[error("termination requested")]
+    Terminated,
+}
+
+/// Largest event id on the run's event services; worker ids must not exceed it.
+pub const MAX_EVENT_ID: usize = 1023;
+
+fn ice<E: std::fmt::Debug>(op: &'static str) -> impl FnOnce(E) -> TransportError {
+    move |e| TransportError::Iceoryx { op, detail: format!("{e:?}") }
+}
+
+/// What a rollout publisher does when the learner's buffer is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Backpressure {
+    /// Wait until the learner has room: no chunk is ever lost (the default).
+    #[default]
+    Block,
+    /// Drop the chunk and count it in [`RolloutPublisher::dropped`].
+    DropAndCount,
+}
+
+/// Settings of the rollout service. Every process of a run must use the same values for the
+/// service-level fields (the first process fixes them).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RolloutSpec {
+    /// Largest number of publishers (worker processes) at once. Default 64.
+    pub max_publishers: usize,
+    /// Length of one chunk's payload in `f32`.
+    pub chunk_len: usize,
+    /// Layout hash every chunk must carry.
+    pub layout_hash: u64,
+    /// Chunks the learner can queue per publisher before publishers block. Default 4.
+    pub subscriber_buffer: usize,
+    /// Chunks the learner may hold at once (e.g. a whole batch built over samples). Default 4.
+    pub max_borrowed: usize,
+}
+
+impl RolloutSpec {
+    /// A spec with the default limits for chunks of `chunk_len` floats.
+    #[must_use]
+    pub fn new(chunk_len: usize, layout_hash: u64) -> Self {
+        Self { max_publishers: 64, chunk_len, layout_hash, subscriber_buffer: 4, max_borrowed: 4 }
+    }
+
+    fn validate(&self) -> Result<(), TransportError> {
+        let bad = |field, value: usize, allowed| {
+            Err(TransportError::Spec { field, value: value.to_string(), allowed })
+        };
+        if self.chunk_len == 0 {
+            return bad("rollout.chunk_len", self.chunk_len, "at least 1 float");
+        }
+        if !(1..=1024).contains(&self.max_publishers) {
+            return bad("rollout.max_publishers", self.max_publishers, "1 to 1024");
+        }
+        if !(1..=1024).contains(&self.subscriber_buffer) {
+            return bad("rollout.subscriber_buffer", self.subscriber_buffer, "1 to 1024");
+        }
+        if !(1..=1024).contains(&self.max_borrowed) {
+            return bad("rollout.max_borrowed", self.max_borrowed, "1 to 1024");
+        }
+        Ok(())
+    }
+}
+
+/// Settings of the weights service.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WeightsSpec {
+    /// Number of `f32` parameters.
+    pub len: usize,
+    /// Layout hash of the parameter vector.
+    pub layout_hash: u64,
+    /// Largest number of subscribers (workers, deploy, tools). Default 16. Each adds three
+    /// weight-sized samples to the publisher's shared memory.
+    pub max_subscribers: usize,
+}
+
+impl WeightsSpec {
+    /// A spec with the default limits.
+    #[must_use]
+    pub fn new(len: usize, layout_hash: u64) -> Self {
+        Self { len, layout_hash, max_subscribers: 16 }
+    }
+
+    fn validate(&self) -> Result<(), TransportError> {
+        if self.len == 0 {
+            return Err(TransportError::Spec {
+                field: "weights.len",
+                value: self.len.to_string(),
+                allowed: "at least 1 float",
+            });
+        }
+        if !(1..=1024).contains(&self.max_subscribers) {
+            return Err(TransportError::Spec {
+                field: "weights.max_subscribers",
+                value: self.max_subscribers.to_string(),
+                allowed: "1 to 1024",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One process's attachment to a run: an iceoryx2 node with the run's isolated config.
+pub struct Transport {
+    node: std::mem::ManuallyDrop<Node<ipc::Service>>,
+    run: RunId,
+    config: Config,
+}
+
+impl std::fmt::Debug for Transport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Transport").field("run", &self.run).finish_non_exhaustive()
+    }
+}
+
+impl Drop for Transport {
+    fn drop(&mut self) {
+        // SAFETY: the node is dropped exactly once, here, and never used afterwards.
+        unsafe { std::mem::ManuallyDrop::drop(&mut self.node) };
+        // The run's global management segment outlives its nodes; the last one out removes it so
+        // that a clean exit leaves no file of the run behind.
+        let mut nodes = 0usize;
+        let listed = Node::<ipc::Service>::list(&self.config, |_| {
+            nodes += 1;
+            CallbackProgression::Continue
+        });
+        if listed.is_ok() && nodes == 0 {
+            // SAFETY: no node of this run's domain exists any more (just listed), so no process
+            // is using the segment; a node created concurrently re-creates it.
+            let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(&self.config) };
+        }
+    }
+}
+
+impl Transport {
+    /// Joins run `run` as node `node_name`. Removes the resources of dead nodes of the same run
+    /// first (a crashed predecessor), so a restarted process can take its slot. SIGINT and
+    /// SIGTERM are caught by the node and reported by [`Transport::termination_requested`].
+    pub fn open(run: &RunId, node_name: &str) -> Result<Self, TransportError> {
+        let config = run.iceoryx_config()?;
+        let name = NodeName::new(node_name).map_err(|e| TransportError::Name {
+            name: node_name.to_owned(),
+            reason: format!("{e:?}"),
+        })?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .create::<ipc::Service>()
+            .map_err(ice("create node"))?;
+        let cleaned = node.try_cleanup_dead_nodes();
+        if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
+            tracing::info!(
+                run = %run, removed = cleaned.cleanups, failed = cleaned.failed_cleanups,
+                "removed resources of dead nodes"
+            );
+        }
+        Ok(Self { node: std::mem::ManuallyDrop::new(node), run: run.clone(), config })
+    }
+
+    /// The run this transport belongs to.
+    #[must_use]
+    pub fn run(&self) -> &RunId {
+        &self.run
+    }
+
+    /// The underlying node, for WaitSets and extra services.
+    #[must_use]
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    /// The run's iceoryx2 config.
+    #[must_use]
+    pub fn config(&self) -> &Config {
+        &self.config
+    }
+
+    /// True once SIGINT or SIGTERM has been received by this process.
+    #[must_use]
+    pub fn termination_requested(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+
+    fn rollout_service(
+        &self,
+        spec: &RolloutSpec,
+    ) -> Result<PubSubFactory<ipc::Service, [f32], RolloutHeader>, TransportError> {
+        spec.validate()?;
+        self.node
+            .service_builder(&self.run.service_name(ROLLOUTS)?)
+            .publish_subscribe::<[f32]>()
+            .user_header::<RolloutHeader>()
+            .max_publishers(spec.max_publishers)
+            .max_subscribers(1)
+            .max_nodes(spec.max_publishers + 4)
+            .subscriber_max_buffer_size(spec.subscriber_buffer)
+            .subscriber_max_borrowed_samples(spec.max_borrowed)
+            .history_size(0)
+            .enable_safe_overflow(false)
+            .open_or_create()
+            .map_err(ice("open the rollout service"))
+    }
+
+    fn event_service(
+        &self,
+        service: &str,
+        max_notifiers: usize,
+        max_listeners: usize,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, TransportError>
+    {
+        self.node
+            .service_builder(&self.run.service_name(service)?)
+            .event()
+            .event_id_max_value(MAX_EVENT_ID)
+            .max_notifiers(max_notifiers)
+            .max_listeners(max_listeners)
+            .max_nodes(max_notifiers + max_listeners + 4)
+            .open_or_create()
+            .map_err(ice("open an event service"))
+    }
+
+    /// A rollout publisher for worker `worker_id`.
+    pub fn rollout_publisher(
+        &self,
+        spec: &RolloutSpec,
+        worker_id: u32,
+        backpressure: Backpressure,
+    ) -> Result<RolloutPublisher, TransportError> {
+        if worker_id as usize > MAX_EVENT_ID {
+            return Err(TransportError::Spec {
+                field: "worker_id",
+                value: worker_id.to_string(),
+                allowed: "0 to 1023",
+            });
+        }
+        let service = self.rollout_service(spec)?;
+        let strategy = match backpressure {
+            Backpressure::Block => BackpressureStrategy::RetryUntilDelivered,
+            Backpressure::DropAndCount => BackpressureStrategy::DiscardData,
+        };
+        let create = || {
+            service
+                .publisher_builder()
+                .initial_max_slice_len(spec.chunk_len)
+                .allocation_strategy(AllocationStrategy::Static)
+                .max_loaned_samples(1)
+                .backpressure_strategy(strategy)
+                .create()
+        };
+        let publisher = match create() {
+            Ok(p) => p,
+            // A killed predecessor may still hold its slot: reclaim it and retry once.
+            Err(_) => {
+                self.node.try_cleanup_dead_nodes();
+                create().map_err(ice("create a rollout publisher"))?
+            }
+        };
+        let notifier = self
+            .event_service(ROLLOUTS, spec.max_publishers, 1)?
+            .notifier_builder()
+            .create()
+            .map_err(ice("create a rollout notifier"))?;
+        let acks = self
+            .event_service(ROLLOUT_ACKS, 1, spec.max_publishers)?
+            .listener_builder()
+            .create()
+            .map_err(ice("create a rollout ack listener"))?;
+        Ok(RolloutPublisher {
+            service,
+            publisher,
+            notifier,
+            acks,
+            handshake_pending: backpressure == Backpressure::Block,
+            worker_id,
+            seq: 0,
+            spec: spec.clone(),
+            backpressure,
+            dropped: 0,
+            subscriber_wait: Duration::from_secs(60),
+        })
+    }
+
+    /// The learner's rollout subscriber.
+    pub fn rollout_subscriber(&self, spec: &RolloutSpec) -> Result<RolloutSubscriber, TransportError> {
+        let service = self.rollout_service(spec)?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(spec.subscriber_buffer)
+            .create()
+            .map_err(ice("create the rollout subscriber"))?;
+        let listener = self
+            .event_service(ROLLOUTS, spec.max_publishers, 1)?
+            .listener_builder()
+            .create()
+            .map_err(ice("create the rollout listener"))?;
+        let acks = self
+            .event_service(ROLLOUT_ACKS, 1, spec.max_publishers)?
+            .notifier_builder()
+            .create()
+            .map_err(ice("create the rollout ack notifier"))?;
+        Ok(RolloutSubscriber {
+            subscriber,
+            listener,
+            acks,
+            spec: spec.clone(),
+            refused: 0,
+            next_seq: std::collections::HashMap::new(),
+            gaps: 0,
+        })
+    }
+
+    fn weights_service(
+        &self,
+        spec: &WeightsSpec,
+    ) -> Result<PubSubFactory<ipc::Service, [f32], WeightsHeader>, TransportError> {
+        spec.validate()?;
+        self.node
+            .service_builder(&self.run.service_name(WEIGHTS)?)
+            .publish_subscribe::<[f32]>()
+            .user_header::<WeightsHeader>()
+            .max_publishers(1)
+            .max_subscribers(spec.max_subscribers)
+            .max_nodes(spec.max_subscribers + 4)
+            .subscriber_max_buffer_size(1)
+            .subscriber_max_borrowed_samples(2)
+            .history_size(1)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(ice("open the weights service"))
+    }
+
+    /// The learner's weights publisher.
+    pub fn weights_publisher(&self, spec: &WeightsSpec) -> Result<WeightsPublisher, TransportError> {
+        let service = self.weights_service(spec)?;
+        let create = || {
+            service
+                .publisher_builder()
+                .initial_max_slice_len(spec.len)
+                .allocation_strategy(AllocationStrategy::Static)
+                .max_loaned_samples(1)
+                .create()
+        };
+        let publisher = match create() {
+            Ok(p) => p,
+            Err(_) => {
+                self.node.try_cleanup_dead_nodes();
+                create().map_err(ice("create the weights publisher"))?
+            }
+        };
+        let notifier = self
+            .event_service(WEIGHTS, 1, spec.max_subscribers)?
+            .notifier_builder()
+            .create()
+            .map_err(ice("create the weights notifier"))?;
+        Ok(WeightsPublisher { publisher, notifier, spec: spec.clone() })
+    }
+
+    /// A weights subscriber; it receives the newest weights at once if any were published.
+    pub fn weights_subscriber(&self, spec: &WeightsSpec) -> Result<WeightsSubscriber, TransportError> {
+        let service = self.weights_service(spec)?;
+        let subscriber = service
+            .subscriber_builder()
+            .buffer_size(1)
+            .history_request(1)
+            .create()
+            .map_err(ice("create a weights subscriber"))?;
+        let listener = self
+            .event_service(WEIGHTS, 1, spec.max_subscribers)?
+            .listener_builder()
+            .create()
+            .map_err(ice("create a weights listener"))?;
+        Ok(WeightsSubscriber { subscriber, listener, spec: spec.clone(), refused: 0 })
+    }
+}
+
+/// Publishes rollout chunks of one worker.
+pub struct RolloutPublisher {
+    service: PubSubFactory<ipc::Service, [f32], RolloutHeader>,
+    publisher: Publisher<ipc::Service, [f32], RolloutHeader>,
+    notifier: Notifier<ipc::Service>,
+    /// Acknowledgements of handshake chunks from the learner.
+    acks: Listener<ipc::Service>,
+    /// The next chunk is sent as a handshake and waits for its acknowledgement (Block mode).
+    handshake_pending: bool,
+    worker_id: u32,
+    seq: u64,
+    spec: RolloutSpec,
+    backpressure: Backpressure,
+    dropped: u64,
+    subscriber_wait: Duration,
+}
+
+/// A loaned rollout chunk in shared memory, to be filled in place and sent.
+pub struct RolloutLoan<'a> {
+    sample: SampleMut<ipc::Service, [f32], RolloutHeader>,
+    owner: &'a mut RolloutPublisher,
+}
+
+impl RolloutPublisher {
+    /// How long [`RolloutLoan::send`] waits for a subscriber in [`Backpressure::Block`] mode before
+    /// giving up (default 60 s).
+    pub fn set_subscriber_wait(&mut self, wait: Duration) {
+        self.subscriber_wait = wait;
+    }
+
+    /// Chunks dropped so far ([`Backpressure::DropAndCount`], or no subscriber in drop mode).
+    #[must_use]
+    pub fn dropped(&self) -> u64 {
+        self.dropped
+    }
+
+    /// Sequence number the next chunk will carry.
+    #[must_use]
+    pub fn next_seq(&self) -> u64 {
+        self.seq
+    }
+
+    /// Number of subscribers connected to the rollout service now.
+    #[must_use]
+    pub fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
+    /// Loans one chunk of `spec.chunk_len` floats in shared memory.
+    pub fn loan(&mut self) -> Result<RolloutLoan<'_>, TransportError> {
+        let uninit = self
+            .publisher
+            .loan_slice_uninit(self.spec.chunk_len)
+            .map_err(ice("loan a rollout chunk"))?;
+        // SAFETY: `f32` has no invalid bit patterns and the loaned memory is a mapped shared-memory
+        // segment whose every byte was initialised by the kernel (zero-fill) or by an earlier
+        // sample; skipping a zero-fill saves one full write pass over the chunk. Writers overwrite
+        // the whole payload before sending.
+        let sample = unsafe { uninit.assume_init() };
+        Ok(RolloutLoan { sample, owner: self })
+    }
+}
+
+impl RolloutLoan<'_> {
+    /// The header; the transport sets `wire_version`, `worker_id`, `layout_hash`, `seq` and
+    /// `payload_len` at send, the writer sets the rest.
+    pub fn header_mut(&mut self) -> &mut RolloutHeader {
+        self.sample.user_header_mut()
+    }
+
+    /// The payload, in shared memory.
+    pub fn payload_mut(&mut self) -> &mut [f32] {
+        self.sample.payload_mut()
+    }
+
+    /// Fills `checksum` from the current payload (optional; costs one read pass).
+    pub fn seal_checksum(&mut self) {
+        let c = payload_checksum(self.sample.payload());
+        self.sample.user_header_mut().checksum = c;
+    }
+
+    /// Sends the chunk and wakes the learner. Returns whether the chunk was delivered; in
+    /// [`Backpressure::Block`] mode it waits (up to the subscriber wait) for a subscriber first,
+    /// so a chunk is never lost for want of one.
+    pub fn send(self) -> Result<bool, TransportError> {
+        self.send_as_wire_version(WIRE_VERSION)
+    }
+
+    /// Sends with another wire version in the header: only for tests of the refusal path.
+    #[doc(hidden)]
+    pub fn send_as_wire_version(mut self, wire_version: u32) -> Result<bool, TransportError> {
+        let owner = self.owner;
+        {
+            let h = self.sample.user_header_mut();
+            h.wire_version = wire_version;
+            h.worker_id = owner.worker_id;
+            h.layout_hash = owner.spec.layout_hash;
+            h.seq = owner.seq;
+            h.payload_len = owner.spec.chunk_len as u64;
+        }
+        let handshake = owner.handshake_pending;
+        if handshake {
+            self.sample.user_header_mut().flags |= ROLLOUT_FLAG_ACK_REQUEST;
+        }
+        if owner.backpressure == Backpressure::Block {
+            let start = Instant::now();
+            while owner.subscribers() == 0 {
+                if termination_requested() {
+                    return Err(TransportError::Terminated);
+                }
+                if start.elapsed() > owner.subscriber_wait {
+                    return Err(TransportError::NoSubscriber {
+                        service: ROLLOUTS,
+                        waited: start.elapsed(),
+                    });
+                }
+                std::thread::sleep(Duration::from_millis(2));
+            }
+            owner.publisher.update_connections().map_err(ice("connect to the learner"))?;
+        }
+        let delivered = self.sample.send().map_err(ice("send a rollout chunk"))?;
+        owner.seq += 1;
+        if delivered == 0 {
+            owner.dropped += 1;
+            // The learner is gone or new: shake hands again before relying on blocking sends.
+            owner.handshake_pending = owner.backpressure == Backpressure::Block;
+            return Ok(false);
+        }
+        owner.notifier.notify().map_err(ice("notify the learner"))?;
+        if handshake {
+            owner.await_ack()?;
+        }
+        Ok(true)
+    }
+}
+
+impl RolloutPublisher {
+    /// Waits until the learner acknowledges the handshake chunk just sent. Until a subscriber has
+    /// connected its end, a full queue drops chunks instead of blocking; after the acknowledgement
+    /// the connection is established and `RetryUntilDelivered` holds.
+    fn await_ack(&mut self) -> Result<(), TransportError> {
+        let start = Instant::now();
+        let me = self.worker_id as usize;
+        loop {
+            let mut acked = false;
+            self.acks
+                .timed_wait(|e| acked |= e.id.as_value() == me, Duration::from_millis(10))
+                .map_err(ice("wait for the learner's acknowledgement"))?;
+            if acked {
+                self.handshake_pending = false;
+                return Ok(());
+            }
+            if termination_requested() {
+                return Err(TransportError::Terminated);
+            }
+            if start.elapsed() > self.subscriber_wait {
+                return Err(TransportError::NoSubscriber { service: ROLLOUTS, waited: start.elapsed() });
+            }
+        }
+    }
+}
+
+/// True once SIGINT or SIGTERM reached this process (recorded by the node's signal handler).
+fn termination_requested() -> bool {
+    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
+}
+
+/// A validated rollout chunk, a view of the publisher's shared memory (returned when dropped).
+pub struct RolloutSample {
+    sample: Sample<ipc::Service, [f32], RolloutHeader>,
+}
+
+impl RolloutSample {
+    /// The header.
+    #[must_use]
+    pub fn header(&self) -> &RolloutHeader {
+        self.sample.user_header()
+    }
+
+    /// The payload, in shared memory.
+    #[must_use]
+    pub fn payload(&self) -> &[f32] {
+        self.sample.payload()
+    }
+}
+
+/// The learner's end of the rollout service.
+pub struct RolloutSubscriber {
+    subscriber: Subscriber<ipc::Service, [f32], RolloutHeader>,
+    listener: Listener<ipc::Service>,
+    acks: Notifier<ipc::Service>,
+    spec: RolloutSpec,
+    refused: u64,
+    next_seq: std::collections::HashMap<u32, u64>,
+    gaps: u64,
+}
+
+impl RolloutSubscriber {
+    /// Samples refused so far (wire version, layout, length or checksum mismatch).
+    #[must_use]
+    pub fn refused(&self) -> u64 {
+        self.refused
+    }
+
+    /// Chunks missing from the per-worker sequences so far (a restarted worker starts at 0
+    /// again, which is not counted as a gap).
+    #[must_use]
+    pub fn gaps(&self) -> u64 {
+        self.gaps
+    }
+
+    /// The listener, to attach to a WaitSet next to other wake sources.
+    #[must_use]
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Takes the next chunk if one is queued; refuses (and counts) a mismatched one.
+    pub fn try_receive(&mut self) -> Result<Option<RolloutSample>, TransportError> {
+        let Some(sample) = self.subscriber.receive().map_err(ice("receive a rollout chunk"))? else {
+            return Ok(None);
+        };
+        let h = *sample.user_header();
+        // The handshake is about the connection, not the content: acknowledge it even when the
+        // chunk itself is refused below, so the sender learns the learner is listening.
+        if h.flags & ROLLOUT_FLAG_ACK_REQUEST != 0 && (h.worker_id as usize) <= MAX_EVENT_ID {
+            self.acks
+                .notify_with_custom_event_id(EventId::new(h.worker_id as usize))
+                .map_err(ice("acknowledge a handshake chunk"))?;
+        }
+        let check = || {
+            if h.wire_version != WIRE_VERSION {
+                return Err(TransportError::WireVersion {
+                    service: ROLLOUTS,
+                    expected: WIRE_VERSION,
+                    got: h.wire_version,
+                });
+            }
+            if h.layout_hash != self.spec.layout_hash {
+                return Err(TransportError::LayoutHash {
+                    service: ROLLOUTS,
+                    expected: self.spec.layout_hash,
+                    got: h.layout_hash,
+                });
+            }
+            let n = sample.payload().len();
+            if n != self.spec.chunk_len || h.payload_len != n as u64 {
+                return Err(TransportError::Length {
+                    service: ROLLOUTS,
+                    expected: self.spec.chunk_len,
+                    got: n,
+                });
+            }
+            if h.checksum != 0 {
+                let c = payload_checksum(sample.payload());
+                if c != h.checksum {
+                    return Err(TransportError::Checksum { service: ROLLOUTS, expected: c, got: h.checksum });
+                }
+            }
+            Ok(())
+        };
+        if let Err(e) = check() {
+            self.refused += 1;
+            return Err(e);
+        }
+        let expected = self.next_seq.entry(h.worker_id).or_insert(0);
+        if h.seq > *expected {
+            self.gaps += h.seq - *expected;
+        }
+        *expected = h.seq + 1;
+        Ok(Some(RolloutSample { sample }))
+    }
+
+    /// Waits up to `timeout` for a chunk and takes it. Blocks in the kernel (no spinning);
+    /// returns `Ok(None)` on timeout.
+    pub fn receive_timeout(&mut self, timeout: Duration) -> Result<Option<RolloutSample>, TransportError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.try_receive()? {
+                return Ok(Some(s));
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.listener.timed_wait(|_| {}, left).map_err(ice("wait for rollouts"))?;
+        }
+    }
+}
+
+/// Publishes the learner's weights.
+pub struct WeightsPublisher {
+    publisher: Publisher<ipc::Service, [f32], WeightsHeader>,
+    notifier: Notifier<ipc::Service>,
+    spec: WeightsSpec,
+}
+
+impl WeightsPublisher {
+    /// Connects newly arrived subscribers and hands them the newest weights (history). Call it
+    /// regularly while idle: iceoryx2 runs no background thread, so a late joiner is served here
+    /// or at the next publication.
+    pub fn update_connections(&self) -> Result<(), TransportError> {
+        self.publisher.update_connections().map_err(ice("update weight subscribers"))
+    }
+
+    /// Publishes weights of version `policy_version`, written in place by `fill` into the
+    /// shared-memory sample. Returns the number of subscribers reached.
+    pub fn publish(
+        &mut self,
+        policy_version: u64,
+        fill: impl FnOnce(&mut [f32]),
+    ) -> Result<usize, TransportError> {
+        let uninit = self
+            .publisher
+            .loan_slice_uninit(self.spec.len)
+            .map_err(ice("loan a weights sample"))?;
+        // SAFETY: as in `RolloutPublisher::loan`: plain f32 over initialised shared memory.
+        let mut sample = unsafe { uninit.assume_init() };
+        fill(sample.payload_mut());
+        *sample.user_header_mut() = WeightsHeader {
+            wire_version: WIRE_VERSION,
+            reserved: 0,
+            layout_hash: self.spec.layout_hash,
+            policy_version,
+            payload_len: self.spec.len as u64,
+            published_unix_ns: unix_ns(),
+        };
+        let n = sample.send().map_err(ice("send weights"))?;
+        self.notifier.notify().map_err(ice("notify weight subscribers"))?;
+        Ok(n)
+    }
+}
+
+/// Nanoseconds since the Unix epoch (0 if the clock is before it).
+#[must_use]
+pub fn unix_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+/// A validated weights sample, a view of shared memory.
+pub struct WeightsSample {
+    sample: Sample<ipc::Service, [f32], WeightsHeader>,
+}
+
+impl WeightsSample {
+    /// The header.
+    #[must_use]
+    pub fn header(&self) -> &WeightsHeader {
+        self.sample.user_header()
+    }
+
+    /// The flattened parameters.
+    #[must_use]
+    pub fn payload(&self) -> &[f32] {
+        self.sample.payload()
+    }
+}
+
+/// A worker's (or deploy's) end of the weights service.
+pub struct WeightsSubscriber {
+    subscriber: Subscriber<ipc::Service, [f32], WeightsHeader>,
+    listener: Listener<ipc::Service>,
+    spec: WeightsSpec,
+    refused: u64,
+}
+
+impl WeightsSubscriber {
+    /// Samples refused so far.
+    #[must_use]
+    pub fn refused(&self) -> u64 {
+        self.refused
+    }
+
+    /// The listener, to attach to a WaitSet.
+    #[must_use]
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// The newest weights published since the last call, if any (older queued ones are skipped).
+    pub fn latest(&mut self) -> Result<Option<WeightsSample>, TransportError> {
+        let mut newest = None;
+        while let Some(sample) = self.subscriber.receive().map_err(ice("receive weights"))? {
+            let h = *sample.user_header();
+            if h.wire_version != WIRE_VERSION {
+                self.refused += 1;
+                return Err(TransportError::WireVersion {
+                    service: WEIGHTS,
+                    expected: WIRE_VERSION,
+                    got: h.wire_version,
+                });
+            }
+            if h.layout_hash != self.spec.layout_hash {
+                self.refused += 1;
+                return Err(TransportError::LayoutHash {
+                    service: WEIGHTS,
+                    expected: self.spec.layout_hash,
+                    got: h.layout_hash,
+                });
+            }
+            let n = sample.payload().len();
+            if n != self.spec.len || h.payload_len != n as u64 {
+                self.refused += 1;
+                return Err(TransportError::Length { service: WEIGHTS, expected: self.spec.len, got: n });
+            }
+            newest = Some(WeightsSample { sample });
+        }
+        Ok(newest)
+    }
+
+    /// Waits up to `timeout` for new weights; returns the newest or `None` on timeout.
+    pub fn wait_latest(&mut self, timeout: Duration) -> Result<Option<WeightsSample>, TransportError> {
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(s) = self.latest()? {
+                return Ok(Some(s));
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.listener.timed_wait(|_| {}, left).map_err(ice("wait for weights"))?;
+        }
+    }
+}
