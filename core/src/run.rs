@@ -82,6 +82,7 @@ impl RunId {
 
     /// The iceoryx2 configuration of this run: the global config with the run's prefix.
     pub fn iceoryx_config(&self) -> Result<Config, crate::TransportError> {
+        quiet_iceoryx_logs();
         let mut cfg = Config::global_config().clone();
         let prefix = self.prefix();
         cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| {
@@ -105,6 +106,13 @@ impl fmt::Display for RunId {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.0)
     }
+}
+
+/// iceoryx2 logs warnings (e.g. "no config file was loaded") to stderr by default; keep only
+/// errors unless `IOX2_LOG_LEVEL` says otherwise.
+fn quiet_iceoryx_logs() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| set_log_level_from_env_or(LogLevel::Error));
 }
 
 /// The iceoryx2 root directory of the default platform configuration.

@@ -1,0 +1,3 @@
+fn main() {
+    println!("torch threads={} cuda={}", tch::get_num_threads(), tch::Cuda::is_available());
+}

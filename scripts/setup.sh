@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# One-time (and idempotent) setup: the project venv with torch==2.13.0 from PyPI, then the
+# release binaries built against it with an rpath, so they run without LD_LIBRARY_PATH.
+# Re-running it only does what is missing.
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
+cd "$DRIBBLE_ROOT"
+
+TORCH_VERSION=2.13.0
+PYTHON="${PYTHON:-python3}"
+
+if [ ! -x .venv/bin/python ]; then
+  echo "setup: creating the venv in .venv"
+  "$PYTHON" -m venv .venv
+fi
+if ! .venv/bin/python -c "import torch, sys; sys.exit(0 if torch.__version__.split('+')[0] == '$TORCH_VERSION' else 1)" 2>/dev/null; then
+  echo "setup: installing torch==$TORCH_VERSION (about 4.7 GB, a few minutes)"
+  .venv/bin/pip install --quiet --disable-pip-version-check "torch==$TORCH_VERSION" numpy
+fi
+if ! .venv/bin/python -c "import numpy" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check numpy
+fi
+
+echo "setup: building the release binaries"
+cargo build --release --workspace --bins
+echo "setup: done; binaries in target/release/"
