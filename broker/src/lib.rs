@@ -1,1 +1,348 @@
-//! placeholder
+//! The broker: owns a training run. It resolves and validates the config, creates the run
+//! directory, spawns the learner and W workers, restarts what dies (workers with backoff, the
+//! learner from its last checkpoint), and on Ctrl-C stops every child and removes the run's
+//! shared memory.
+
+use std::fs::{self, File, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use dribble_core::config::TrainConfig;
+use dribble_core::RunId;
+
+/// Exit code for refused input.
+pub const EXIT_BAD_INPUT: i32 = 2;
+/// Exit code of the learner for refused input (it is not restarted).
+const LEARNER_BAD_INPUT: i32 = 2;
+
+/// A refusal of user input (exit code 2).
+#[derive(Debug)]
+pub struct BadInput(pub String);
+
+impl std::fmt::Display for BadInput {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BadInput {}
+
+/// What `broker train` was asked.
+#[derive(Debug, Clone, Default)]
+pub struct TrainArgs {
+    /// Config file; the built-in default when absent.
+    pub config: Option<PathBuf>,
+    /// Overrides `run.name`.
+    pub name: Option<String>,
+    /// Overrides `run.workers`.
+    pub workers: Option<usize>,
+    /// Overrides `run.seed`.
+    pub seed: Option<u64>,
+    /// `section.key=value` overrides, applied last.
+    pub set: Vec<String>,
+    /// Continue this run directory instead of creating one.
+    pub resume: Option<PathBuf>,
+    /// Parent of new run directories.
+    pub runs_dir: PathBuf,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+fn install_signal_handlers() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+}
+
+/// Resolves the config: file (or default), then flags, then `--set`; validated.
+pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
+    let mut cfg = if let Some(dir) = &args.resume {
+        let path = dir.join("config.toml");
+        let text = fs::read_to_string(&path)
+            .map_err(|e| BadInput(format!("--resume {}: cannot read {}: {e}", dir.display(), path.display())))?;
+        TrainConfig::from_toml(&text).map_err(|e| BadInput(e.to_string()))?
+    } else if let Some(path) = &args.config {
+        let text = fs::read_to_string(path)
+            .map_err(|e| BadInput(format!("--config {}: cannot read the file: {e}", path.display())))?;
+        TrainConfig::from_toml(&text).map_err(|e| BadInput(format!("--config {}: {e}", path.display())))?
+    } else {
+        TrainConfig::default()
+    };
+    if let Some(n) = &args.name {
+        cfg.run.name.clone_from(n);
+    }
+    if let Some(w) = args.workers {
+        cfg.run.workers = w;
+    }
+    if let Some(s) = args.seed {
+        cfg.run.seed = s;
+    }
+    for s in &args.set {
+        cfg.set(s).map_err(|e| BadInput(e.to_string()))?;
+    }
+    let errors = cfg.validate();
+    if !errors.is_empty() {
+        let lines: Vec<String> = errors.iter().map(ToString::to_string).collect();
+        return Err(BadInput(lines.join("\n")).into());
+    }
+    Ok(cfg)
+}
+
+fn timestamp() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    // UTC civil time from the Unix epoch (Howard Hinnant's days-from-civil inverse).
+    let days = (secs / 86_400) as i64;
+    let rem = secs % 86_400;
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}{m:02}{d:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+/// A supervised child process.
+struct Supervised {
+    label: String,
+    make: Box<dyn Fn() -> Result<Child>>,
+    child: Option<Child>,
+    started: Instant,
+    restarts: u32,
+    backoff: Duration,
+    next_start: Option<Instant>,
+}
+
+impl Supervised {
+    fn start(&mut self) -> Result<()> {
+        self.child = Some((self.make)()?);
+        self.started = Instant::now();
+        self.next_start = None;
+        Ok(())
+    }
+}
+
+fn sibling_binary(name: &str) -> Result<PathBuf> {
+    let exe = std::env::current_exe()?;
+    let dir = exe.parent().context("binary has no directory")?;
+    let path = dir.join(name);
+    if !path.exists() {
+        anyhow::bail!("{} not found next to the broker; build the workspace (scripts/setup.sh)", path.display());
+    }
+    Ok(path)
+}
+
+fn log_file(dir: &Path, name: &str) -> Result<File> {
+    Ok(OpenOptions::new().create(true).append(true).open(dir.join(name))?)
+}
+
+/// Runs `broker train`. Returns the run directory.
+pub fn train(args: &TrainArgs) -> Result<PathBuf> {
+    let cfg = resolve_config(args)?;
+    let run_dir = match &args.resume {
+        Some(d) => d.clone(),
+        None => {
+            let d = args.runs_dir.join(format!("{}-{}", cfg.run.name, timestamp()));
+            fs::create_dir_all(d.join("logs")).with_context(|| format!("create {}", d.display()))?;
+            d
+        }
+    };
+    fs::create_dir_all(run_dir.join("logs"))?;
+    fs::write(run_dir.join("config.toml"), cfg.to_toml())?;
+    let dir_name = run_dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let run_id = RunId::new(&dir_name.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '_').take(64).collect::<String>())
+        .map_err(|e| BadInput(e.to_string()))?;
+    let report = dribble_core::run::cleanup_dead_nodes(&run_id)?;
+    if report.alive_nodes > 0 {
+        return Err(BadInput(format!("run {run_id} is already running ({} live processes)", report.alive_nodes)).into());
+    }
+    eprintln!("broker: run {} in {} ({} workers)", run_id, run_dir.display(), cfg.run.workers);
+    install_signal_handlers();
+
+    let learner_bin = sibling_binary("learner")?;
+    let worker_bin = sibling_binary("sim-worker")?;
+    let logs = run_dir.join("logs");
+    let config_path = run_dir.join("config.toml");
+
+    let mut children: Vec<Supervised> = Vec::new();
+    {
+        let (bin, dir, id, logs) = (learner_bin.clone(), run_dir.clone(), run_id.to_string(), logs.clone());
+        children.push(Supervised {
+            label: "learner".into(),
+            make: Box::new(move || {
+                let mut child = Command::new(&bin)
+                    .args(["--run-dir".as_ref(), dir.as_os_str(), "--run-id".as_ref(), id.as_ref()])
+                    .stdout(log_file(&logs, "learner.out")?)
+                    .stderr(Stdio::piped())
+                    .spawn()?;
+                // Tee the learner's progress lines to the terminal and its log.
+                let err = child.stderr.take().context("learner stderr")?;
+                let mut log = log_file(&logs, "learner.log")?;
+                std::thread::spawn(move || {
+                    for line in BufReader::new(err).lines().map_while(Result::ok) {
+                        let _ = writeln!(log, "{line}");
+                        eprintln!("{line}");
+                    }
+                });
+                Ok(child)
+            }),
+            child: None,
+            started: Instant::now(),
+            restarts: 0,
+            backoff: Duration::from_millis(500),
+            next_start: None,
+        });
+    }
+    for w in 0..cfg.run.workers {
+        let (bin, cfgp, id, logs) = (worker_bin.clone(), config_path.clone(), run_id.to_string(), logs.clone());
+        children.push(Supervised {
+            label: format!("worker-{w}"),
+            make: Box::new(move || {
+                let log = log_file(&logs, &format!("worker-{w}.log"))?;
+                Ok(Command::new(&bin)
+                    .args(["--config".as_ref(), cfgp.as_os_str(), "--run-id".as_ref(), id.as_ref(), "--worker-id".as_ref(), w.to_string().as_ref()])
+                    .stdout(log.try_clone()?)
+                    .stderr(log)
+                    .spawn()?)
+            }),
+            child: None,
+            started: Instant::now(),
+            restarts: 0,
+            backoff: Duration::from_millis(500),
+            next_start: None,
+        });
+    }
+    for c in &mut children {
+        c.start()?;
+    }
+
+    let outcome = supervise(&mut children);
+    stop_all(&mut children);
+    let leftover = cleanup(&run_id);
+    eprintln!(
+        "broker: stopped ({}); restarts: {}; shared-memory files left: {leftover}",
+        match &outcome {
+            Ok(Outcome::Finished) => "training finished".to_owned(),
+            Ok(Outcome::Interrupted) => "interrupted".to_owned(),
+            Err(e) => format!("error: {e}"),
+        },
+        children.iter().map(|c| format!("{}={}", c.label, c.restarts)).collect::<Vec<_>>().join(" ")
+    );
+    outcome?;
+    Ok(run_dir)
+}
+
+enum Outcome {
+    Finished,
+    Interrupted,
+}
+
+fn supervise(children: &mut [Supervised]) -> Result<Outcome> {
+    loop {
+        if STOP.load(Ordering::SeqCst) {
+            return Ok(Outcome::Interrupted);
+        }
+        for c in children.iter_mut() {
+            if let Some(when) = c.next_start {
+                if Instant::now() >= when {
+                    eprintln!("broker: restarting {} (restart {})", c.label, c.restarts);
+                    c.start()?;
+                }
+                continue;
+            }
+            let Some(child) = c.child.as_mut() else { continue };
+            let Some(status) = child.try_wait()? else { continue };
+            c.child = None;
+            if STOP.load(Ordering::SeqCst) {
+                return Ok(Outcome::Interrupted);
+            }
+            if c.label == "learner" {
+                match status.code() {
+                    Some(0) => return Ok(Outcome::Finished),
+                    Some(LEARNER_BAD_INPUT) => {
+                        return Err(BadInput("the learner refused its input; see logs/learner.log".into()).into())
+                    }
+                    _ => {}
+                }
+            }
+            if c.started.elapsed() > Duration::from_secs(30) {
+                c.backoff = Duration::from_millis(500);
+            }
+            eprintln!("broker: {} exited ({}); restart in {:?}", c.label, describe(status), c.backoff);
+            c.restarts += 1;
+            c.next_start = Some(Instant::now() + c.backoff);
+            c.backoff = (c.backoff * 2).min(Duration::from_secs(8));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn describe(status: ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(c), _) => format!("exit code {c}"),
+        (None, Some(s)) => format!("signal {s}"),
+        _ => "unknown".into(),
+    }
+}
+
+fn stop_all(children: &mut [Supervised]) {
+    for c in children.iter() {
+        if let Some(child) = &c.child {
+            // SAFETY: kill(2) on our own, not yet reaped child.
+            unsafe {
+                libc::kill(child.id() as i32, libc::SIGINT);
+            }
+        }
+    }
+    let deadline = Instant::now() + Duration::from_secs(15);
+    for c in children.iter_mut() {
+        if let Some(mut child) = c.child.take() {
+            loop {
+                match child.try_wait() {
+                    Ok(Some(_)) | Err(_) => break,
+                    Ok(None) if Instant::now() > deadline => {
+                        let _ = child.kill();
+                        let _ = child.wait();
+                        break;
+                    }
+                    Ok(None) => std::thread::sleep(Duration::from_millis(20)),
+                }
+            }
+        }
+    }
+}
+
+/// Removes what dead processes of the run left behind; returns the number of files remaining.
+fn cleanup(run: &RunId) -> usize {
+    let _ = dribble_core::run::cleanup_dead_nodes(run);
+    let left = run.leftover_files();
+    if !left.is_empty() && dribble_core::run::node_census(run).map(|(a, _)| a == 0).unwrap_or(false) {
+        // No process of the run is alive: what is left is garbage (e.g. the global management
+        // segment of a run whose last node was killed). Remove files only, then directories.
+        for p in &left {
+            if p.is_file() {
+                let _ = fs::remove_file(p);
+            }
+        }
+        for p in left.iter().rev() {
+            if p.is_dir() {
+                let _ = fs::remove_dir_all(p);
+            }
+        }
+    }
+    run.leftover_files().len()
+}

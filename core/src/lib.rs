@@ -1,6 +1,8 @@
 //! The one authority on what crosses a process boundary in dribble: wire layouts with versions,
 //! service names, per-run isolation and the iceoryx2 zero-copy transport built on them.
 
+pub mod config;
+pub mod rollout;
 pub mod run;
 pub mod transport;
 pub mod wire;

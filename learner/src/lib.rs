@@ -1,4 +1,8 @@
 //! The PPO learner: networks (one policy definition shared with the workers and deploy), the
-//! PPO update, checkpoints and metrics.
+//! PPO update, checkpoints, metrics and the learner process loop.
 
+pub mod checkpoint;
+pub mod metrics;
 pub mod model;
+pub mod ppo;
+pub mod train;

@@ -1,1 +1,6 @@
-//! placeholder
+//! Simulation workers: vectorised environments behind one interface (`env`), and the worker
+//! process that steps them with batched actor inference and streams rollout chunks (`worker`).
+
+pub mod env;
+pub mod pendulum;
+pub mod worker;

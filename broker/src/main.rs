@@ -1,0 +1,52 @@
+use clap::{Parser, Subcommand};
+use dribble_broker::{BadInput, TrainArgs, EXIT_BAD_INPUT};
+
+/// Launch and supervise dribble training runs.
+#[derive(Parser, Debug)]
+#[command(version)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Start (or resume) a training run: learner + workers, supervised until done or Ctrl-C.
+    Train {
+        /// Config file (TOML, see configs/); the built-in default when absent.
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Run name (run.name); the run directory is <runs-dir>/<name>-<UTC timestamp>.
+        #[arg(long)]
+        name: Option<String>,
+        /// Number of worker processes (run.workers), 1 to 64.
+        #[arg(long)]
+        workers: Option<usize>,
+        /// Seed (run.seed).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Override any config key: section.key=value (TOML value), repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Continue an existing run directory from its newest checkpoint.
+        #[arg(long)]
+        resume: Option<std::path::PathBuf>,
+        /// Where new run directories are created.
+        #[arg(long, default_value = "runs")]
+        runs_dir: std::path::PathBuf,
+    },
+}
+
+fn main() {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt().with_writer(std::io::stderr).init();
+    let Cmd::Train { config, name, workers, seed, set, resume, runs_dir } = cli.command;
+    let args = TrainArgs { config, name, workers, seed, set, resume, runs_dir };
+    match dribble_broker::train(&args) {
+        Ok(dir) => println!("{}", dir.display()),
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::exit(if e.is::<BadInput>() { EXIT_BAD_INPUT } else { 1 });
+        }
+    }
+}

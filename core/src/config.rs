@@ -1,0 +1,359 @@
+//! The training config: one TOML file (`deny_unknown_fields`), validated once with errors that
+//! name the field, the value and what is allowed. The broker writes the resolved config into the
+//! run directory; the learner and the workers read that file.
+
+use serde::{Deserialize, Serialize};
+
+/// Everything a training run needs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Run-level settings.
+    pub run: RunConfig,
+    /// Environment settings.
+    pub env: EnvConfig,
+    /// PPO hyperparameters.
+    pub ppo: PpoConfig,
+    /// Network shapes.
+    pub model: ModelConfig,
+}
+
+/// Run-level settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunConfig {
+    /// Run name; the run directory is `runs/<name>-<timestamp>`.
+    pub name: String,
+    /// Seed of everything random (envs, sampling, init). Default 1.
+    pub seed: u64,
+    /// Number of sim-worker processes. Default 2.
+    pub workers: usize,
+    /// PPO iterations to run; 0 = until stopped. Default 200.
+    pub max_iterations: u64,
+    /// Stop once this many env steps are reached; 0 = no limit. Default 0.
+    pub max_env_steps: u64,
+    /// Checkpoint every N iterations (and on stop). Default 10.
+    pub checkpoint_every: u64,
+    /// Checkpoints kept besides the best one. Default 3.
+    pub keep_checkpoints: usize,
+    /// libtorch threads of the learner. Default 2.
+    pub learner_threads: usize,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            name: "pendulum".into(),
+            seed: 1,
+            workers: 2,
+            max_iterations: 200,
+            max_env_steps: 0,
+            checkpoint_every: 10,
+            keep_checkpoints: 3,
+            learner_threads: 2,
+        }
+    }
+}
+
+/// Environment settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EnvConfig {
+    /// Which task: `pendulum` (gymnasium Pendulum-v1 dynamics).
+    pub kind: String,
+    /// Environments per worker process. Default 8.
+    pub envs_per_worker: usize,
+    /// Steps per environment in one rollout chunk (the PPO horizon). Default 128.
+    pub horizon: usize,
+}
+
+impl Default for EnvConfig {
+    fn default() -> Self {
+        Self { kind: "pendulum".into(), envs_per_worker: 8, horizon: 128 }
+    }
+}
+
+/// PPO hyperparameters (names as in the PPO paper and CleanRL).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PpoConfig {
+    /// Discount factor γ. Paper default 0.994.
+    pub gamma: f64,
+    /// GAE λ. Default 0.95.
+    pub gae_lambda: f64,
+    /// Surrogate clip coefficient ε. Default 0.2.
+    pub clip_coef: f64,
+    /// Clip the value loss around the old values with `clip_coef`. Default true.
+    pub clip_vloss: bool,
+    /// Value-loss coefficient. Default 1.0.
+    pub vf_coef: f64,
+    /// Entropy-bonus coefficient. Default 0.0.
+    pub ent_coef: f64,
+    /// Gradient-norm clip. Default 1.0.
+    pub max_grad_norm: f64,
+    /// Initial (or fixed) Adam learning rate. Default 1e-3.
+    pub learning_rate: f64,
+    /// `adaptive` (rsl_rl's KL rule), `fixed` or `linear` (anneal to 0). Default `adaptive`.
+    pub schedule: String,
+    /// Target KL of the adaptive schedule. Default 0.01.
+    pub desired_kl: f64,
+    /// Epochs over each batch. Default 5.
+    pub epochs: usize,
+    /// Minibatches per epoch. Default 4.
+    pub minibatches: usize,
+    /// Normalise advantages per minibatch. Default true.
+    pub norm_adv: bool,
+    /// Chunks produced by weights older than `current − max_policy_lag` are dropped (counted).
+    /// A worker collects at most `max_policy_lag + 1` chunks per weights version. Default 1.
+    pub max_policy_lag: u64,
+}
+
+impl Default for PpoConfig {
+    fn default() -> Self {
+        Self {
+            gamma: 0.994,
+            gae_lambda: 0.95,
+            clip_coef: 0.2,
+            clip_vloss: true,
+            vf_coef: 1.0,
+            ent_coef: 0.0,
+            max_grad_norm: 1.0,
+            learning_rate: 1e-3,
+            schedule: "adaptive".into(),
+            desired_kl: 0.01,
+            epochs: 5,
+            minibatches: 4,
+            norm_adv: true,
+            max_policy_lag: 1,
+        }
+    }
+}
+
+/// Network shapes (ELU MLPs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Actor hidden widths. Paper: [512, 256, 128].
+    pub actor_hidden: Vec<i64>,
+    /// Critic hidden widths. Paper: [768, 256, 128].
+    pub critic_hidden: Vec<i64>,
+    /// Initial log-std of the Gaussian policy. Default 0.0.
+    pub init_log_std: f64,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        Self { actor_hidden: vec![512, 256, 128], critic_hidden: vec![768, 256, 128], init_log_std: 0.0 }
+    }
+}
+
+/// Observation and action sizes of a task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EnvDims {
+    /// Actor observation width.
+    pub obs: usize,
+    /// Critic observation width.
+    pub critic_obs: usize,
+    /// Action width.
+    pub act: usize,
+}
+
+impl EnvConfig {
+    /// The sizes of the configured task (`None` for an unknown kind).
+    #[must_use]
+    pub fn dims(&self) -> Option<EnvDims> {
+        match self.kind.as_str() {
+            "pendulum" => Some(EnvDims { obs: 3, critic_obs: 3, act: 1 }),
+            _ => None,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// The layout of one worker's rollout chunk.
+    #[must_use]
+    pub fn rollout_layout(&self) -> crate::rollout::RolloutLayout {
+        let d = self.env.dims().unwrap_or(EnvDims { obs: 1, critic_obs: 1, act: 1 });
+        crate::rollout::RolloutLayout {
+            n_steps: self.env.horizon,
+            n_envs: self.env.envs_per_worker,
+            obs_dim: d.obs,
+            critic_obs_dim: d.critic_obs,
+            act_dim: d.act,
+        }
+    }
+
+    /// Env steps in one PPO batch (all workers).
+    #[must_use]
+    pub fn batch_steps(&self) -> usize {
+        self.run.workers * self.env.envs_per_worker * self.env.horizon
+    }
+}
+
+/// A config value that is not allowed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{field} = {value} is not allowed: {allowed}")]
+pub struct ConfigError {
+    /// Dotted field name, e.g. `run.workers`.
+    pub field: String,
+    /// The value given.
+    pub value: String,
+    /// What would be allowed.
+    pub allowed: String,
+}
+
+fn err(field: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
+    ConfigError { field: field.into(), value: value.to_string(), allowed: allowed.into() }
+}
+
+fn check_range(out: &mut Vec<ConfigError>, field: &str, v: f64, lo: f64, hi: f64, allowed: &str) {
+    if !(v.is_finite() && v >= lo && v <= hi) {
+        out.push(err(field, v, allowed));
+    }
+}
+
+impl TrainConfig {
+    /// Parses TOML text; unknown keys and wrong types are errors naming the key.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError {
+            field: "config".into(),
+            value: e.message().to_owned(),
+            allowed: "the keys and types documented in core/src/config.rs".into(),
+        })
+    }
+
+    /// The config as TOML.
+    #[must_use]
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Applies a `section.key=value` override (the value in TOML syntax).
+    pub fn set(&mut self, assignment: &str) -> Result<(), ConfigError> {
+        let Some((key, value)) = assignment.split_once('=') else {
+            return Err(err("--set", assignment, "section.key=value"));
+        };
+        let (key, value) = (key.trim(), value.trim());
+        let mut doc: toml::Table = toml::from_str(&self.to_toml())
+            .map_err(|e| err("config", e.message(), "valid TOML"))?;
+        let Some((section, field)) = key.split_once('.') else {
+            return Err(err("--set", key, "a dotted key such as ppo.learning_rate"));
+        };
+        let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
+            .ok()
+            .and_then(|mut t| t.remove("v"))
+            .unwrap_or_else(|| toml::Value::String(value.to_owned()));
+        let Some(toml::Value::Table(sec)) = doc.get_mut(section) else {
+            return Err(err("--set", key, "a section among run, env, ppo, model"));
+        };
+        if !sec.contains_key(field) {
+            return Err(err(key, value, "a known key of that section (see core/src/config.rs)"));
+        }
+        sec.insert(field.to_owned(), parsed);
+        *self = toml::from_str(&toml::to_string(&doc).unwrap_or_default()).map_err(|e| ConfigError {
+            field: key.into(),
+            value: value.into(),
+            allowed: e.message().to_owned(),
+        })?;
+        Ok(())
+    }
+
+    /// Every out-of-range value, each naming its field, value and the allowed range.
+    #[must_use]
+    pub fn validate(&self) -> Vec<ConfigError> {
+        let mut out = Vec::new();
+        let r = &self.run;
+        if r.name.is_empty() || !r.name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') || r.name.len() > 32 {
+            out.push(err("run.name", format!("{:?}", r.name), "1 to 32 characters from [A-Za-z0-9_-]"));
+        }
+        if !(1..=64).contains(&r.workers) {
+            out.push(err("run.workers", r.workers, "1 to 64"));
+        }
+        if r.checkpoint_every == 0 {
+            out.push(err("run.checkpoint_every", 0, "at least 1"));
+        }
+        if r.keep_checkpoints == 0 {
+            out.push(err("run.keep_checkpoints", 0, "at least 1"));
+        }
+        if !(1..=256).contains(&r.learner_threads) {
+            out.push(err("run.learner_threads", r.learner_threads, "1 to 256"));
+        }
+        let e = &self.env;
+        if e.kind != "pendulum" {
+            out.push(err("env.kind", format!("{:?}", e.kind), "\"pendulum\""));
+        }
+        if !(1..=65536).contains(&e.envs_per_worker) {
+            out.push(err("env.envs_per_worker", e.envs_per_worker, "1 to 65536"));
+        }
+        if !(1..=100_000).contains(&e.horizon) {
+            out.push(err("env.horizon", e.horizon, "1 to 100000"));
+        }
+        let p = &self.ppo;
+        check_range(&mut out, "ppo.gamma", p.gamma, 0.0, 1.0, "0 to 1");
+        check_range(&mut out, "ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, "0 to 1");
+        check_range(&mut out, "ppo.clip_coef", p.clip_coef, 1e-6, 10.0, "greater than 0, at most 10");
+        check_range(&mut out, "ppo.vf_coef", p.vf_coef, 0.0, 1e6, "0 or more");
+        check_range(&mut out, "ppo.ent_coef", p.ent_coef, -1e3, 1e3, "a finite number");
+        check_range(&mut out, "ppo.max_grad_norm", p.max_grad_norm, 1e-9, 1e9, "greater than 0");
+        check_range(&mut out, "ppo.learning_rate", p.learning_rate, 1e-12, 1.0, "greater than 0, at most 1");
+        check_range(&mut out, "ppo.desired_kl", p.desired_kl, 1e-9, 10.0, "greater than 0");
+        if !["adaptive", "fixed", "linear"].contains(&p.schedule.as_str()) {
+            out.push(err("ppo.schedule", format!("{:?}", p.schedule), "\"adaptive\", \"fixed\" or \"linear\""));
+        }
+        if !(1..=1000).contains(&p.epochs) {
+            out.push(err("ppo.epochs", p.epochs, "1 to 1000"));
+        }
+        let batch = r.workers * e.envs_per_worker * e.horizon;
+        if p.minibatches == 0 || p.minibatches > batch.max(1) {
+            out.push(err("ppo.minibatches", p.minibatches, "1 to the batch size (workers × envs_per_worker × horizon)"));
+        }
+        if p.max_policy_lag > 16 {
+            out.push(err("ppo.max_policy_lag", p.max_policy_lag, "0 to 16"));
+        }
+        let m = &self.model;
+        for (field, h) in [("model.actor_hidden", &m.actor_hidden), ("model.critic_hidden", &m.critic_hidden)] {
+            if h.is_empty() || h.iter().any(|&w| !(1..=8192).contains(&w)) {
+                out.push(err(field, format!("{h:?}"), "a non-empty list of widths, each 1 to 8192"));
+            }
+        }
+        check_range(&mut out, "model.init_log_std", m.init_log_std, -20.0, 5.0, "-20 to 5");
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_config_is_valid_and_round_trips_through_toml() {
+        let c = TrainConfig::default();
+        assert!(c.validate().is_empty(), "{:?}", c.validate());
+        assert_eq!(TrainConfig::from_toml(&c.to_toml()).expect("parse"), c);
+    }
+
+    #[test]
+    fn an_unknown_key_is_refused_with_its_name() {
+        let e = TrainConfig::from_toml("[ppo]\nlearning_rat = 0.1\n").expect_err("unknown key");
+        assert!(e.to_string().contains("learning_rat"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_field_value_and_range() {
+        let mut c = TrainConfig::default();
+        c.set("run.workers=0").expect("set");
+        c.set("ppo.learning_rate=-0.1").expect("set");
+        let msgs: Vec<String> = c.validate().iter().map(ToString::to_string).collect();
+        assert!(msgs.iter().any(|m| m.contains("run.workers = 0") && m.contains("1 to 64")), "{msgs:?}");
+        assert!(msgs.iter().any(|m| m.contains("ppo.learning_rate = -0.1")), "{msgs:?}");
+    }
+
+    #[test]
+    fn overrides_of_unknown_keys_are_refused() {
+        let mut c = TrainConfig::default();
+        assert!(c.set("ppo.nonsense=1").is_err());
+        assert!(c.set("nosection.x=1").is_err());
+        c.set("env.horizon=64").expect("known key");
+        assert_eq!(c.env.horizon, 64);
+    }
+}

@@ -1,0 +1,212 @@
+//! Pendulum-v1 with gymnasium's exact dynamics: the standard continuous-control check task.
+//!
+//! θ̈ = 3g/(2l)·sin θ + 3/(m l²)·u, semi-implicit Euler with dt 0.05, g 10, m 1, l 1; u clipped to
+//! ±2, θ̇ clipped to ±8; reward −(θ² + 0.1·θ̇² + 0.001·u²) with θ normalised to [−π, π);
+//! episodes are truncated after 200 steps (never terminated); reset θ ~ U(−π, π), θ̇ ~ U(−1, 1);
+//! observation (cos θ, sin θ, θ̇). The critic sees the same observation.
+
+use crate::env::{StepOut, VecEnv};
+
+const MAX_SPEED: f32 = 8.0;
+const MAX_TORQUE: f32 = 2.0;
+const DT: f32 = 0.05;
+const G: f32 = 10.0;
+const M: f32 = 1.0;
+const L: f32 = 1.0;
+/// gymnasium's TimeLimit for Pendulum-v1.
+pub const MAX_EPISODE_STEPS: u32 = 200;
+
+/// Reward terms of the pendulum.
+const TERMS: &[&str] = &["angle", "velocity", "torque"];
+
+/// A small deterministic PRNG (SplitMix64), so a seed fixes every reset.
+#[derive(Debug, Clone)]
+pub struct SplitMix(u64);
+
+impl SplitMix {
+    /// A generator from `seed`.
+    #[must_use]
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    /// Next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in [lo, hi).
+    pub fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
+        let u = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
+        lo + (hi - lo) * u
+    }
+}
+
+/// `x` wrapped to [−π, π), as gymnasium's `angle_normalize`.
+#[must_use]
+pub fn angle_normalize(x: f32) -> f32 {
+    use std::f32::consts::PI;
+    (x + PI).rem_euclid(2.0 * PI) - PI
+}
+
+/// M pendulums.
+#[derive(Debug)]
+pub struct Pendulum {
+    th: Vec<f32>,
+    thdot: Vec<f32>,
+    steps: Vec<u32>,
+    ret: Vec<f32>,
+    rng: SplitMix,
+    terms: [f64; 3],
+}
+
+impl Pendulum {
+    /// `n` pendulums, reset from `seed`.
+    #[must_use]
+    pub fn new(n: usize, seed: u64) -> Self {
+        let mut p = Self {
+            th: vec![0.0; n],
+            thdot: vec![0.0; n],
+            steps: vec![0; n],
+            ret: vec![0.0; n],
+            rng: SplitMix::new(seed),
+            terms: [0.0; 3],
+        };
+        p.reset_all(seed);
+        p
+    }
+
+    fn reset_one(&mut self, i: usize) {
+        self.th[i] = self.rng.uniform(-std::f32::consts::PI, std::f32::consts::PI);
+        self.thdot[i] = self.rng.uniform(-1.0, 1.0);
+        self.steps[i] = 0;
+        self.ret[i] = 0.0;
+    }
+
+    fn write_obs(&self, i: usize, dst: &mut [f32]) {
+        dst[0] = self.th[i].cos();
+        dst[1] = self.th[i].sin();
+        dst[2] = self.thdot[i];
+    }
+}
+
+impl VecEnv for Pendulum {
+    fn num_envs(&self) -> usize {
+        self.th.len()
+    }
+    fn obs_dim(&self) -> usize {
+        3
+    }
+    fn critic_obs_dim(&self) -> usize {
+        3
+    }
+    fn act_dim(&self) -> usize {
+        1
+    }
+    fn reward_term_names(&self) -> &'static [&'static str] {
+        TERMS
+    }
+
+    fn reset_all(&mut self, seed: u64) {
+        self.rng = SplitMix::new(seed);
+        for i in 0..self.num_envs() {
+            self.reset_one(i);
+        }
+    }
+
+    fn observe(&self, obs: &mut [f32], critic_obs: &mut [f32]) {
+        for i in 0..self.num_envs() {
+            self.write_obs(i, &mut obs[i * 3..i * 3 + 3]);
+            self.write_obs(i, &mut critic_obs[i * 3..i * 3 + 3]);
+        }
+    }
+
+    fn step(&mut self, actions: &[f32], out: StepOut<'_>) {
+        self.terms = [0.0; 3];
+        for i in 0..self.num_envs() {
+            let u = actions[i].clamp(-MAX_TORQUE, MAX_TORQUE);
+            let (th, thdot) = (self.th[i], self.thdot[i]);
+            let a = angle_normalize(th).powi(2);
+            let v = 0.1 * thdot * thdot;
+            let t = 0.001 * u * u;
+            let cost = a + v + t;
+            self.terms[0] -= f64::from(a);
+            self.terms[1] -= f64::from(v);
+            self.terms[2] -= f64::from(t);
+            let newthdot = (thdot + (3.0 * G / (2.0 * L) * th.sin() + 3.0 / (M * L * L) * u) * DT)
+                .clamp(-MAX_SPEED, MAX_SPEED);
+            self.th[i] = th + newthdot * DT;
+            self.thdot[i] = newthdot;
+            self.steps[i] += 1;
+            self.ret[i] -= cost;
+            out.reward[i] = -cost;
+            out.terminated[i] = 0.0;
+            self.write_obs(i, &mut out.next_critic_obs[i * 3..i * 3 + 3]);
+            if self.steps[i] >= MAX_EPISODE_STEPS {
+                out.truncated[i] = 1.0;
+                out.episode_return[i] = self.ret[i];
+                out.episode_length[i] = self.steps[i] as f32;
+                self.reset_one(i);
+            } else {
+                out.truncated[i] = 0.0;
+                out.episode_return[i] = 0.0;
+                out.episode_length[i] = 0.0;
+            }
+        }
+    }
+
+    fn reward_terms(&self) -> &[f64] {
+        &self.terms
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn step1(p: &mut Pendulum, u: f32) -> (f32, f32) {
+        let (mut r, mut te, mut tr, mut nc, mut er, mut el) = ([0.0], [0.0], [0.0], [0.0; 3], [0.0], [0.0]);
+        p.step(&[u], StepOut {
+            reward: &mut r,
+            terminated: &mut te,
+            truncated: &mut tr,
+            next_critic_obs: &mut nc,
+            episode_return: &mut er,
+            episode_length: &mut el,
+        });
+        (r[0], tr[0])
+    }
+
+    #[test]
+    fn one_step_matches_gymnasium_by_hand() {
+        let mut p = Pendulum::new(1, 0);
+        p.th[0] = 1.0;
+        p.thdot[0] = 0.5;
+        let (r, _) = step1(&mut p, 5.0); // clipped to 2
+        let expected_cost = 1.0 + 0.1 * 0.25 + 0.001 * 4.0;
+        assert!((r + expected_cost).abs() < 1e-6, "{r}");
+        let thdot = 0.5 + (15.0 * 1f32.sin() + 3.0 * 2.0) * 0.05;
+        assert!((p.thdot[0] - thdot).abs() < 1e-6);
+        assert!((p.th[0] - (1.0 + thdot * 0.05)).abs() < 1e-6);
+    }
+
+    #[test]
+    fn episodes_are_truncated_after_200_steps_and_reset() {
+        let mut p = Pendulum::new(1, 3);
+        for k in 1..=200 {
+            let (_, tr) = step1(&mut p, 0.0);
+            assert_eq!(tr == 1.0, k == 200, "step {k}");
+        }
+        assert_eq!(p.steps[0], 0);
+    }
+
+    #[test]
+    fn angles_wrap_to_minus_pi_pi() {
+        assert!((angle_normalize(3.0 * std::f32::consts::PI) + std::f32::consts::PI).abs() < 1e-5);
+        assert!((angle_normalize(0.5) - 0.5).abs() < 1e-7);
+    }
+}

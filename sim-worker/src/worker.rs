@@ -1,0 +1,191 @@
+//! The worker process: M envs stepped with batched actor inference on the newest weights, each
+//! chunk written in place into a loaned shared-memory sample and tagged with its policy version.
+//!
+//! Per chunk: `wait_for_fresh_weights → for t in 0..T { observe → act → step } → send`. A worker
+//! collects at most `ppo.max_policy_lag + 1` chunks per weights version, then waits for newer
+//! weights; the learner drops chunks older than that (and counts them).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use dribble_core::config::TrainConfig;
+use dribble_core::rollout::{disjoint_mut, Field};
+use dribble_core::{Backpressure, RolloutSpec, RunId, Transport, TransportError, WeightsSpec};
+use dribble_learner::model::{actor_variables, unflatten_from, variables_layout_hash, Actor, ModelSpec};
+use tch::{nn, Device, Kind, Tensor};
+
+use crate::env::{StepOut, VecEnv};
+use crate::pendulum::Pendulum;
+
+/// What a worker process needs to start.
+#[derive(Debug, Clone)]
+pub struct WorkerArgs {
+    /// The run's resolved config file.
+    pub config: PathBuf,
+    /// The run id (iceoryx2 domain).
+    pub run_id: String,
+    /// This worker's index, 0-based.
+    pub worker_id: u32,
+}
+
+/// Builds the configured vectorised env.
+pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
+    match cfg.env.kind.as_str() {
+        "pendulum" => Ok(Box::new(Pendulum::new(cfg.env.envs_per_worker, seed))),
+        other => bail!("env.kind = {other:?} is not allowed: \"pendulum\""),
+    }
+}
+
+/// The actor's network spec for `cfg`.
+#[must_use]
+pub fn model_spec(cfg: &TrainConfig) -> ModelSpec {
+    let l = cfg.rollout_layout();
+    ModelSpec {
+        obs_dim: l.obs_dim as i64,
+        critic_obs_dim: l.critic_obs_dim as i64,
+        act_dim: l.act_dim as i64,
+        actor_hidden: cfg.model.actor_hidden.clone(),
+        critic_hidden: cfg.model.critic_hidden.clone(),
+        init_log_std: cfg.model.init_log_std,
+    }
+}
+
+/// Timing and counters of a worker, printed on exit.
+#[derive(Debug, Default, Clone, Copy)]
+pub struct WorkerStats {
+    /// Chunks sent.
+    pub chunks: u64,
+    /// Env steps taken.
+    pub env_steps: u64,
+    /// Seconds spent stepping envs.
+    pub sim_s: f64,
+    /// Seconds spent in actor inference.
+    pub infer_s: f64,
+    /// Seconds spent waiting for weights.
+    pub wait_s: f64,
+}
+
+/// Runs the worker until SIGINT/SIGTERM or until the learner goes away.
+pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
+    let text = std::fs::read_to_string(&args.config)
+        .with_context(|| format!("cannot read config {}", args.config.display()))?;
+    let cfg = TrainConfig::from_toml(&text)?;
+    tch::set_num_threads(1);
+    let seed = cfg.run.seed.wrapping_mul(1_000_003).wrapping_add(u64::from(args.worker_id));
+    tch::manual_seed(seed as i64);
+
+    let run = RunId::new(&args.run_id)?;
+    let transport = Transport::open(&run, &format!("worker-{}", args.worker_id))?;
+    let layout = cfg.rollout_layout();
+    let mut spec = RolloutSpec::new(layout.len(), layout.hash());
+    spec.max_publishers = cfg.run.workers.max(1) + 1;
+    let mut publisher = transport.rollout_publisher(&spec, args.worker_id, Backpressure::Block)?;
+
+    let vs = nn::VarStore::new(Device::Cpu);
+    let actor = Actor::new(vs.root() / "actor", &model_spec(&cfg));
+    let vars = actor_variables(&vs, "actor.");
+    let wspec = WeightsSpec {
+        len: dribble_learner::model::flat_len(&vars),
+        layout_hash: variables_layout_hash(&vars),
+        max_subscribers: cfg.run.workers + 4,
+    };
+    let mut weights = transport.weights_subscriber(&wspec)?;
+
+    let mut env = make_env(&cfg, seed)?;
+    let (e, od, cd, ad) = (layout.n_envs, layout.obs_dim, layout.critic_obs_dim, layout.act_dim);
+    let env_begin = args.worker_id * e as u32;
+    let mut version: Option<u64> = None;
+    let mut chunks_on_version = 0u64;
+    let mut stats = WorkerStats::default();
+    println!("worker {} ready: {e} envs × {} steps per chunk", args.worker_id, layout.n_steps);
+
+    'chunks: loop {
+        // Fresh weights: take newer ones if there are any; wait if this version is used up.
+        let wait_start = Instant::now();
+        loop {
+            if transport.termination_requested() {
+                break 'chunks;
+            }
+            let must_wait = version.is_none() || chunks_on_version > cfg.ppo.max_policy_lag;
+            let got = if must_wait {
+                weights.wait_latest(Duration::from_millis(100))?
+            } else {
+                weights.latest()?
+            };
+            if let Some(w) = got {
+                let v = w.header().policy_version;
+                if version.is_none_or(|cur| v > cur) {
+                    unflatten_from(&vars, w.payload());
+                    version = Some(v);
+                    chunks_on_version = 0;
+                }
+            }
+            if version.is_some() && chunks_on_version <= cfg.ppo.max_policy_lag {
+                break;
+            }
+        }
+        stats.wait_s += wait_start.elapsed().as_secs_f64();
+        let policy_version = version.unwrap_or(0);
+
+        let mut loan = publisher.loan()?;
+        {
+            let payload = loan.payload_mut();
+            for t in 0..layout.n_steps {
+                let [obs, cobs, ncobs, act, logp, rew, term, trunc, eret, elen] = disjoint_mut(
+                    payload,
+                    Field::ALL.map(|f| layout.step_range(f, t)),
+                );
+                env.observe(obs, cobs);
+                let t0 = Instant::now();
+                tch::no_grad(|| {
+                    let o = Tensor::from_slice(obs).view([e as i64, od as i64]);
+                    let mean = actor.mean(&o);
+                    let std = actor.log_std.exp();
+                    let a = &mean + Tensor::randn_like(&mean) * &std;
+                    let lp = dribble_learner::model::gaussian_log_prob(&mean, &actor.log_std, &a);
+                    a.to_kind(Kind::Float).copy_data(act, e * ad);
+                    lp.to_kind(Kind::Float).copy_data(logp, e);
+                });
+                let t1 = Instant::now();
+                env.step(act, StepOut {
+                    reward: rew,
+                    terminated: term,
+                    truncated: trunc,
+                    next_critic_obs: ncobs,
+                    episode_return: eret,
+                    episode_length: elen,
+                });
+                stats.infer_s += (t1 - t0).as_secs_f64();
+                stats.sim_s += t1.elapsed().as_secs_f64();
+            }
+        }
+        let h = loan.header_mut();
+        h.policy_version = policy_version;
+        h.env_begin = env_begin;
+        h.env_count = e as u32;
+        h.n_steps = layout.n_steps as u32;
+        h.obs_dim = od as u32;
+        h.critic_obs_dim = cd as u32;
+        h.act_dim = ad as u32;
+        match loan.send() {
+            Ok(_) => {}
+            Err(TransportError::Terminated) => break,
+            Err(err) => return Err(err.into()),
+        }
+        chunks_on_version += 1;
+        stats.chunks += 1;
+        stats.env_steps += (e * layout.n_steps) as u64;
+    }
+    println!(
+        "worker {} stopped: chunks={} env_steps={} sim_s={:.2} infer_s={:.2} wait_s={:.2} dropped={}",
+        args.worker_id,
+        stats.chunks,
+        stats.env_steps,
+        stats.sim_s,
+        stats.infer_s,
+        stats.wait_s,
+        publisher.dropped()
+    );
+    Ok(stats)
+}
