@@ -1,14 +1,39 @@
 #!/usr/bin/env bash
-# The main job. Until the training pipeline lands this runs the transport demo: one subscriber
-# process verifying every float that two publisher processes send through shared memory.
+# The training launch script (the README's main job): sets up on first use, then starts a
+# training run through the broker and renders its learning curves when it ends.
+#
+#   scripts/launch.sh [--name NAME] [--config FILE] [--workers W] [--seed S] [--resume RUN_DIR]
+#                     [-- any other `broker train` flags, e.g. --set ppo.learning_rate=3e-4]
+#
+# Defaults: configs/pendulum.toml (the check task), its name and worker count.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
-bash scripts/setup.sh
-run="demo-$$"
-peer=target/release/transport-peer
-"$peer" --run "$run" subscribe --publishers 2 --chunks-each 1000 &
-sub=$!
-"$peer" --run "$run" publish --worker 0 --chunks 1000 &
-"$peer" --run "$run" publish --worker 1 --chunks 1000
-wait
+
+config=configs/pendulum.toml
+args=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --name) args+=(--name "$2"); shift 2 ;;
+    --config) config="$2"; shift 2 ;;
+    --workers) args+=(--workers "$2"); shift 2 ;;
+    --seed) args+=(--seed "$2"); shift 2 ;;
+    --resume) args+=(--resume "$2"); shift 2 ;;
+    --) shift; args+=("$@"); break ;;
+    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    *) echo "launch.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+
+bash scripts/setup.sh >&2
+out=$(mktemp)
+trap 'rm -f "$out"' EXIT
+set +e
+target/release/broker train --config "$config" "${args[@]}" | tee "$out"
+status=${PIPESTATUS[0]}
+set -e
+run_dir=$(sed -n 's/^event=run_dir path=\([^ ]*\).*/\1/p' "$out" | tail -1)
+if [ -n "$run_dir" ] && [ -s "$run_dir/metrics.csv" ]; then
+  target/release/broker plot "$run_dir" && echo "learning curves: $run_dir/curves.png"
+fi
+exit "$status"

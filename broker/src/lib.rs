@@ -3,6 +3,8 @@
 //! learner from its last checkpoint), and on Ctrl-C stops every child and removes the run's
 //! shared memory.
 
+pub mod plot;
+
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
@@ -128,7 +130,9 @@ struct Supervised {
 
 impl Supervised {
     fn start(&mut self) -> Result<()> {
-        self.child = Some((self.make)()?);
+        let child = (self.make)()?;
+        println!("event=spawned child={} pid={}", self.label, child.id());
+        self.child = Some(child);
         self.started = Instant::now();
         self.next_start = None;
         Ok(())
@@ -145,6 +149,21 @@ fn sibling_binary(name: &str) -> Result<PathBuf> {
     Ok(path)
 }
 
+/// Children get SIGTERM when the broker dies, however it dies (no orphaned workers).
+fn die_with_parent(cmd: &mut Command) -> &mut Command {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: the closure runs in the forked child before exec and only calls prctl(2) and
+    // getppid(2), both async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        })
+    }
+}
+
 fn log_file(dir: &Path, name: &str) -> Result<File> {
     Ok(OpenOptions::new().create(true).append(true).open(dir.join(name))?)
 }
@@ -155,21 +174,28 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     let run_dir = match &args.resume {
         Some(d) => d.clone(),
         None => {
-            let d = args.runs_dir.join(format!("{}-{}", cfg.run.name, timestamp()));
+            let stem = format!("{}-{}", cfg.run.name, timestamp());
+            let mut d = args.runs_dir.join(&stem);
+            let mut k = 1;
+            while d.exists() {
+                k += 1;
+                d = args.runs_dir.join(format!("{stem}-{k}"));
+            }
             fs::create_dir_all(d.join("logs")).with_context(|| format!("create {}", d.display()))?;
             d
         }
     };
     fs::create_dir_all(run_dir.join("logs"))?;
     fs::write(run_dir.join("config.toml"), cfg.to_toml())?;
-    let dir_name = run_dir.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let run_id = RunId::new(&dir_name.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '-' || *c == '_').take(64).collect::<String>())
-        .map_err(|e| BadInput(e.to_string()))?;
+    // The run id names the shared-memory domain of this process tree only: unique per start
+    // (two runs started in the same second, or a resume while a stale tree lingers, never meet).
+    let run_id = RunId::unique(&cfg.run.name);
     let report = dribble_core::run::cleanup_dead_nodes(&run_id)?;
     if report.alive_nodes > 0 {
         return Err(BadInput(format!("run {run_id} is already running ({} live processes)", report.alive_nodes)).into());
     }
     eprintln!("broker: run {} in {} ({} workers)", run_id, run_dir.display(), cfg.run.workers);
+    println!("event=run_dir path={} run_id={run_id}", run_dir.display());
     install_signal_handlers();
 
     let learner_bin = sibling_binary("learner")?;
@@ -183,7 +209,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         children.push(Supervised {
             label: "learner".into(),
             make: Box::new(move || {
-                let mut child = Command::new(&bin)
+                let mut child = die_with_parent(&mut Command::new(&bin))
                     .args(["--run-dir".as_ref(), dir.as_os_str(), "--run-id".as_ref(), id.as_ref()])
                     .stdout(log_file(&logs, "learner.out")?)
                     .stderr(Stdio::piped())
@@ -212,7 +238,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
             label: format!("worker-{w}"),
             make: Box::new(move || {
                 let log = log_file(&logs, &format!("worker-{w}.log"))?;
-                Ok(Command::new(&bin)
+                Ok(die_with_parent(&mut Command::new(&bin))
                     .args(["--config".as_ref(), cfgp.as_os_str(), "--run-id".as_ref(), id.as_ref(), "--worker-id".as_ref(), w.to_string().as_ref()])
                     .stdout(log.try_clone()?)
                     .stderr(log)
@@ -282,6 +308,7 @@ fn supervise(children: &mut [Supervised]) -> Result<Outcome> {
                 c.backoff = Duration::from_millis(500);
             }
             eprintln!("broker: {} exited ({}); restart in {:?}", c.label, describe(status), c.backoff);
+            println!("event=exited child={} status={}", c.label, describe(status).replace(' ', "_"));
             c.restarts += 1;
             c.next_start = Some(Instant::now() + c.backoff);
             c.backoff = (c.backoff * 2).min(Duration::from_secs(8));

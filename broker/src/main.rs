@@ -35,15 +35,27 @@ enum Cmd {
         #[arg(long, default_value = "runs")]
         runs_dir: std::path::PathBuf,
     },
+    /// Render a run's learning curves (metrics.csv) to a PNG.
+    Plot {
+        /// The run directory.
+        run_dir: std::path::PathBuf,
+        /// Output file (default <run-dir>/curves.png).
+        #[arg(long)]
+        out: Option<std::path::PathBuf>,
+    },
 }
 
 fn main() {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
-    let Cmd::Train { config, name, workers, seed, set, resume, runs_dir } = cli.command;
-    let args = TrainArgs { config, name, workers, seed, set, resume, runs_dir };
-    match dribble_broker::train(&args) {
-        Ok(dir) => println!("{}", dir.display()),
+    let result = match cli.command {
+        Cmd::Train { config, name, workers, seed, set, resume, runs_dir } => {
+            dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, runs_dir })
+        }
+        Cmd::Plot { run_dir, out } => dribble_broker::plot::plot(&run_dir, out),
+    };
+    match result {
+        Ok(dir) => println!("event=done path={}", dir.display()),
         Err(e) => {
             eprintln!("error: {e:#}");
             std::process::exit(if e.is::<BadInput>() { EXIT_BAD_INPUT } else { 1 });

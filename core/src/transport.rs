@@ -306,6 +306,15 @@ impl Transport {
                 .allocation_strategy(AllocationStrategy::Static)
                 .max_loaned_samples(1)
                 .backpressure_strategy(strategy)
+                // A blocked send gives up its chunk (counted as undelivered) once SIGINT/SIGTERM
+                // arrives, so a full, stalled learner queue cannot keep a worker from exiting.
+                .set_backpressure_handler(|_: &iceoryx2::port::BackpressureInfo| {
+                    if termination_requested() {
+                        iceoryx2::port::BackpressureAction::DiscardData
+                    } else {
+                        iceoryx2::port::BackpressureAction::Retry
+                    }
+                })
                 .create()
         };
         let publisher = match create() {
@@ -344,11 +353,15 @@ impl Transport {
     /// The learner's rollout subscriber.
     pub fn rollout_subscriber(&self, spec: &RolloutSpec) -> Result<RolloutSubscriber, TransportError> {
         let service = self.rollout_service(spec)?;
-        let subscriber = service
-            .subscriber_builder()
-            .buffer_size(spec.subscriber_buffer)
-            .create()
-            .map_err(ice("create the rollout subscriber"))?;
+        let create = || service.subscriber_builder().buffer_size(spec.subscriber_buffer).create();
+        let subscriber = match create() {
+            Ok(s) => s,
+            // A killed predecessor may still hold the one subscriber slot: reclaim it, retry.
+            Err(_) => {
+                self.node.blocking_cleanup_dead_nodes(Duration::from_secs(1));
+                create().map_err(ice("create the rollout subscriber"))?
+            }
+        };
         let listener = self
             .event_service(ROLLOUTS, spec.max_publishers, 1)?
             .listener_builder()
@@ -653,6 +666,9 @@ impl RolloutSubscriber {
 
     /// Takes the next chunk if one is queued; refuses (and counts) a mismatched one.
     pub fn try_receive(&mut self) -> Result<Option<RolloutSample>, TransportError> {
+        // Consume pending wake-ups: every chunk comes with one, and undrained ones fill the
+        // event socket until the publishers' `notify` blocks.
+        self.listener.try_wait(|_| {}).map_err(ice("drain rollout events"))?;
         let Some(sample) = self.subscriber.receive().map_err(ice("receive a rollout chunk"))? else {
             return Ok(None);
         };
@@ -818,6 +834,8 @@ impl WeightsSubscriber {
 
     /// The newest weights published since the last call, if any (older queued ones are skipped).
     pub fn latest(&mut self) -> Result<Option<WeightsSample>, TransportError> {
+        // Consume pending wake-ups (see `RolloutSubscriber::try_receive`).
+        self.listener.try_wait(|_| {}).map_err(ice("drain weight events"))?;
         let mut newest = None;
         while let Some(sample) = self.subscriber.receive().map_err(ice("receive weights"))? {
             let h = *sample.user_header();

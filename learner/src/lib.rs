@@ -5,4 +5,5 @@ pub mod checkpoint;
 pub mod metrics;
 pub mod model;
 pub mod ppo;
+pub mod tensorboard;
 pub mod train;

@@ -159,6 +159,7 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
     weights.publish(policy_version, |dst| flatten_into(&vars, dst))?;
 
     let mut metrics = MetricsWriter::open(&args.run_dir.join("metrics.csv"))?;
+    let mut events = crate::tensorboard::EventWriter::create(&args.run_dir.join("tensorboard"))?;
     let buffers = BatchBuffers::new(&layout, cfg.run.workers);
     let mut episodes: VecDeque<(f64, f64)> = VecDeque::new();
     let (mut stale, mut episodes_total) = (0u64, 0u64);
@@ -180,7 +181,12 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
             weights.update_connections()?;
             let sample = match rollouts.receive_timeout(Duration::from_millis(100)) {
                 Ok(Some(s)) => s,
-                Ok(None) => continue,
+                Ok(None) => {
+                    if t_collect.elapsed() > Duration::from_secs(10) && t_collect.elapsed().as_millis() % 10_000 < 100 {
+                        tracing::warn!(filled, stale, refused = rollouts.refused(), gaps = rollouts.gaps(), "waiting for rollouts for {:?}", t_collect.elapsed());
+                    }
+                    continue;
+                }
                 Err(e) => {
                     tracing::warn!("{e}");
                     continue;
@@ -237,12 +243,16 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
         let wall = wall0 + started.elapsed().as_secs_f64();
         let sps = cfg.batch_steps() as f64 / (collect_s + learn_s);
         let lag = lag_sum as f64 / cfg.run.workers as f64;
-        metrics.row(&[
+        let row = [
             iteration as f64, env_steps as f64, wall, sps, mean_ret, mean_len, episodes_total as f64,
             stats.learning_rate, policy_version as f64, lag, stale as f64, rollouts.refused() as f64,
             stats.policy_loss, stats.value_loss, stats.entropy, stats.approx_kl, stats.clipfrac,
             stats.explained_variance, collect_s, learn_s,
-        ])?;
+        ];
+        metrics.row(&row)?;
+        let unix = dribble_core::transport::unix_ns() as f64 / 1e9;
+        let tagged: Vec<(&str, f64)> = crate::metrics::COLUMNS.iter().copied().zip(row).skip(3).collect();
+        events.scalars(env_steps as i64, unix, &tagged)?;
         eprintln!(
             "it {iteration:>5} | steps {env_steps:>9} | sps {sps:>7.0} | return {mean_ret:>8.1} | len {mean_len:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | ent {:.2} | vloss {:.3} | lr {:.1e} | lag {lag:.2} | collect {collect_s:.2}s learn {learn_s:.2}s",
             stats.approx_kl, stats.clipfrac, stats.explained_variance, stats.entropy, stats.value_loss, stats.learning_rate

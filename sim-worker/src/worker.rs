@@ -115,7 +115,9 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
             };
             if let Some(w) = got {
                 let v = w.header().policy_version;
-                if version.is_none_or(|cur| v > cur) {
+                // Any other version is newer: a learner restarted from a checkpoint counts again
+                // from that checkpoint's version.
+                if version != Some(v) {
                     unflatten_from(&vars, w.payload());
                     version = Some(v);
                     chunks_on_version = 0;
@@ -123,6 +125,9 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
             }
             if version.is_some() && chunks_on_version <= cfg.ppo.max_policy_lag {
                 break;
+            }
+            if wait_start.elapsed() > Duration::from_secs(10) && wait_start.elapsed().as_millis() % 10_000 < 100 {
+                tracing::warn!(?version, chunks_on_version, "waiting for newer weights for {:?}", wait_start.elapsed());
             }
         }
         stats.wait_s += wait_start.elapsed().as_secs_f64();

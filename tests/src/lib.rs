@@ -16,6 +16,7 @@ pub struct Proc {
     /// Every stdout line seen so far.
     pub seen: Vec<String>,
     stderr: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+    stderr_reader: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Proc {
@@ -36,14 +37,14 @@ impl Proc {
         let stderr = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let err = child.stderr.take().expect("piped stderr");
         let sink = stderr.clone();
-        std::thread::spawn(move || {
+        let stderr_reader = std::thread::spawn(move || {
             for line in BufReader::new(err).lines().map_while(Result::ok) {
                 if let Ok(mut v) = sink.lock() {
                     v.push(line);
                 }
             }
         });
-        Self { command, child: Some(child), lines: rx, seen: Vec::new(), stderr }
+        Self { command, child: Some(child), lines: rx, seen: Vec::new(), stderr, stderr_reader: Some(stderr_reader) }
     }
 
     /// The OS process id.
@@ -94,6 +95,10 @@ impl Proc {
                 // Drain what is left of stdout.
                 while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
                     self.seen.push(line);
+                }
+                // Stderr ends when every holder of the pipe has exited (grandchildren too).
+                if let Some(h) = self.stderr_reader.take() {
+                    let _ = h.join();
                 }
                 self.child = None;
                 return status;

@@ -73,6 +73,22 @@ fn a_late_weights_subscriber_gets_the_newest_weights_at_once() {
 }
 
 #[test]
+fn a_waiting_weights_subscriber_gets_the_weights_of_a_restarted_publisher() {
+    let run = RunId::unique("restarted-weights");
+    let mut publisher = peer(&run, &["weights-publish", "--version", "5", "--hold-s", "60"]);
+    publisher.wait_line("published version=5", T);
+    let mut sub = peer(&run, &["weights-subscribe", "--timeout-s", "20", "--until-version", "9"]);
+    sub.wait_line("got version=5", T);
+    publisher.kill_and_reap();
+    // The restarted learner comes back with an older version from its checkpoint and newer ones.
+    let mut publisher = peer(&run, &["weights-publish", "--version", "9", "--hold-s", "60"]);
+    publisher.wait_line("published version=9", T);
+    let line = sub.wait_line("weights", T);
+    assert_eq!(field_u64(&line, "version"), 9, "{line}");
+    assert!(sub.wait_exit(T).success());
+}
+
+#[test]
 fn a_publisher_killed_mid_stream_is_cleaned_up_by_the_next_start() {
     let run = RunId::unique("sigkill");
     let mut sub = subscribe(&run, 1, 0, &["--idle-timeout-s", "60"]);

@@ -65,6 +65,9 @@ enum Role {
         len: usize,
         #[arg(long, default_value_t = 10)]
         timeout_s: u64,
+        /// Keep receiving until this version arrives.
+        #[arg(long, default_value_t = 0)]
+        until_version: u64,
     },
 }
 
@@ -183,13 +186,19 @@ fn main() -> Result<()> {
                 publisher.update_connections()?;
             }
         }
-        Role::WeightsSubscribe { len, timeout_s } => {
+        Role::WeightsSubscribe { len, timeout_s, until_version } => {
             let t = Transport::open(&run, "peer-weights-sub")?;
             let mut sub = t.weights_subscriber(&WeightsSpec::new(len, test_layout()))?;
             let started = Instant::now();
-            let got = sub
-                .wait_latest(Duration::from_secs(timeout_s))?
-                .context("no weights arrived before the timeout")?;
+            let got = loop {
+                let got = sub
+                    .wait_latest(Duration::from_secs(timeout_s))?
+                    .context("no weights arrived before the timeout")?;
+                println!("got version={}", got.header().policy_version);
+                if got.header().policy_version >= until_version {
+                    break got;
+                }
+            };
             let v = got.header().policy_version;
             let ok = got.payload().iter().enumerate().all(|(i, &x)| x == (v as f32) + i as f32 * 1e-3);
             println!("weights version={v} intact={ok} waited_ms={}", started.elapsed().as_millis());

@@ -1,0 +1,262 @@
+//! Multi-process tests of the training pipeline: the real broker, learner and worker binaries on
+//! a small Pendulum config, each test in its own temp dir (its own runs and run id).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use dribble_core::RunId;
+use dribble_tests::{fields, Proc};
+
+const T: Duration = Duration::from_secs(120);
+
+fn broker_bin() -> PathBuf {
+    // The broker, learner and sim-worker binaries sit side by side in the target directory.
+    let here = PathBuf::from(env!("CARGO_BIN_EXE_transport-peer"));
+    here.with_file_name("broker")
+}
+
+const SMALL: &str = r#"
+[run]
+name = "t"
+workers = 2
+max_iterations = 12
+checkpoint_every = 3
+keep_checkpoints = 2
+learner_threads = 1
+
+[env]
+envs_per_worker = 4
+horizon = 32
+
+[ppo]
+gamma = 0.9
+epochs = 2
+minibatches = 2
+
+[model]
+actor_hidden = [16, 16]
+critic_hidden = [16, 16]
+"#;
+
+struct Fixture {
+    dir: tempfile::TempDir,
+}
+
+impl Fixture {
+    fn new(config: &str) -> Self {
+        let dir = tempfile::tempdir().expect("tempdir");
+        std::fs::write(dir.path().join("config.toml"), config).expect("write config");
+        Self { dir }
+    }
+
+    fn broker(&self, extra: &[&str]) -> Proc {
+        let mut cmd = Command::new(broker_bin());
+        cmd.current_dir(self.dir.path()).arg("train").arg("--config").arg("config.toml").args(extra);
+        Proc::spawn(cmd)
+    }
+
+    fn path(&self) -> &Path {
+        self.dir.path()
+    }
+}
+
+/// The run directory and the run id the broker announced.
+fn run_of(p: &mut Proc, base: &Path) -> (PathBuf, RunId) {
+    let line = p.wait_line("event=run_dir", T);
+    let f = fields(&line);
+    (base.join(&f["path"]), RunId::new(&f["run_id"]).expect("run id"))
+}
+
+fn pid_of(p: &mut Proc, child: &str) -> i32 {
+    let line = p.wait_line(&format!("event=spawned child={child} "), T);
+    fields(&line)["pid"].parse().expect("pid")
+}
+
+fn metrics_rows(run_dir: &Path) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(run_dir.join("metrics.csv")).unwrap_or_default();
+    text.lines().skip(1).map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect()).collect()
+}
+
+fn column(run_dir: &Path, name: &str) -> Vec<f64> {
+    let text = std::fs::read_to_string(run_dir.join("metrics.csv")).expect("metrics.csv");
+    let header: Vec<&str> = text.lines().next().expect("header").split(',').collect();
+    let i = header.iter().position(|h| *h == name).unwrap_or_else(|| panic!("no column {name}"));
+    metrics_rows(run_dir).iter().map(|r| r[i]).collect()
+}
+
+/// The tails of a run's logs, for failure messages.
+fn logs_of(run_dir: &Path) -> String {
+    let mut out = String::new();
+    for name in ["learner.log", "learner.out", "worker-0.log", "worker-1.log"] {
+        let text = std::fs::read_to_string(run_dir.join("logs").join(name)).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        let tail = lines[lines.len().saturating_sub(15)..].join("\n");
+        out.push_str(&format!("--- {name}\n{tail}\n"));
+    }
+    out
+}
+
+fn wait_for(what: &str, run_dir: &Path, timeout: Duration, mut cond: impl FnMut() -> bool) {
+    let deadline = Instant::now() + timeout;
+    while !cond() {
+        assert!(Instant::now() < deadline, "timed out waiting for {what}\n{}", logs_of(run_dir));
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn kill9(pid: i32) {
+    // SAFETY: kill(2) on a pid the broker reported as its live child.
+    unsafe {
+        libc::kill(pid, libc::SIGKILL);
+    }
+}
+
+#[test]
+fn a_short_run_trains_checkpoints_and_resumes_where_it_stopped() {
+    let fx = Fixture::new(SMALL);
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    b.wait_line("event=done", T);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+
+    let versions = column(&run_dir, "charts/policy_version");
+    assert_eq!(versions.len(), 12, "one metrics row per iteration");
+    assert!(versions.windows(2).all(|w| w[1] == w[0] + 1.0), "policy version advances: {versions:?}");
+    assert_eq!(column(&run_dir, "charts/refused_chunks").last(), Some(&0.0));
+    let ckpts: Vec<String> = std::fs::read_dir(run_dir.join("checkpoints"))
+        .expect("checkpoints dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(ckpts.iter().any(|c| c == "ckpt-00000012.safetensors"), "{ckpts:?}");
+    assert!(ckpts.iter().filter(|c| c.ends_with(".msgpack") && c.starts_with("ckpt-")).count() <= 2, "keeps the last 2: {ckpts:?}");
+    assert!(std::fs::read_dir(run_dir.join("tensorboard")).expect("tb dir").count() >= 1);
+    assert!(run_id.leftover_files().is_empty());
+
+    // Resume with a higher iteration limit: the count goes on from 12.
+    let dir_arg = run_dir.to_string_lossy().into_owned();
+    let mut b = fx.broker(&["--resume", &dir_arg, "--set", "run.max_iterations=15"]);
+    b.wait_line("event=done", T);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    let iters = column(&run_dir, "iteration");
+    assert_eq!(iters[11..], [12.0, 13.0, 14.0, 15.0], "{iters:?}");
+}
+
+#[test]
+fn a_killed_worker_is_restarted_and_training_goes_on() {
+    let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 0"));
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, _run_id) = run_of(&mut b, fx.path());
+    let _learner = pid_of(&mut b, "learner");
+    let w0 = pid_of(&mut b, "worker-0");
+    wait_for("3 iterations", &run_dir, T, || metrics_rows(&run_dir).len() >= 3);
+    kill9(w0);
+    b.wait_line("event=exited child=worker-0", T);
+    b.wait_line("event=spawned child=worker-0", T);
+    let before = metrics_rows(&run_dir).len();
+    wait_for("more iterations after the restart", &run_dir, T, || metrics_rows(&run_dir).len() >= before + 5);
+    b.signal(libc::SIGINT);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    assert_eq!(column(&run_dir, "charts/refused_chunks").last(), Some(&0.0), "no corrupted chunk reached the learner");
+    let iters = column(&run_dir, "iteration");
+    assert!(iters.windows(2).all(|w| w[1] == w[0] + 1.0), "{iters:?}");
+}
+
+#[test]
+fn a_killed_learner_resumes_from_its_checkpoint() {
+    let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 0"));
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, _run_id) = run_of(&mut b, fx.path());
+    let learner = pid_of(&mut b, "learner");
+    let has_checkpoint = || {
+        std::fs::read_dir(run_dir.join("checkpoints")).is_ok_and(|d| {
+            d.flatten().any(|e| e.file_name().to_string_lossy().ends_with(".msgpack"))
+        })
+    };
+    wait_for("a checkpoint", &run_dir, T, has_checkpoint);
+    kill9(learner);
+    b.wait_line("event=exited child=learner", T);
+    b.wait_line("event=spawned child=learner", T);
+    wait_for("the resumed learner's report", &run_dir, T, || {
+        std::fs::read_to_string(run_dir.join("logs/learner.out")).is_ok_and(|s| s.contains("resumed iteration="))
+    });
+    let rows_at_resume = metrics_rows(&run_dir).len();
+    wait_for("iterations after the resume", &run_dir, T, || metrics_rows(&run_dir).len() >= rows_at_resume + 3);
+    b.signal(libc::SIGINT);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    let out = std::fs::read_to_string(run_dir.join("logs/learner.out")).expect("learner.out");
+    let resumed: u64 = out
+        .lines()
+        .find_map(|l| l.strip_prefix("resumed iteration=").and_then(|r| r.split_whitespace().next()).and_then(|n| n.parse().ok()))
+        .expect("resume line");
+    assert!(resumed >= 3, "resumed from iteration {resumed}");
+}
+
+#[test]
+fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
+    let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 0"));
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    let pids: Vec<i32> = ["learner", "worker-0", "worker-1"].iter().map(|c| pid_of(&mut b, c)).collect();
+    wait_for("2 iterations", &run_dir, T, || metrics_rows(&run_dir).len() >= 2);
+    b.signal(libc::SIGINT);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    for pid in pids {
+        // SAFETY: signal 0 only checks whether the process exists.
+        let alive = unsafe { libc::kill(pid, 0) } == 0;
+        assert!(!alive, "child {pid} still running after the broker exited");
+    }
+    let left = run_id.leftover_files();
+    assert!(left.is_empty(), "shared memory of the run remains: {left:?}");
+}
+
+fn refused(config: &str, extra: &[&str], expect: &[&str]) {
+    let fx = Fixture::new(config);
+    let mut args = vec!["--runs-dir", "runs"];
+    args.extend_from_slice(extra);
+    let mut b = fx.broker(&args);
+    let status = b.wait_exit(T);
+    assert_eq!(status.code(), Some(2), "{}", b.report());
+    let err = b.stderr_text();
+    for e in expect {
+        assert!(err.contains(e), "expected {e:?} in:\n{err}");
+    }
+}
+
+#[test]
+fn an_unknown_config_key_is_refused_with_its_name() {
+    refused(&format!("{SMALL}\n[extra]\nfoo = 1\n"), &[], &["extra"]);
+    refused(&SMALL.replace("gamma = 0.9", "gamma = 0.9\ngama = 0.9"), &[], &["gama"]);
+}
+
+#[test]
+fn out_of_range_values_are_refused_with_field_value_and_range() {
+    refused(SMALL, &["--workers", "0"], &["run.workers = 0", "1 to 64"]);
+    refused(SMALL, &["--set", "ppo.learning_rate=-0.001"], &["ppo.learning_rate = -0.001", "greater than 0"]);
+}
+
+#[test]
+fn a_missing_config_file_is_refused() {
+    let fx = Fixture::new(SMALL);
+    let mut cmd = Command::new(broker_bin());
+    cmd.current_dir(fx.path()).args(["train", "--config", "nope.toml"]);
+    let mut b = Proc::spawn(cmd);
+    assert_eq!(b.wait_exit(T).code(), Some(2), "{}", b.report());
+    assert!(b.stderr_text().contains("nope.toml"), "{}", b.stderr_text());
+}
+
+#[test]
+fn resuming_with_other_network_sizes_is_refused_and_nothing_keeps_running() {
+    let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 3"));
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    b.wait_line("event=done", T);
+    b.wait_exit(T);
+    let dir_arg = run_dir.to_string_lossy().into_owned();
+    let mut b = fx.broker(&["--resume", &dir_arg, "--set", "model.actor_hidden=[32, 16]", "--set", "run.max_iterations=6"]);
+    let status = b.wait_exit(T);
+    assert_eq!(status.code(), Some(2), "{}", b.report());
+    let log = std::fs::read_to_string(run_dir.join("logs/learner.log")).expect("learner.log");
+    assert!(log.contains("checkpoint") && log.contains("actor_hidden"), "{log}");
+    assert!(run_id.leftover_files().is_empty());
+}
