@@ -58,12 +58,14 @@ fn field_view(chunk: &Tensor, l: &RolloutLayout, f: Field) -> Tensor {
 }
 
 /// The batch tensors, `[T, W·E, width]` per field, reused every iteration.
-struct BatchBuffers {
+pub struct BatchBuffers {
     fields: Vec<(Field, Tensor)>,
 }
 
 impl BatchBuffers {
-    fn new(l: &RolloutLayout, workers: usize) -> Self {
+    /// Zeroed buffers for `workers` chunks of layout `l`.
+    #[must_use]
+    pub fn new(l: &RolloutLayout, workers: usize) -> Self {
         let fields = Field::ALL
             .iter()
             .map(|&f| {
@@ -73,12 +75,14 @@ impl BatchBuffers {
         Self { fields }
     }
 
-    fn get(&self, f: Field) -> &Tensor {
+    /// The buffer of field `f`.
+    #[must_use]
+    pub fn get(&self, f: Field) -> &Tensor {
         &self.fields.iter().find(|(g, _)| *g == f).map(|(_, t)| t).expect("every field has a buffer")
     }
 
     /// Copies every field of `payload` into slot `slot` (one copy, straight from shared memory).
-    fn fill_slot(&self, l: &RolloutLayout, slot: usize, payload: &[f32]) {
+    pub fn fill_slot(&self, l: &RolloutLayout, slot: usize, payload: &[f32]) {
         // SAFETY: `payload` outlives `chunk`, which is only read here and dropped at the end of
         // this function; the length matches the layout (checked by the transport).
         let chunk = unsafe {

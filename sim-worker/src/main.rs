@@ -6,17 +6,28 @@ struct Cli {
     /// The run's resolved config (TOML).
     #[arg(long)]
     config: std::path::PathBuf,
-    /// Run id: the iceoryx2 isolation domain.
-    #[arg(long)]
+    /// Run id: the iceoryx2 isolation domain (not needed with --standalone-s).
+    #[arg(long, default_value = "")]
     run_id: String,
     /// This worker's index, 0-based.
-    #[arg(long)]
+    #[arg(long, default_value_t = 0)]
     worker_id: u32,
+    /// Benchmark mode: step and infer for this many seconds without transport or learner, then
+    /// print `standalone_sps=<env steps per second>`.
+    #[arg(long)]
+    standalone_s: Option<f64>,
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
+    if let Some(seconds) = cli.standalone_s {
+        let text = std::fs::read_to_string(&cli.config)?;
+        let cfg = dribble_core::config::TrainConfig::from_toml(&text)?;
+        let sps = dribble_sim_worker::worker::run_standalone(&cfg, cli.worker_id, seconds)?;
+        println!("standalone_sps={sps:.1}");
+        return Ok(());
+    }
     let args = dribble_sim_worker::worker::WorkerArgs { config: cli.config, run_id: cli.run_id, worker_id: cli.worker_id };
     dribble_sim_worker::worker::run(&args).map(|_| ())
 }

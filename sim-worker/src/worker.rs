@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use dribble_core::config::TrainConfig;
-use dribble_core::rollout::{disjoint_mut, Field};
+use dribble_core::rollout::{disjoint_mut, Field, RolloutLayout};
 use dribble_core::{Backpressure, RolloutSpec, RunId, Transport, TransportError, WeightsSpec};
 use dribble_learner::model::{actor_variables, unflatten_from, variables_layout_hash, Actor, ModelSpec};
 use tch::{nn, Device, Kind, Tensor};
@@ -64,6 +64,64 @@ pub struct WorkerStats {
     pub infer_s: f64,
     /// Seconds spent waiting for weights.
     pub wait_s: f64,
+}
+
+/// Fills one chunk in place: `for t in 0..T { observe → act → step }`, writing every field of
+/// step `t` straight into `payload` (a loaned shared-memory sample or any buffer).
+pub fn collect_chunk(
+    env: &mut dyn VecEnv,
+    actor: &Actor,
+    layout: &RolloutLayout,
+    payload: &mut [f32],
+    stats: &mut WorkerStats,
+) {
+    let (e, od, ad) = (layout.n_envs, layout.obs_dim, layout.act_dim);
+    for t in 0..layout.n_steps {
+        let [obs, cobs, ncobs, act, logp, rew, term, trunc, eret, elen] =
+            disjoint_mut(payload, Field::ALL.map(|f| layout.step_range(f, t)));
+        env.observe(obs, cobs);
+        let t0 = Instant::now();
+        tch::no_grad(|| {
+            let o = Tensor::from_slice(obs).view([e as i64, od as i64]);
+            let mean = actor.mean(&o);
+            let std = actor.log_std.exp();
+            let a = &mean + Tensor::randn_like(&mean) * &std;
+            let lp = dribble_learner::model::gaussian_log_prob(&mean, &actor.log_std, &a);
+            a.to_kind(Kind::Float).copy_data(act, e * ad);
+            lp.to_kind(Kind::Float).copy_data(logp, e);
+        });
+        let t1 = Instant::now();
+        env.step(act, StepOut {
+            reward: rew,
+            terminated: term,
+            truncated: trunc,
+            next_critic_obs: ncobs,
+            episode_return: eret,
+            episode_length: elen,
+        });
+        stats.infer_s += (t1 - t0).as_secs_f64();
+        stats.sim_s += t1.elapsed().as_secs_f64();
+    }
+    stats.chunks += 1;
+    stats.env_steps += (e * layout.n_steps) as u64;
+}
+
+/// The same stepping and inference as a worker, without transport or learner: the baseline of
+/// the pipeline-efficiency benchmark. Returns env steps per second over `seconds`.
+pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result<f64> {
+    tch::set_num_threads(1);
+    tch::manual_seed(i64::from(worker_id));
+    let layout = cfg.rollout_layout();
+    let vs = nn::VarStore::new(Device::Cpu);
+    let actor = Actor::new(vs.root() / "actor", &model_spec(cfg));
+    let mut env = make_env(cfg, u64::from(worker_id))?;
+    let mut payload = vec![0f32; layout.len()];
+    let mut stats = WorkerStats::default();
+    let start = Instant::now();
+    while start.elapsed().as_secs_f64() < seconds {
+        collect_chunk(env.as_mut(), &actor, &layout, &mut payload, &mut stats);
+    }
+    Ok(stats.env_steps as f64 / start.elapsed().as_secs_f64())
 }
 
 /// Runs the worker until SIGINT/SIGTERM or until the learner goes away.
@@ -134,37 +192,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
         let policy_version = version.unwrap_or(0);
 
         let mut loan = publisher.loan()?;
-        {
-            let payload = loan.payload_mut();
-            for t in 0..layout.n_steps {
-                let [obs, cobs, ncobs, act, logp, rew, term, trunc, eret, elen] = disjoint_mut(
-                    payload,
-                    Field::ALL.map(|f| layout.step_range(f, t)),
-                );
-                env.observe(obs, cobs);
-                let t0 = Instant::now();
-                tch::no_grad(|| {
-                    let o = Tensor::from_slice(obs).view([e as i64, od as i64]);
-                    let mean = actor.mean(&o);
-                    let std = actor.log_std.exp();
-                    let a = &mean + Tensor::randn_like(&mean) * &std;
-                    let lp = dribble_learner::model::gaussian_log_prob(&mean, &actor.log_std, &a);
-                    a.to_kind(Kind::Float).copy_data(act, e * ad);
-                    lp.to_kind(Kind::Float).copy_data(logp, e);
-                });
-                let t1 = Instant::now();
-                env.step(act, StepOut {
-                    reward: rew,
-                    terminated: term,
-                    truncated: trunc,
-                    next_critic_obs: ncobs,
-                    episode_return: eret,
-                    episode_length: elen,
-                });
-                stats.infer_s += (t1 - t0).as_secs_f64();
-                stats.sim_s += t1.elapsed().as_secs_f64();
-            }
-        }
+        collect_chunk(env.as_mut(), &actor, &layout, loan.payload_mut(), &mut stats);
         let h = loan.header_mut();
         h.policy_version = policy_version;
         h.env_begin = env_begin;
@@ -179,8 +207,6 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
             Err(err) => return Err(err.into()),
         }
         chunks_on_version += 1;
-        stats.chunks += 1;
-        stats.env_steps += (e * layout.n_steps) as u64;
     }
     println!(
         "worker {} stopped: chunks={} env_steps={} sim_s={:.2} infer_s={:.2} wait_s={:.2} dropped={}",

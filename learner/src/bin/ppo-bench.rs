@@ -1,0 +1,114 @@
+//! PPO update throughput of the learner (samples × epochs per second) on a synthetic batch, for
+//! comparison with `scripts/ppo_bench_torch.py`, which runs the same update in PyTorch.
+
+use clap::Parser;
+use dribble_core::config::PpoConfig;
+use dribble_learner::model::ModelSpec;
+use dribble_learner::ppo::{Batch, Ppo};
+use tch::{Device, Kind, Tensor};
+
+/// Times `Ppo::update` on random data with the paper's networks.
+#[derive(Parser, Debug)]
+struct Args {
+    #[arg(long, default_value_t = 87)]
+    obs: i64,
+    #[arg(long, default_value_t = 121)]
+    critic_obs: i64,
+    #[arg(long, default_value_t = 14)]
+    act: i64,
+    /// Envs (N) in the batch.
+    #[arg(long, default_value_t = 4096)]
+    envs: i64,
+    /// Steps (T) per env.
+    #[arg(long, default_value_t = 24)]
+    steps: i64,
+    #[arg(long, default_value_t = 1)]
+    epochs: usize,
+    #[arg(long, default_value_t = 4)]
+    minibatches: usize,
+    /// Timed updates (after one warm-up update).
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    #[arg(long, default_value_t = 2)]
+    threads: i32,
+    /// Instead of the update, time building the batch from one chunk of `envs` × `steps`:
+    /// one copy from the sample (as the learner does) against to_vec + from_slice + copy.
+    #[arg(long)]
+    batch_copy: bool,
+}
+
+fn batch_copy(a: &Args) {
+    use dribble_core::rollout::{Field, RolloutLayout};
+    use dribble_learner::train::BatchBuffers;
+    let l = RolloutLayout {
+        n_steps: a.steps as usize,
+        n_envs: a.envs as usize,
+        obs_dim: a.obs as usize,
+        critic_obs_dim: a.critic_obs as usize,
+        act_dim: a.act as usize,
+    };
+    let payload: Vec<f32> = (0..l.len()).map(|i| (i % 997) as f32).collect();
+    let buffers = BatchBuffers::new(&l, 1);
+    let time = |f: &dyn Fn()| {
+        f();
+        let mut ts: Vec<f64> = (0..7).map(|_| { let s = std::time::Instant::now(); f(); s.elapsed().as_secs_f64() }).collect();
+        ts.sort_by(f64::total_cmp);
+        ts[3]
+    };
+    let direct = time(&|| buffers.fill_slot(&l, 0, &payload));
+    let naive = time(&|| {
+        let owned = payload.to_vec();
+        let t = Tensor::from_slice(&owned);
+        for f in Field::ALL {
+            let n = (l.n_steps * l.n_envs * l.width(f)) as i64;
+            let src = t.narrow(0, l.offset(f) as i64, n).view([l.n_steps as i64, l.n_envs as i64, l.width(f) as i64]);
+            buffers.get(f).narrow(1, 0, l.n_envs as i64).copy_(&src);
+        }
+    });
+    let mb = l.len() as f64 * 4.0 / 1e6;
+    println!("batch from one {mb:.1} MB chunk: direct (from_blob, 1 copy) {:.2} ms, naive (to_vec + from_slice + copy) {:.2} ms, saved {:.2} ms ({:.1}x)", direct * 1e3, naive * 1e3, (naive - direct) * 1e3, naive / direct);
+}
+
+fn main() -> anyhow::Result<()> {
+    let a = Args::parse();
+    tch::set_num_threads(a.threads);
+    tch::manual_seed(0);
+    if a.batch_copy {
+        batch_copy(&a);
+        return Ok(());
+    }
+    let spec = ModelSpec {
+        obs_dim: a.obs,
+        critic_obs_dim: a.critic_obs,
+        act_dim: a.act,
+        actor_hidden: vec![512, 256, 128],
+        critic_hidden: vec![768, 256, 128],
+        init_log_std: 0.0,
+    };
+    let cfg = PpoConfig { epochs: a.epochs, minibatches: a.minibatches, schedule: "fixed".into(), ..PpoConfig::default() };
+    let mut ppo = Ppo::new(&spec, &cfg)?;
+    let opts = (Kind::Float, Device::Cpu);
+    let (t, n) = (a.steps, a.envs);
+    let batch = Batch {
+        obs: Tensor::randn([t, n, a.obs], opts),
+        critic_obs: Tensor::randn([t, n, a.critic_obs], opts),
+        next_critic_obs: Tensor::randn([t, n, a.critic_obs], opts),
+        actions: Tensor::randn([t, n, a.act], opts),
+        log_probs: Tensor::randn([t, n], opts) - 20.0,
+        rewards: Tensor::randn([t, n], opts),
+        terminated: Tensor::zeros([t, n], opts),
+        truncated: Tensor::zeros([t, n], opts),
+    };
+    ppo.update(&batch);
+    let mut times = Vec::new();
+    for _ in 0..a.repeats {
+        let start = std::time::Instant::now();
+        ppo.update(&batch);
+        times.push(start.elapsed().as_secs_f64());
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    let samples = (t * n) as f64 * a.epochs as f64;
+    println!("tch update: {} samples x {} epochs, {} minibatches, median {median:.3} s -> {:.0} samples*epochs/s", t * n, a.epochs, a.minibatches, samples / median);
+    Ok(())
+}
