@@ -426,7 +426,8 @@ impl Transport {
             .notifier_builder()
             .create()
             .map_err(ice("create the weights notifier"))?;
-        Ok(WeightsPublisher { publisher, notifier, spec: spec.clone() })
+        let epoch = (unix_ns() as u32) ^ std::process::id().rotate_left(16) | 1;
+        Ok(WeightsPublisher { publisher, notifier, spec: spec.clone(), epoch })
     }
 
     /// A weights subscriber; it receives the newest weights at once if any were published.
@@ -745,6 +746,7 @@ pub struct WeightsPublisher {
     publisher: Publisher<ipc::Service, [f32], WeightsHeader>,
     notifier: Notifier<ipc::Service>,
     spec: WeightsSpec,
+    epoch: u32,
 }
 
 impl WeightsPublisher {
@@ -771,7 +773,7 @@ impl WeightsPublisher {
         fill(sample.payload_mut());
         *sample.user_header_mut() = WeightsHeader {
             wire_version: WIRE_VERSION,
-            reserved: 0,
+            publisher_epoch: self.epoch,
             layout_hash: self.spec.layout_hash,
             policy_version,
             payload_len: self.spec.len as u64,

@@ -57,8 +57,9 @@ pub const ROLLOUT_FLAG_ACK_REQUEST: u32 = 1;
 pub struct WeightsHeader {
     /// [`WIRE_VERSION`] of the writer.
     pub wire_version: u32,
-    /// Reserved, 0.
-    pub reserved: u32,
+    /// Differs between two starts of the publisher: a learner resumed from a checkpoint counts
+    /// versions again from there, so `(publisher_epoch, policy_version)` identifies the weights.
+    pub publisher_epoch: u32,
     /// Hash of the parameter layout (names and shapes in order); see [`layout_hash`].
     pub layout_hash: u64,
     /// Policy version, increasing by one per learner update.

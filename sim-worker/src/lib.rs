@@ -3,4 +3,5 @@
 
 pub mod env;
 pub mod pendulum;
+pub mod robot;
 pub mod worker;

@@ -153,7 +153,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let mut env = make_env(&cfg, seed)?;
     let (e, od, cd, ad) = (layout.n_envs, layout.obs_dim, layout.critic_obs_dim, layout.act_dim);
     let env_begin = args.worker_id * e as u32;
-    let mut version: Option<u64> = None;
+    let mut version: Option<(u32, u64)> = None;
     let mut chunks_on_version = 0u64;
     let mut stats = WorkerStats::default();
     println!("worker {} ready: {e} envs × {} steps per chunk", args.worker_id, layout.n_steps);
@@ -172,12 +172,12 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
                 weights.latest()?
             };
             if let Some(w) = got {
-                let v = w.header().policy_version;
-                // Any other version is newer: a learner restarted from a checkpoint counts again
-                // from that checkpoint's version.
-                if version != Some(v) {
+                let id = (w.header().publisher_epoch, w.header().policy_version);
+                // Any other weights are newer: a learner restarted from a checkpoint counts again
+                // from that checkpoint's version, under a new epoch.
+                if version != Some(id) {
                     unflatten_from(&vars, w.payload());
-                    version = Some(v);
+                    version = Some(id);
                     chunks_on_version = 0;
                 }
             }
@@ -189,7 +189,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
             }
         }
         stats.wait_s += wait_start.elapsed().as_secs_f64();
-        let policy_version = version.unwrap_or(0);
+        let policy_version = version.map_or(0, |(_, v)| v);
 
         let mut loan = publisher.loan()?;
         collect_chunk(env.as_mut(), &actor, &layout, loan.payload_mut(), &mut stats);

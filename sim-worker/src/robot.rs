@@ -1,0 +1,253 @@
+//! A legged robot in rapier: the MJCF model (e.g. `assets/t1/t1.xml`) loaded as a multibody
+//! with a floating base, its actuated joints PD-driven at physics rate, on flat ground.
+//!
+//! What the MJCF does not say (joint order of the policy, default pose, gains, torque limits)
+//! comes from the robot's config file next to it (`assets/t1/robot.toml`), so another robot is
+//! another pair of files, not code.
+//!
+//! Actuation: each joint's rapier motor is a `ForceBased` position motor with stiffness `kp`,
+//! damping `kd` and `max_force` = the torque limit: the PD law τ = kp·(q* − q) − kd·q̇, clipped,
+//! solved implicitly at every substep (see the step-response test).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use rapier3d::prelude::*;
+use rapier3d_mjcf::{MjcfLoaderOptions, MjcfMultibodyOptions, MjcfRobot};
+use serde::Deserialize;
+
+/// The robot's config file (TOML).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RobotConfig {
+    /// MJCF file, relative to the config file.
+    pub model: String,
+    /// Actuated joints in the policy's order.
+    pub joints: Vec<String>,
+    /// Joint targets for action 0, rad.
+    pub default_pose: Vec<f32>,
+    /// PD stiffness per joint, N·m/rad.
+    pub kp: Vec<f32>,
+    /// PD damping per joint, N·m·s/rad.
+    pub kd: Vec<f32>,
+    /// Torque limit per joint, N·m.
+    pub torque_limit: Vec<f32>,
+    /// Height of the base at episode start, m.
+    pub init_height: f32,
+}
+
+impl RobotConfig {
+    /// Reads and checks a robot config.
+    pub fn load(path: &Path) -> Result<(Self, PathBuf)> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("read {}", path.display()))?;
+        let cfg: Self = toml::from_str(&text).with_context(|| format!("parse {}", path.display()))?;
+        let n = cfg.joints.len();
+        for (field, len) in [
+            ("default_pose", cfg.default_pose.len()),
+            ("kp", cfg.kp.len()),
+            ("kd", cfg.kd.len()),
+            ("torque_limit", cfg.torque_limit.len()),
+        ] {
+            if len != n {
+                bail!("{}: {field} has {len} entries; allowed: one per joint ({n})", path.display());
+            }
+        }
+        let model = path.parent().unwrap_or(Path::new(".")).join(&cfg.model);
+        Ok((cfg, model))
+    }
+}
+
+/// Physics fidelity knobs (the benchmark sweeps them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fidelity {
+    /// Physics step, s.
+    pub dt: f32,
+    /// rapier solver iterations (substeps).
+    pub solver_iterations: usize,
+}
+
+impl Default for Fidelity {
+    fn default() -> Self {
+        Self { dt: 0.002, solver_iterations: 4 }
+    }
+}
+
+/// Where one actuated joint lives in the multibody.
+#[derive(Debug, Clone, Copy)]
+struct JointSlot {
+    link_id: usize,
+}
+
+/// One robot on flat ground.
+pub struct RobotScene {
+    /// The rapier world.
+    pub world: PhysicsWorld,
+    multibody: MultibodyJointHandle,
+    root_body: RigidBodyHandle,
+    slots: Vec<JointSlot>,
+    /// The robot's config.
+    pub cfg: RobotConfig,
+    targets: Vec<f32>,
+}
+
+impl std::fmt::Debug for RobotScene {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RobotScene").field("joints", &self.cfg.joints.len()).finish_non_exhaustive()
+    }
+}
+
+impl RobotScene {
+    /// Loads the robot of `config_path` onto a ground plane, joints at the default pose.
+    pub fn new(config_path: &Path, fidelity: Fidelity) -> Result<Self> {
+        let (cfg, model_path) = RobotConfig::load(config_path)?;
+        let opts = MjcfLoaderOptions { skip_plane_geoms: true, ..MjcfLoaderOptions::default() };
+        let (robot, _model) = MjcfRobot::from_file(&model_path, opts)
+            .map_err(|e| anyhow::anyhow!("load {}: {e:?}", model_path.display()))?;
+        let joint_names: Vec<Option<String>> = robot.joints.iter().map(|j| j.name.clone()).collect();
+
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::new(0.0, 0.0, -9.81);
+        world.integration_parameters.dt = fidelity.dt;
+        world.integration_parameters.num_solver_iterations = fidelity.solver_iterations;
+        let handles = robot.insert_using_multibody_joints(
+            &mut world.bodies,
+            &mut world.colliders,
+            &mut world.multibody_joints,
+            &mut world.impulse_joints,
+            MjcfMultibodyOptions::DISABLE_SELF_CONTACTS | MjcfMultibodyOptions::SKIP_JOINT_MOTORS,
+        );
+        world.insert_collider(ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)).friction(1.0), None);
+
+        let mut slots = Vec::with_capacity(cfg.joints.len());
+        let mut multibody = None;
+        for name in &cfg.joints {
+            let i = joint_names
+                .iter()
+                .position(|n| n.as_deref() == Some(name.as_str()))
+                .with_context(|| format!("joint {name:?} of {} is not in {}", config_path.display(), model_path.display()))?;
+            let h = handles.joints[i].joint.with_context(|| format!("joint {name:?} was not inserted as a multibody joint"))?;
+            let (_, link_id) = world.multibody_joints.get(h).context("multibody joint handle")?;
+            multibody.get_or_insert(h);
+            slots.push(JointSlot { link_id });
+        }
+        let multibody = multibody.context("no actuated joints")?;
+        let root_body = {
+            let (mb, _) = world.multibody_joints.get(multibody).context("multibody")?;
+            mb.root().rigid_body_handle()
+        };
+        let colliders = &world.colliders;
+        for (_, b) in world.bodies.iter_mut() {
+            b.set_linear_damping(0.0);
+            b.set_angular_damping(0.0);
+            b.recompute_mass_properties_from_colliders(colliders);
+        }
+        let targets = cfg.default_pose.clone();
+        let mut scene = Self { world, multibody, root_body, slots, cfg, targets };
+        scene.configure_multibody();
+        scene.reset_joints();
+        Ok(scene)
+    }
+
+    fn configure_multibody(&mut self) {
+        let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) else { return };
+        // rapier puts 0.1 damping on every free angular DoF, the floating base's included.
+        mb.damping_mut().fill(0.0);
+        for (k, slot) in self.slots.iter().enumerate() {
+            if let Some(link) = mb.link_mut(slot.link_id) {
+                let j = &mut link.joint.data;
+                j.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
+                j.set_motor_max_force(JointAxis::AngX, self.cfg.torque_limit[k]);
+                j.set_motor_position(JointAxis::AngX, self.cfg.default_pose[k], self.cfg.kp[k], self.cfg.kd[k]);
+            }
+        }
+    }
+
+    /// Puts the joints at the default pose, the base at `init_height` (x, y and orientation
+    /// as they are: a full single-env reset is not written yet), all velocities at zero.
+    pub fn reset_joints(&mut self) {
+        let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) else { return };
+        let mut disp = vec![0.0 as Real; mb.ndofs()];
+        for (k, slot) in self.slots.iter().enumerate() {
+            if let Some(link) = mb.link(slot.link_id) {
+                disp[link.assembly_id()] = self.cfg.default_pose[k] - link.joint().coords()[3];
+            }
+        }
+        mb.apply_displacements(&disp);
+        mb.generalized_velocity_mut().fill(0.0);
+        // The floating base: lift the root body to the start height and let the forward
+        // kinematics read the root pose from it.
+        if let Some(root) = self.world.bodies.get_mut(self.root_body) {
+            let mut pose = *root.position();
+            pose.translation.z = self.cfg.init_height;
+            root.set_position(pose, true);
+        }
+        mb.forward_kinematics(&self.world.bodies, true);
+        mb.update_rigid_bodies(&mut self.world.bodies, false);
+        self.targets.clone_from(&self.cfg.default_pose);
+        self.apply_targets();
+    }
+
+    /// Sets the joint position targets (policy order), rad.
+    pub fn set_targets(&mut self, q: &[f32]) {
+        self.targets.copy_from_slice(q);
+        self.apply_targets();
+    }
+
+    fn apply_targets(&mut self) {
+        let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) else { return };
+        for (k, slot) in self.slots.iter().enumerate() {
+            if let Some(link) = mb.link_mut(slot.link_id) {
+                link.joint.data.set_motor_position(JointAxis::AngX, self.targets[k], self.cfg.kp[k], self.cfg.kd[k]);
+            }
+        }
+    }
+
+    /// Advances one physics step.
+    pub fn step(&mut self) {
+        self.world.step();
+    }
+
+    /// Joint positions (policy order), rad.
+    #[must_use]
+    pub fn joint_positions(&self) -> Vec<f32> {
+        let Some((mb, _)) = self.world.multibody_joints.get(self.multibody) else { return Vec::new() };
+        self.slots.iter().map(|s| mb.link(s.link_id).map_or(f32::NAN, |l| l.joint().coords()[3])).collect()
+    }
+
+    /// Joint velocities (policy order), rad/s.
+    #[must_use]
+    pub fn joint_velocities(&self) -> Vec<f32> {
+        let Some((mb, _)) = self.world.multibody_joints.get(self.multibody) else { return Vec::new() };
+        self.slots.iter().map(|s| mb.link(s.link_id).map_or(f32::NAN, |l| mb.joint_velocity(l)[0])).collect()
+    }
+
+    /// Base (trunk) position, m.
+    #[must_use]
+    pub fn base_position(&self) -> Vector {
+        self.world.bodies.get(self.root_body).map_or(Vector::splat(f32::NAN), |b| b.translation())
+    }
+
+    /// Whole-robot centre of mass in the world, m.
+    #[must_use]
+    pub fn center_of_mass(&self) -> Vector {
+        let mut m = 0.0;
+        let mut c = Vector::ZERO;
+        for (_, b) in self.world.bodies.iter().filter(|(_, b)| b.is_dynamic()) {
+            m += b.mass();
+            c += b.center_of_mass() * b.mass();
+        }
+        c / m
+    }
+
+    /// World position of the origin of the `index`-th rigid body (insertion order), if any.
+    #[must_use]
+    pub fn body_position(&self, index: usize) -> Option<Vector> {
+        self.world.bodies.iter().nth(index).map(|(_, b)| b.translation())
+    }
+
+    /// Sum of the masses of every dynamic body, kg.
+    #[must_use]
+    pub fn total_mass(&self) -> f32 {
+        self.world.bodies.iter().filter(|(_, b)| b.is_dynamic()).map(|(_, b)| b.mass()).sum()
+    }
+}

@@ -1,0 +1,69 @@
+//! The T1 model in rapier: mass, default pose, standing under PD.
+
+use std::path::PathBuf;
+
+use dribble_sim_worker::robot::{Fidelity, RobotScene};
+
+fn t1() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml")
+}
+
+#[test]
+fn the_t1_model_loads_with_the_mass_of_the_facts() {
+    let scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    // robot-facts §1.1: 31.614 kg summed over the URDF links (BG).
+    let m = scene.total_mass();
+    assert!((m - 31.614).abs() < 0.05, "total mass {m}");
+    assert_eq!(scene.cfg.joints.len(), 14);
+}
+
+#[test]
+fn joints_start_at_the_default_pose() {
+    let scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    let q = scene.joint_positions();
+    for (k, (a, b)) in q.iter().zip(&scene.cfg.default_pose).enumerate() {
+        assert!((a - b).abs() < 1e-4, "joint {} at {a}, default {b}", scene.cfg.joints[k]);
+    }
+}
+
+#[test]
+#[ignore = "fails today: the T1 lands at 0.66 m, holds about 1 s, then tips forward (ankle pitch runs to about -0.7 rad) and falls; see the note on issue 4"]
+fn with_zero_action_the_t1_stands_for_10_seconds() {
+    let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    let steps = (10.0 / 0.002) as usize;
+    // It is dropped from 0.72 m; take the height after settling (0.5 s) as the start.
+    for _ in 0..250 {
+        scene.step();
+    }
+    let start = scene.base_position().z;
+    let mut lowest = start;
+    for _ in 250..steps {
+        scene.step();
+        lowest = lowest.min(scene.base_position().z);
+    }
+    let end = scene.base_position().z;
+    assert!(start > 0.6, "trunk settled at {start}");
+    assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "trunk from {start} to {end}, lowest {lowest}");
+}
+
+#[test]
+#[ignore = "debugging aid: prints the trunk height and joint angles while standing"]
+fn print_standing_trace() {
+    let iters = std::env::var("ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(4);
+    let dt = std::env::var("DT").ok().and_then(|v| v.parse().ok()).unwrap_or(0.002);
+    let mut scene = RobotScene::new(&t1(), Fidelity { dt, solver_iterations: iters }).expect("load T1");
+    let com = scene.center_of_mass();
+    println!("com {com:?} base {:?}", scene.base_position());
+    for k in 0..16 {
+        if let Some(p) = scene.body_position(k) {
+            println!("body {k} at {p:?}");
+        }
+    }
+    for i in 0..2000 {
+        if i % 100 == 0 {
+            let q: Vec<String> = scene.joint_positions().iter().map(|x| format!("{x:.2}")).collect();
+            println!("t={:.2} z={:.3} q=[{}]", i as f32 * 0.002, scene.base_position().z, q.join(" "));
+        }
+        scene.step();
+    }
+}
