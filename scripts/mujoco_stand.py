@@ -18,6 +18,9 @@ p = argparse.ArgumentParser()
 p.add_argument("--seconds", type=float, default=10.0)
 p.add_argument("--dt", type=float, default=0.002)
 p.add_argument("--ankle-kp", type=float, default=None, help="override the ankle pitch/roll kp (experiments)")
+p.add_argument("--ankle-limit", type=float, default=None, help="override the ankle torque limits (experiments)")
+p.add_argument("--quiet", action="store_true")
+p.add_argument("--table", action="store_true", help="print one markdown row (for bench_physics.sh)")
 a = p.parse_args()
 
 cfg = tomllib.loads((root / "assets/t1/robot.toml").read_text())
@@ -32,17 +35,31 @@ if a.ankle_kp is not None:
     for k, n in enumerate(cfg["joints"]):
         if "Ankle" in n:
             kp[k] = a.ankle_kp
+if a.ankle_limit is not None:
+    for k, n in enumerate(cfg["joints"]):
+        if "Ankle" in n:
+            lim[k] = a.ankle_limit
 data.qpos[2] = cfg["init_height"]
 data.qpos[qadr] = q0
 mujoco.mj_forward(model, data)
-print(f"total mass {sum(model.body_mass):.3f} kg")
+if not a.table:
+    print(f"total mass {sum(model.body_mass):.3f} kg")
 steps = int(a.seconds / a.dt)
+start_z, worst = float("nan"), 0.0
 start = time.process_time()
 for i in range(steps):
     tau = np.clip(kp * (q0 - data.qpos[qadr]) - kd * data.qvel[vadr], -lim, lim)
     data.ctrl[act] = tau
     mujoco.mj_step(model, data)
-    if i % int(0.5 / a.dt) == 0:
+    if not (a.quiet or a.table) and i % int(0.5 / a.dt) == 0:
         print(f"t={i * a.dt:.2f} z={data.qpos[2]:.3f} ankle_pitch_L={data.qpos[qadr[6]]:.3f}")
+    if i == 250:
+        start_z = data.qpos[2]
+    if i > 250:
+        worst = max(worst, abs(data.qpos[2] - start_z))
 cpu = time.process_time() - start
-print(f"final z={data.qpos[2]:.3f}; {a.seconds / cpu:.1f} simulated s per core-s ({steps / cpu:.0f} steps/s)")
+stands = "yes" if start_z > 0.6 and worst < 0.05 else "no"
+if a.table:
+    print(f"| MuJoCo {mujoco.__version__} | generalized | {model.opt.iterations} (solver {['PGS','CG','Newton'][model.opt.solver]}) | {a.dt} | {a.seconds / cpu:.1f} | {steps / 10 / cpu:.0f} | {stands} |")
+else:
+    print(f"final z={data.qpos[2]:.3f}; {a.seconds / cpu:.1f} simulated s per core-s ({steps / cpu:.0f} steps/s); stands: {stands}")

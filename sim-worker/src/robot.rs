@@ -187,6 +187,13 @@ impl RobotScene {
         self.apply_targets();
     }
 
+    /// Replaces the PD gains (policy order) and re-applies them to the motors.
+    pub fn set_gains(&mut self, kp: &[f32], kd: &[f32]) {
+        self.cfg.kp.copy_from_slice(kp);
+        self.cfg.kd.copy_from_slice(kd);
+        self.apply_targets();
+    }
+
     /// Sets the joint position targets (policy order), rad.
     pub fn set_targets(&mut self, q: &[f32]) {
         self.targets.copy_from_slice(q);

@@ -26,12 +26,9 @@ fn joints_start_at_the_default_pose() {
     }
 }
 
-#[test]
-#[ignore = "fails today: the T1 lands at 0.66 m, holds about 1 s, then tips forward (ankle pitch runs to about -0.7 rad) and falls; see the note on issue 4"]
-fn with_zero_action_the_t1_stands_for_10_seconds() {
-    let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+/// Runs 10 s of zero action and returns (height after settling, final height, lowest height).
+fn stand_for_10_s(scene: &mut RobotScene) -> (f32, f32, f32) {
     let steps = (10.0 / 0.002) as usize;
-    // It is dropped from 0.72 m; take the height after settling (0.5 s) as the start.
     for _ in 0..250 {
         scene.step();
     }
@@ -41,7 +38,29 @@ fn with_zero_action_the_t1_stands_for_10_seconds() {
         scene.step();
         lowest = lowest.min(scene.base_position().z);
     }
-    let end = scene.base_position().z;
+    (start, scene.base_position().z, lowest)
+}
+
+/// With the facts' ankle gains (kp 50) the T1 is not passively stable at the default pose, in
+/// rapier and in MuJoCo alike (`scripts/mujoco_stand.py --ankle-kp 50` falls, `--ankle-kp 400`
+/// stands). With stiff ankles it must stand: this checks the model, the contacts and the PD.
+#[test]
+fn with_stiff_ankles_and_zero_action_the_t1_stands_for_10_seconds() {
+    let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    let kp: Vec<f32> = scene.cfg.joints.iter().zip(&scene.cfg.kp).map(|(n, k)| if n.contains("Ankle") { 400.0 } else { *k }).collect();
+    let kd = scene.cfg.kd.clone();
+    scene.set_gains(&kp, &kd);
+    let (start, end, lowest) = stand_for_10_s(&mut scene);
+    assert!(start > 0.6, "trunk settled at {start}");
+    assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "trunk from {start} to {end}, lowest {lowest}");
+}
+
+#[test]
+#[ignore = "fails today: the T1 lands at 0.66 m, holds about 1 s, then tips forward (ankle pitch runs to about -0.7 rad) and falls; see the note on issue 4"]
+fn with_zero_action_the_t1_stands_for_10_seconds() {
+    let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    // It is dropped from 0.72 m; take the height after settling (0.5 s) as the start.
+    let (start, end, lowest) = stand_for_10_s(&mut scene);
     assert!(start > 0.6, "trunk settled at {start}");
     assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "trunk from {start} to {end}, lowest {lowest}");
 }

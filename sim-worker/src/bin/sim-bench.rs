@@ -1,0 +1,79 @@
+//! Physics benchmark of the robot scene: simulated seconds per core-second and policy steps per
+//! core-second for the T1 in rapier, per solver-iteration setting, each with whether the
+//! standing check passes. `scripts/bench_physics.sh` runs it next to MuJoCo on the same MJCF.
+
+use std::path::PathBuf;
+
+use clap::Parser;
+use dribble_sim_worker::robot::{Fidelity, RobotScene};
+
+/// Times the T1 standing scene in rapier.
+#[derive(Parser, Debug)]
+struct Args {
+    /// Robot config.
+    #[arg(long, default_value = "assets/t1/robot.toml")]
+    robot: PathBuf,
+    /// Simulated seconds per setting.
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f32,
+    /// Physics step, s.
+    #[arg(long, default_value_t = 0.002)]
+    dt: f32,
+    /// Physics steps per policy step (policy at 50 Hz with dt 2 ms: 10).
+    #[arg(long, default_value_t = 10)]
+    decimation: u32,
+    /// Solver iterations to measure.
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2, 4])]
+    iterations: Vec<usize>,
+    /// Override the ankle kp (N·m/rad); the facts' 50 does not stand passively (see README).
+    #[arg(long)]
+    ankle_kp: Option<f32>,
+}
+
+fn cpu_seconds() -> f64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe {
+        libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts);
+    }
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+fn main() -> anyhow::Result<()> {
+    let a = Args::parse();
+    println!("| engine | joints | solver iterations | dt | sim s / core-s | policy steps / core-s | stands 10 s |");
+    println!("|---|---|---|---|---|---|---|");
+    for &it in &a.iterations {
+        let mut scene = RobotScene::new(&a.robot, Fidelity { dt: a.dt, solver_iterations: it })?;
+        if let Some(k) = a.ankle_kp {
+            let kp: Vec<f32> = scene.cfg.joints.iter().zip(&scene.cfg.kp).map(|(n, v)| if n.contains("Ankle") { k } else { *v }).collect();
+            let kd = scene.cfg.kd.clone();
+            scene.set_gains(&kp, &kd);
+        }
+        let steps = (a.seconds / a.dt) as usize;
+        let t0 = cpu_seconds();
+        let mut start_z = f32::NAN;
+        let mut worst = 0f32;
+        for i in 0..steps {
+            scene.step();
+            let z = scene.base_position().z;
+            if i == 250 {
+                start_z = z;
+            }
+            if i > 250 {
+                worst = worst.max((z - start_z).abs());
+            }
+        }
+        let cpu = cpu_seconds() - t0;
+        let sim = f64::from(a.seconds);
+        let stands = start_z > 0.6 && worst < 0.05;
+        println!(
+            "| rapier 0.36.1 | multibody | {it} | {} | {:.1} | {:.0} | {} |",
+            a.dt,
+            sim / cpu,
+            (steps as f64 / f64::from(a.decimation)) / cpu,
+            if stands { "yes" } else { "no" }
+        );
+    }
+    Ok(())
+}
