@@ -129,10 +129,10 @@ impl RolloutLayout {
 
 /// Splits `payload` into mutable slices over `ranges`, which must be in bounds and pairwise
 /// disjoint (checked; panics otherwise). Lets a writer fill several fields of one loaned chunk.
-pub fn disjoint_mut<'a, const N: usize>(
-    payload: &'a mut [f32],
+pub fn disjoint_mut<const N: usize>(
+    payload: &mut [f32],
     ranges: [std::ops::Range<usize>; N],
-) -> [&'a mut [f32]; N] {
+) -> [&mut [f32]; N] {
     let mut sorted: Vec<&std::ops::Range<usize>> = ranges.iter().collect();
     sorted.sort_by_key(|r| r.start);
     for w in sorted.windows(2) {
@@ -143,7 +143,7 @@ pub fn disjoint_mut<'a, const N: usize>(
     }
     let base = payload.as_mut_ptr();
     // SAFETY: every range is inside `payload` and no two overlap (both checked above), so the
-    // slices alias neither each other nor anything else for the borrow `'a` of `payload`.
+    // slices alias neither each other nor anything else for the borrow of `payload`.
     ranges.map(|r| unsafe { std::slice::from_raw_parts_mut(base.add(r.start), r.end - r.start) })
 }
 

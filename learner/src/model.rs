@@ -22,6 +22,22 @@ pub struct ModelSpec {
     pub init_log_std: f64,
 }
 
+impl ModelSpec {
+    /// The networks a training config asks for (sizes from the configured task).
+    #[must_use]
+    pub fn for_config(cfg: &dribble_core::config::TrainConfig) -> Self {
+        let l = cfg.rollout_layout();
+        Self {
+            obs_dim: l.obs_dim as i64,
+            critic_obs_dim: l.critic_obs_dim as i64,
+            act_dim: l.act_dim as i64,
+            actor_hidden: cfg.model.actor_hidden.clone(),
+            critic_hidden: cfg.model.critic_hidden.clone(),
+            init_log_std: cfg.model.init_log_std,
+        }
+    }
+}
+
 fn mlp(p: nn::Path<'_>, input: i64, hidden: &[i64], output: i64, out_gain: f64) -> nn::Sequential {
     let mut seq = nn::seq();
     let mut d = input;
@@ -63,7 +79,6 @@ impl Normalizer {
     }
 
     /// Normalises `x` and clips to ±5 standard deviations.
-    #[must_use]
     pub fn apply(&self, x: &Tensor) -> Tensor {
         ((x - &self.mean) / (&self.var + 1e-8).sqrt()).clamp(-5.0, 5.0)
     }
@@ -109,7 +124,6 @@ impl Actor {
     }
 
     /// Mean action for raw (unnormalised) observations `[n, obs_dim]`.
-    #[must_use]
     pub fn mean(&self, obs: &Tensor) -> Tensor {
         self.net.forward(&self.obs_norm.apply(obs))
     }
@@ -132,14 +146,12 @@ impl Critic {
     }
 
     /// Values `[n]` for raw critic observations `[n, critic_obs_dim]`.
-    #[must_use]
     pub fn value(&self, critic_obs: &Tensor) -> Tensor {
         self.net.forward(&self.obs_norm.apply(critic_obs)).squeeze_dim(-1)
     }
 }
 
 /// Log-density of `actions` under N(mean, exp(log_std)), summed over action dims: `[n]`.
-#[must_use]
 pub fn gaussian_log_prob(mean: &Tensor, log_std: &Tensor, actions: &Tensor) -> Tensor {
     let var = (log_std * 2.0).exp();
     let lp = -((actions - mean).square() / (&var * 2.0)) - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln();
@@ -147,7 +159,6 @@ pub fn gaussian_log_prob(mean: &Tensor, log_std: &Tensor, actions: &Tensor) -> T
 }
 
 /// Entropy of N(·, exp(log_std)) summed over action dims (a scalar).
-#[must_use]
 pub fn gaussian_entropy(log_std: &Tensor) -> Tensor {
     (log_std + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln())).sum(Kind::Float)
 }

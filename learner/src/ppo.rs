@@ -93,7 +93,6 @@ impl Ppo {
     /// δ_t = r_t + γ·(1 − term_t)·V(s'_t) − V(s_t), where s'_t is the state the step reached
     /// (so a time-out bootstraps from the true last state); A_t = δ_t + γλ·(1 − done_t)·A_{t+1}
     /// with done = terminated or truncated.
-    #[must_use]
     pub fn compute_returns(&self, b: &Batch) -> (Tensor, Tensor, Tensor) {
         tch::no_grad(|| {
             let (t_len, n) = (b.rewards.size()[0], b.rewards.size()[1]);

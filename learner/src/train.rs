@@ -38,19 +38,6 @@ pub struct LearnerArgs {
     pub run_id: String,
 }
 
-/// The network spec for `cfg`.
-#[must_use]
-pub fn model_spec(cfg: &TrainConfig) -> ModelSpec {
-    let l = cfg.rollout_layout();
-    ModelSpec {
-        obs_dim: l.obs_dim as i64,
-        critic_obs_dim: l.critic_obs_dim as i64,
-        act_dim: l.act_dim as i64,
-        actor_hidden: cfg.model.actor_hidden.clone(),
-        critic_hidden: cfg.model.critic_hidden.clone(),
-        init_log_std: cfg.model.init_log_std,
-    }
-}
 
 fn field_view(chunk: &Tensor, l: &RolloutLayout, f: Field) -> Tensor {
     let n = (l.n_steps * l.n_envs * l.width(f)) as i64;
@@ -76,9 +63,8 @@ impl BatchBuffers {
     }
 
     /// The buffer of field `f`.
-    #[must_use]
     pub fn get(&self, f: Field) -> &Tensor {
-        &self.fields.iter().find(|(g, _)| *g == f).map(|(_, t)| t).expect("every field has a buffer")
+        self.fields.iter().find(|(g, _)| *g == f).map(|(_, t)| t).expect("every field has a buffer")
     }
 
     /// Copies every field of `payload` into slot `slot` (one copy, straight from shared memory).
@@ -127,7 +113,7 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
     let cfg = load_config(&args.run_dir)?;
     tch::set_num_threads(cfg.run.learner_threads as i32);
     tch::manual_seed(cfg.run.seed as i64);
-    let spec = model_spec(&cfg);
+    let spec = ModelSpec::for_config(&cfg);
     let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
     let ckpt_dir = args.run_dir.join("checkpoints");
 

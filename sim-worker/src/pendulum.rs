@@ -127,8 +127,8 @@ impl VecEnv for Pendulum {
 
     fn step(&mut self, actions: &[f32], out: StepOut<'_>) {
         self.terms = [0.0; 3];
-        for i in 0..self.num_envs() {
-            let u = actions[i].clamp(-MAX_TORQUE, MAX_TORQUE);
+        for (i, action) in actions.iter().enumerate().take(self.num_envs()) {
+            let u = action.clamp(-MAX_TORQUE, MAX_TORQUE);
             let (th, thdot) = (self.th[i], self.thdot[i]);
             let a = angle_normalize(th).powi(2);
             let v = 0.1 * thdot * thdot;

@@ -166,7 +166,7 @@ impl RobotScene {
     /// as they are: a full single-env reset is not written yet), all velocities at zero.
     pub fn reset_joints(&mut self) {
         let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) else { return };
-        let mut disp = vec![0.0 as Real; mb.ndofs()];
+        let mut disp: Vec<Real> = vec![0.0; mb.ndofs()];
         for (k, slot) in self.slots.iter().enumerate() {
             if let Some(link) = mb.link(slot.link_id) {
                 disp[link.assembly_id()] = self.cfg.default_pose[k] - link.joint().coords()[3];
@@ -192,6 +192,14 @@ impl RobotScene {
         self.cfg.kp.copy_from_slice(kp);
         self.cfg.kd.copy_from_slice(kd);
         self.apply_targets();
+    }
+
+    /// Sets kp of every joint whose name contains `name_part` (experiments, benchmarks).
+    pub fn override_kp(&mut self, name_part: &str, kp: f32) {
+        let new: Vec<f32> =
+            self.cfg.joints.iter().zip(&self.cfg.kp).map(|(n, k)| if n.contains(name_part) { kp } else { *k }).collect();
+        let kd = self.cfg.kd.clone();
+        self.set_gains(&new, &kd);
     }
 
     /// Sets the joint position targets (policy order), rad.

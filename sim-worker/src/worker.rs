@@ -37,19 +37,6 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
     }
 }
 
-/// The actor's network spec for `cfg`.
-#[must_use]
-pub fn model_spec(cfg: &TrainConfig) -> ModelSpec {
-    let l = cfg.rollout_layout();
-    ModelSpec {
-        obs_dim: l.obs_dim as i64,
-        critic_obs_dim: l.critic_obs_dim as i64,
-        act_dim: l.act_dim as i64,
-        actor_hidden: cfg.model.actor_hidden.clone(),
-        critic_hidden: cfg.model.critic_hidden.clone(),
-        init_log_std: cfg.model.init_log_std,
-    }
-}
 
 /// Timing and counters of a worker, printed on exit.
 #[derive(Debug, Default, Clone, Copy)]
@@ -113,7 +100,7 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
     tch::manual_seed(i64::from(worker_id));
     let layout = cfg.rollout_layout();
     let vs = nn::VarStore::new(Device::Cpu);
-    let actor = Actor::new(vs.root() / "actor", &model_spec(cfg));
+    let actor = Actor::new(vs.root() / "actor", &ModelSpec::for_config(cfg));
     let mut env = make_env(cfg, u64::from(worker_id))?;
     let mut payload = vec![0f32; layout.len()];
     let mut stats = WorkerStats::default();
@@ -141,7 +128,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let mut publisher = transport.rollout_publisher(&spec, args.worker_id, Backpressure::Block)?;
 
     let vs = nn::VarStore::new(Device::Cpu);
-    let actor = Actor::new(vs.root() / "actor", &model_spec(&cfg));
+    let actor = Actor::new(vs.root() / "actor", &ModelSpec::for_config(&cfg));
     let vars = actor_variables(&vs, "actor.");
     let wspec = WeightsSpec {
         len: dribble_learner::model::flat_len(&vars),

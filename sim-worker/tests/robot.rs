@@ -47,9 +47,7 @@ fn stand_for_10_s(scene: &mut RobotScene) -> (f32, f32, f32) {
 #[test]
 fn with_stiff_ankles_and_zero_action_the_t1_stands_for_10_seconds() {
     let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
-    let kp: Vec<f32> = scene.cfg.joints.iter().zip(&scene.cfg.kp).map(|(n, k)| if n.contains("Ankle") { 400.0 } else { *k }).collect();
-    let kd = scene.cfg.kd.clone();
-    scene.set_gains(&kp, &kd);
+    scene.override_kp("Ankle", 400.0);
     let (start, end, lowest) = stand_for_10_s(&mut scene);
     assert!(start > 0.6, "trunk settled at {start}");
     assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "trunk from {start} to {end}, lowest {lowest}");

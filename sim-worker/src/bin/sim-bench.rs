@@ -46,9 +46,7 @@ fn main() -> anyhow::Result<()> {
     for &it in &a.iterations {
         let mut scene = RobotScene::new(&a.robot, Fidelity { dt: a.dt, solver_iterations: it })?;
         if let Some(k) = a.ankle_kp {
-            let kp: Vec<f32> = scene.cfg.joints.iter().zip(&scene.cfg.kp).map(|(n, v)| if n.contains("Ankle") { k } else { *v }).collect();
-            let kd = scene.cfg.kd.clone();
-            scene.set_gains(&kp, &kd);
+            scene.override_kp("Ankle", k);
         }
         let steps = (a.seconds / a.dt) as usize;
         let t0 = cpu_seconds();
