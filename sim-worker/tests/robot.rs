@@ -84,3 +84,42 @@ fn print_standing_trace() {
         scene.step();
     }
 }
+
+#[test]
+fn the_same_targets_give_bit_identical_trajectories() {
+    let run = || {
+        let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+        let mut trace = Vec::new();
+        for i in 0..1500 {
+            let phase = i as f32 * 0.01;
+            let q: Vec<f32> = scene.cfg.default_pose.iter().enumerate().map(|(k, q0)| q0 + 0.2 * (phase + k as f32).sin()).collect();
+            scene.set_targets(&q);
+            scene.step();
+            trace.extend(scene.joint_positions().iter().map(|x| x.to_bits()));
+            trace.push(scene.base_position().z.to_bits());
+        }
+        trace
+    };
+    assert!(run() == run(), "two runs with the same targets diverged");
+}
+
+#[test]
+fn joint_limits_hold_under_targets_far_outside_them() {
+    let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    // Knee range [0, 2.34], hip pitch [-1.8, 1.57] (t1.xml): ask for far beyond both ends.
+    let knees: Vec<usize> = scene.cfg.joints.iter().enumerate().filter(|(_, n)| n.contains("Knee")).map(|(i, _)| i).collect();
+    for target in [-3.0f32, 4.0] {
+        let mut q = scene.cfg.default_pose.clone();
+        for &k in &knees {
+            q[k] = target;
+        }
+        scene.set_targets(&q);
+        for _ in 0..1000 {
+            scene.step();
+            for &k in &knees {
+                let qk = scene.joint_positions()[k];
+                assert!((-0.02..=2.36).contains(&qk), "knee at {qk} for target {target}");
+            }
+        }
+    }
+}
