@@ -123,3 +123,27 @@ fn joint_limits_hold_under_targets_far_outside_them() {
         }
     }
 }
+
+/// The rapier motor (implicit PD) against the analytic response of I·q̈ = kp·(q* − q) − kd·q̇.
+#[test]
+fn a_joint_step_response_follows_the_analytic_pd() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/assets/hinge.toml");
+    let mut scene = RobotScene::new(&path, Fidelity { dt: 0.002, solver_iterations: 4 }).expect("load hinge");
+    let (inertia, kp, kd, target) = (0.1f64, 20.0f64, 0.5f64, 0.5f64);
+    scene.set_targets(&[target as f32]);
+    let wn = (kp / inertia).sqrt();
+    let zeta = kd / (2.0 * (kp * inertia).sqrt());
+    let wd = wn * (1.0 - zeta * zeta).sqrt();
+    let mut worst = 0f64;
+    for i in 1..=500 {
+        scene.step();
+        let t = i as f64 * 0.002;
+        let analytic = target * (1.0 - (-zeta * wn * t).exp() * ((wd * t).cos() + zeta / (1.0 - zeta * zeta).sqrt() * (wd * t).sin()));
+        let q = f64::from(scene.joint_positions()[0]);
+        assert!(q.is_finite(), "q = {q} at t = {t}");
+        worst = worst.max((q - analytic).abs());
+    }
+    // 5 % of the step over the first second (overshoot 57 %, two oscillations).
+    println!("largest deviation from the analytic PD: {worst:.5} rad");
+    assert!(worst < 0.025, "largest deviation from the analytic PD: {worst} rad");
+}
