@@ -1,6 +1,7 @@
 //! Simulation workers: vectorised environments behind one interface (`env`), and the worker
 //! process that steps them with batched actor inference and streams rollout chunks (`worker`).
 
+pub mod ball;
 pub mod env;
 pub mod pendulum;
 pub mod robot;
