@@ -217,6 +217,19 @@ impl RobotScene {
         }
     }
 
+    /// One policy step: `decimation` physics steps, the new `targets` taking effect at substep
+    /// `delay_substeps` (the actuation delay; before it the previous targets hold, as in
+    /// booster_gym). `on_substep` sees the scene after every physics step.
+    pub fn policy_step(&mut self, targets: &[f32], decimation: u32, delay_substeps: u32, mut on_substep: impl FnMut(&Self)) {
+        for s in 0..decimation {
+            if s == delay_substeps.min(decimation - 1) {
+                self.set_targets(targets);
+            }
+            self.step();
+            on_substep(self);
+        }
+    }
+
     /// Advances one physics step.
     pub fn step(&mut self) {
         self.world.step();

@@ -147,3 +147,20 @@ fn a_joint_step_response_follows_the_analytic_pd() {
     println!("largest deviation from the analytic PD: {worst:.5} rad");
     assert!(worst < 0.025, "largest deviation from the analytic PD: {worst} rad");
 }
+
+#[test]
+fn new_targets_take_effect_after_the_actuation_delay() {
+    let trace = |targets_offset: f32, delay: u32| {
+        let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+        let q: Vec<f32> = scene.cfg.default_pose.iter().map(|x| x + targets_offset).collect();
+        let mut out = Vec::new();
+        scene.policy_step(&q, 10, delay, |s| out.push(s.joint_positions()[5]));
+        out
+    };
+    let held = trace(0.0, 0); // the old targets for the whole policy step
+    let delayed = trace(0.3, 4); // new targets from substep 4 on
+    assert_eq!(held[..4], delayed[..4], "before the delay the robot moves as with the old targets");
+    assert!(held[4..].iter().zip(&delayed[4..]).all(|(a, b)| a != b), "from substep 4 the new targets act");
+    let immediate = trace(0.3, 0);
+    assert_ne!(immediate[0], held[0], "without delay the new targets act at once");
+}
