@@ -88,6 +88,7 @@ pub struct RobotScene {
     /// The robot's config.
     pub cfg: RobotConfig,
     targets: Vec<f32>,
+    push_pending: bool,
 }
 
 impl std::fmt::Debug for RobotScene {
@@ -142,9 +143,9 @@ impl RobotScene {
             b.recompute_mass_properties_from_colliders(colliders);
         }
         let targets = cfg.default_pose.clone();
-        let mut scene = Self { world, multibody, root_body, slots, cfg, targets };
+        let mut scene = Self { world, multibody, root_body, slots, cfg, targets, push_pending: false };
         scene.configure_multibody();
-        scene.reset_joints();
+        scene.reset();
         Ok(scene)
     }
 
@@ -162,9 +163,9 @@ impl RobotScene {
         }
     }
 
-    /// Puts the joints at the default pose, the base at `init_height` (x, y and orientation
-    /// as they are: a full single-env reset is not written yet), all velocities at zero.
-    pub fn reset_joints(&mut self) {
+    /// Resets this robot in place (no world rebuild): base upright at (0, 0, `init_height`),
+    /// joints at the default pose, every velocity zero, targets at the default pose.
+    pub fn reset(&mut self) {
         let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) else { return };
         let mut disp: Vec<Real> = vec![0.0; mb.ndofs()];
         for (k, slot) in self.slots.iter().enumerate() {
@@ -177,12 +178,18 @@ impl RobotScene {
         // The floating base: lift the root body to the start height and let the forward
         // kinematics read the root pose from it.
         if let Some(root) = self.world.bodies.get_mut(self.root_body) {
-            let mut pose = *root.position();
-            pose.translation.z = self.cfg.init_height;
-            root.set_position(pose, true);
+            root.set_position(Pose::from_translation(Vector::new(0.0, 0.0, self.cfg.init_height)), true);
         }
         mb.forward_kinematics(&self.world.bodies, true);
         mb.update_rigid_bodies(&mut self.world.bodies, false);
+        for (_, b) in self.world.bodies.iter_mut() {
+            if b.is_dynamic() {
+                b.set_linvel(Vector::ZERO, false);
+                b.set_angvel(Vector::ZERO, false);
+                b.reset_forces(false);
+                b.reset_torques(false);
+            }
+        }
         self.targets.clone_from(&self.cfg.default_pose);
         self.apply_targets();
     }
@@ -230,9 +237,27 @@ impl RobotScene {
         }
     }
 
+    /// Pushes the base with a linear impulse (N·s), applied as a force over the next physics
+    /// step (rapier integrates multibody links from forces; a body impulse would be overwritten
+    /// by the generalized velocities).
+    pub fn push_base(&mut self, impulse: Vector) {
+        let dt = self.world.integration_parameters.dt;
+        if let Some(b) = self.world.bodies.get_mut(self.root_body) {
+            b.add_force(impulse / dt, true);
+        }
+        self.push_pending = true;
+    }
+
     /// Advances one physics step.
     pub fn step(&mut self) {
         self.world.step();
+        if self.push_pending {
+            // Forces accumulate until reset (tech notes B0): a push lasts one step.
+            if let Some(b) = self.world.bodies.get_mut(self.root_body) {
+                b.reset_forces(false);
+            }
+            self.push_pending = false;
+        }
     }
 
     /// Joint positions (policy order), rad.

@@ -164,3 +164,34 @@ fn new_targets_take_effect_after_the_actuation_delay() {
     let immediate = trace(0.3, 0);
     assert_ne!(immediate[0], held[0], "without delay the new targets act at once");
 }
+
+#[test]
+fn a_fallen_robot_is_reset_in_place_to_the_start_state() {
+    let fresh = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    scene.override_kp("Ankle", 400.0);
+    for _ in 0..250 {
+        scene.step();
+    }
+    // Knock it over: 60 N·s sideways at the trunk.
+    scene.push_base(rapier3d::prelude::Vector::new(0.0, 60.0, 0.0));
+    for _ in 0..1500 {
+        scene.step();
+    }
+    assert!(scene.base_position().z < 0.3, "expected a fall, trunk at {}", scene.base_position().z);
+    scene.reset();
+    assert!((scene.base_position() - fresh.base_position()).length() < 1e-5, "{:?} vs {:?}", scene.base_position(), fresh.base_position());
+    for (a, b) in scene.joint_positions().iter().zip(fresh.joint_positions()) {
+        assert!((a - b).abs() < 1e-5);
+    }
+    assert!(scene.joint_velocities().iter().all(|v| v.abs() < 1e-6));
+    // And it behaves like a fresh robot (same gains): the same landing height after 0.5 s.
+    let mut fresh = fresh;
+    fresh.override_kp("Ankle", 400.0);
+    for _ in 0..250 {
+        scene.step();
+        fresh.step();
+    }
+    let (a, b) = (scene.base_position().z, fresh.base_position().z);
+    assert!((a - b).abs() < 0.005, "after reset {a}, fresh {b}");
+}
