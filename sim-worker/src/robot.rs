@@ -72,6 +72,57 @@ impl Default for Fidelity {
     }
 }
 
+/// The ground under the robot.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Terrain {
+    /// A flat floor at z = 0.
+    Flat,
+    /// A heightfield over a `size` × `size` m square centred on the origin, vertices every
+    /// `cell` m, each at a height drawn uniformly from [−amplitude, amplitude] (seeded).
+    Rough { amplitude: f32, cell: f32, size: f32, seed: u64 },
+    /// A plane through the origin rising by `angle` rad toward +x.
+    Slope { angle: f32 },
+}
+
+impl Terrain {
+    /// The vertex heights of a `Rough` terrain (row i at y = size/2 − i·cell, column j at
+    /// x = −size/2 + j·cell), for tests and rendering.
+    #[must_use]
+    pub fn heights(&self) -> Option<(usize, Vec<f32>)> {
+        let Terrain::Rough { amplitude, cell, size, seed } = *self else { return None };
+        let n = (size / cell).round() as usize + 1;
+        let mut rng = crate::pendulum::SplitMix::new(seed);
+        Some((n, (0..n * n).map(|_| rng.uniform(-amplitude, amplitude)).collect()))
+    }
+
+    fn collider(&self, friction: f32) -> ColliderBuilder {
+        match self {
+            Terrain::Flat => ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)),
+            Terrain::Rough { cell, size, .. } => {
+                // A triangle mesh over the grid (parry's heightfield missed some ray casts once
+                // turned z-up; the mesh has no orientation to get wrong).
+                let (n, h) = self.heights().unwrap_or((2, vec![0.0; 4]));
+                let vertices: Vec<Vector> = (0..n * n)
+                    .map(|k| Vector::new(-size / 2.0 + (k % n) as f32 * cell, size / 2.0 - (k / n) as f32 * cell, h[k]))
+                    .collect();
+                let mut indices = Vec::with_capacity(2 * (n - 1) * (n - 1));
+                for i in 0..n - 1 {
+                    for j in 0..n - 1 {
+                        let (a, b, c, d) = ((i * n + j) as u32, (i * n + j + 1) as u32, ((i + 1) * n + j) as u32, ((i + 1) * n + j + 1) as u32);
+                        indices.push([a, c, b]);
+                        indices.push([b, c, d]);
+                    }
+                }
+                ColliderBuilder::trimesh(vertices, indices).unwrap_or_else(|_| ColliderBuilder::cuboid(50.0, 50.0, 0.5))
+            }
+            Terrain::Slope { angle } => ColliderBuilder::cuboid(50.0, 50.0, 0.5)
+                .translation(Vector::new(0.5 * angle.sin(), 0.0, -0.5 * angle.cos()))
+                .rotation(Vector::new(0.0, -angle, 0.0)),
+        }
+        .friction(friction)
+    }
+}
+
 /// Where one actuated joint lives in the multibody.
 #[derive(Debug, Clone, Copy)]
 struct JointSlot {
@@ -98,8 +149,13 @@ impl std::fmt::Debug for RobotScene {
 }
 
 impl RobotScene {
-    /// Loads the robot of `config_path` onto a ground plane, joints at the default pose.
+    /// Loads the robot of `config_path` onto a flat floor (friction 1), joints at the default pose.
     pub fn new(config_path: &Path, fidelity: Fidelity) -> Result<Self> {
+        Self::with_terrain(config_path, fidelity, &Terrain::Flat, 1.0)
+    }
+
+    /// Loads the robot of `config_path` onto `terrain` with ground friction `friction`.
+    pub fn with_terrain(config_path: &Path, fidelity: Fidelity, terrain: &Terrain, friction: f32) -> Result<Self> {
         let (cfg, model_path) = RobotConfig::load(config_path)?;
         let opts = MjcfLoaderOptions { skip_plane_geoms: true, ..MjcfLoaderOptions::default() };
         let (robot, _model) = MjcfRobot::from_file(&model_path, opts)
@@ -117,7 +173,7 @@ impl RobotScene {
             &mut world.impulse_joints,
             MjcfMultibodyOptions::DISABLE_SELF_CONTACTS | MjcfMultibodyOptions::SKIP_JOINT_MOTORS,
         );
-        world.insert_collider(ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)).friction(1.0), None);
+        world.insert_collider(terrain.collider(friction), None);
 
         let mut slots = Vec::with_capacity(cfg.joints.len());
         let mut multibody = None;
@@ -278,6 +334,16 @@ impl RobotScene {
     #[must_use]
     pub fn base_position(&self) -> Vector {
         self.world.bodies.get(self.root_body).map_or(Vector::splat(f32::NAN), |b| b.translation())
+    }
+
+    /// Height of the ground under (x, y), by a ray cast that ignores the robot (`None` off the
+    /// terrain). Valid after the first step (the broad phase is built by `step`).
+    #[must_use]
+    pub fn ground_height(&self, x: f32, y: f32) -> Option<f32> {
+        let ray = Ray::new(Vector::new(x, y, 10.0), Vector::new(0.0, 0.0, -1.0));
+        self.world
+            .cast_ray(&ray, 100.0, true, QueryFilter::exclude_dynamic())
+            .map(|(_, toi)| 10.0 - toi)
     }
 
     /// Whole-robot centre of mass in the world, m.

@@ -195,3 +195,42 @@ fn a_fallen_robot_is_reset_in_place_to_the_start_state() {
     let (a, b) = (scene.base_position().z, fresh.base_position().z);
     assert!((a - b).abs() < 0.005, "after reset {a}, fresh {b}");
 }
+
+#[test]
+fn a_rough_terrain_has_its_vertices_at_the_generated_heights() {
+    use dribble_sim_worker::robot::Terrain;
+    let terrain = Terrain::Rough { amplitude: 0.05, cell: 0.25, size: 10.0, seed: 7 };
+    let mut scene = RobotScene::with_terrain(&t1(), Fidelity::default(), &terrain, 0.8).expect("load T1");
+    scene.step();
+    let (n, h) = terrain.heights().expect("rough");
+    // Vertices away from the robot's feet (it stands at the origin).
+    for (i, j) in [(2usize, 3usize), (30, 5), (7, 33), (38, 38)] {
+        let (x, y) = (-5.0 + j as f32 * 0.25, 5.0 - i as f32 * 0.25);
+        let got = scene.ground_height(x, y).expect("on the terrain");
+        assert!((got - h[i * n + j]).abs() < 1e-3, "vertex ({i}, {j}) at ({x}, {y}): ray {got}, grid {}", h[i * n + j]);
+    }
+}
+
+#[test]
+fn a_slope_rises_toward_plus_x() {
+    use dribble_sim_worker::robot::Terrain;
+    let angle = 0.1f32;
+    let mut scene = RobotScene::with_terrain(&t1(), Fidelity::default(), &Terrain::Slope { angle }, 0.8).expect("load T1");
+    scene.step();
+    for x in [-3.0f32, 2.0, 4.0] {
+        let z = scene.ground_height(x, 3.0).expect("on the slope");
+        assert!((z - x * angle.tan()).abs() < 1e-3, "at x {x}: {z}, expected {}", x * angle.tan());
+    }
+}
+
+#[test]
+fn with_stiff_ankles_the_t1_stands_on_mildly_rough_ground_and_a_slope() {
+    use dribble_sim_worker::robot::Terrain;
+    for terrain in [Terrain::Rough { amplitude: 0.01, cell: 0.25, size: 10.0, seed: 3 }, Terrain::Slope { angle: 0.05 }] {
+        let mut scene = RobotScene::with_terrain(&t1(), Fidelity::default(), &terrain, 1.0).expect("load T1");
+        scene.override_kp("Ankle", 400.0);
+        let (start, end, lowest) = stand_for_10_s(&mut scene);
+        assert!(start > 0.55, "{terrain:?}: trunk settled at {start}");
+        assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "{terrain:?}: trunk from {start} to {end}, lowest {lowest}");
+    }
+}
