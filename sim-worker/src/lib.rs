@@ -4,5 +4,6 @@
 pub mod ball;
 pub mod env;
 pub mod pendulum;
+pub mod randomization;
 pub mod robot;
 pub mod worker;

@@ -293,6 +293,37 @@ impl RobotScene {
         }
     }
 
+    /// Applies one env's randomization draw: base mass and CoM, Kp/Kd/torque-limit multipliers,
+    /// joint offsets on the default pose (calibration error), the robot colliders' friction.
+    /// Action scale and delay are the env's to apply. Call on a freshly loaded scene.
+    pub fn apply_randomization(&mut self, d: &crate::randomization::Draw) {
+        if let Some(b) = self.world.bodies.get_mut(self.root_body) {
+            let m = b.mass_properties().local_mprops;
+            let com = m.local_com + Vector::new(d.base_com_offset[0], d.base_com_offset[1], d.base_com_offset[2]);
+            let mass = (m.mass() + d.base_mass_delta).max(0.1);
+            let props = MassProperties::with_principal_inertia_frame(com, mass, m.principal_inertia(), m.principal_inertia_local_frame);
+            b.set_additional_mass_properties(props, true);
+        }
+        let colliders: Vec<ColliderHandle> = self.world.bodies.iter().filter(|(_, b)| b.is_dynamic()).flat_map(|(_, b)| b.colliders().to_vec()).collect();
+        for h in colliders {
+            if let Some(c) = self.world.colliders.get_mut(h) {
+                c.set_friction(d.friction);
+            }
+        }
+        let colliders = &self.world.colliders;
+        for (_, b) in self.world.bodies.iter_mut() {
+            b.recompute_mass_properties_from_colliders(colliders);
+        }
+        for k in 0..self.cfg.joints.len() {
+            self.cfg.kp[k] *= d.kp_scale[k];
+            self.cfg.kd[k] *= d.kd_scale[k];
+            self.cfg.torque_limit[k] *= d.torque_scale[k];
+            self.cfg.default_pose[k] += d.joint_offset[k];
+        }
+        self.configure_multibody();
+        self.reset();
+    }
+
     /// Pushes the base with a linear impulse (N·s), applied as a force over the next physics
     /// step (rapier integrates multibody links from forces; a body impulse would be overwritten
     /// by the generalized velocities).

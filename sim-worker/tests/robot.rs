@@ -234,3 +234,23 @@ fn with_stiff_ankles_the_t1_stands_on_mildly_rough_ground_and_a_slope() {
         assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "{terrain:?}: trunk from {start} to {end}, lowest {lowest}");
     }
 }
+
+#[test]
+fn a_randomization_draw_changes_mass_and_gains_by_what_it_drew() {
+    use dribble_sim_worker::pendulum::SplitMix;
+    use dribble_sim_worker::randomization::Randomization;
+    let base = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    let d = Randomization::default().draw(&mut SplitMix::new(9), 14);
+    scene.apply_randomization(&d);
+    let dm = scene.total_mass() - base.total_mass();
+    assert!((dm - d.base_mass_delta).abs() < 1e-3, "mass changed by {dm}, drew {}", d.base_mass_delta);
+    for k in 0..14 {
+        assert!((scene.cfg.kp[k] - base.cfg.kp[k] * d.kp_scale[k]).abs() < 1e-4);
+        assert!((scene.cfg.default_pose[k] - base.cfg.default_pose[k] - d.joint_offset[k]).abs() < 1e-6);
+    }
+    // The robot starts from the offset pose.
+    for (q, p) in scene.joint_positions().iter().zip(&scene.cfg.default_pose) {
+        assert!((q - p).abs() < 1e-4);
+    }
+}
