@@ -6,4 +6,5 @@ pub mod env;
 pub mod pendulum;
 pub mod randomization;
 pub mod robot;
+pub mod t1;
 pub mod worker;

@@ -361,6 +361,45 @@ impl RobotScene {
         self.slots.iter().map(|s| mb.link(s.link_id).map_or(f32::NAN, |l| mb.joint_velocity(l)[0])).collect()
     }
 
+    /// The base's pose and velocities: (position, orientation quaternion xyzw, linear
+    /// velocity, angular velocity), world frame.
+    #[must_use]
+    pub fn base_state(&self) -> (Vector, [f32; 4], Vector, Vector) {
+        let nan = Vector::splat(f32::NAN);
+        self.world.bodies.get(self.root_body).map_or((nan, [f32::NAN; 4], nan, nan), |b| {
+            let q = b.rotation();
+            (b.translation(), [q.x, q.y, q.z, q.w], b.linvel(), b.angvel())
+        })
+    }
+
+    /// True when anything the robot's state is made of is not finite, or the base flew off
+    /// (more than 100 m away or faster than 100 m/s): the state is not to be trained on.
+    #[must_use]
+    pub fn is_broken(&self) -> bool {
+        let (p, q, v, w) = self.base_state();
+        let finite = p.is_finite() && q.iter().all(|x| x.is_finite()) && v.is_finite() && w.is_finite();
+        !finite
+            || p.length() > 100.0
+            || v.length() > 100.0
+            || self.joint_positions().iter().chain(&self.joint_velocities()).any(|x| !x.is_finite())
+    }
+
+    /// True while the multibody's generalized velocities are finite. rapier panics inside
+    /// `step` (a NaN reaches `f32::clamp` in the joint-motor constraint) when they are not, so
+    /// the stepping loop checks this before every physics step.
+    #[must_use]
+    pub fn dynamics_finite(&self) -> bool {
+        self.world.multibody_joints.get(self.multibody).is_some_and(|(mb, _)| mb.generalized_velocity().iter().all(|x| x.is_finite()))
+    }
+
+    /// Sets the multibody's generalized velocity to NaN: only for tests of the quarantine.
+    #[doc(hidden)]
+    pub fn inject_nan_for_tests(&mut self) {
+        if let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) {
+            mb.generalized_velocity_mut()[0] = f32::NAN;
+        }
+    }
+
     /// Base (trunk) position, m.
     #[must_use]
     pub fn base_position(&self) -> Vector {

@@ -28,6 +28,9 @@ struct Args {
     /// Override the ankle kp (N·m/rad); the facts' 50 does not stand passively (see README).
     #[arg(long)]
     ankle_kp: Option<f32>,
+    /// Also time M robot + ball scenes in this process (RobotScenes), one row per M.
+    #[arg(long, value_delimiter = ',', default_values_t = [1usize, 8])]
+    scenes: Vec<usize>,
 }
 
 fn cpu_seconds() -> f64 {
@@ -70,6 +73,32 @@ fn main() -> anyhow::Result<()> {
             a.dt,
             sim / cpu,
             (steps as f64 / f64::from(a.decimation)) / cpu,
+            if stands { "yes" } else { "no" }
+        );
+    }
+    for &m in &a.scenes {
+        let it = a.iterations.first().copied().unwrap_or(1);
+        let fid = Fidelity { dt: a.dt, solver_iterations: it };
+        let mut scenes = dribble_sim_worker::t1::RobotScenes::new(&a.robot, m, fid, &dribble_sim_worker::robot::Terrain::Flat)?;
+        if let Some(k) = a.ankle_kp {
+            for i in 0..m {
+                scenes.scene_mut(i).override_kp("Ankle", k);
+            }
+        }
+        let targets: Vec<f32> = (0..m).flat_map(|i| scenes.scene(i).cfg.default_pose.clone()).collect();
+        let delays = vec![0u32; m];
+        let policy_steps = (a.seconds / (a.dt * a.decimation as f32)) as usize;
+        let t0 = cpu_seconds();
+        for _ in 0..policy_steps {
+            scenes.policy_step(&targets, a.decimation, &delays);
+        }
+        let cpu = cpu_seconds() - t0;
+        let stands = (0..m).all(|i| (scenes.state(i).base_position[2] - 0.66).abs() < 0.05);
+        println!(
+            "| rapier 0.36.1, robot + ball, {m} scenes per process | multibody | {it} | {} | {:.1} | {:.0} | {} |",
+            a.dt,
+            f64::from(a.seconds) * m as f64 / cpu,
+            (policy_steps * m) as f64 / cpu,
             if stands { "yes" } else { "no" }
         );
     }
