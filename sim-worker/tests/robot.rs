@@ -254,3 +254,20 @@ fn a_randomization_draw_changes_mass_and_gains_by_what_it_drew() {
         assert!((q - p).abs() < 1e-4);
     }
 }
+
+#[test]
+fn a_second_robot_loads_from_its_own_files_with_no_code_change() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/g1/robot.toml");
+    let mut scene = RobotScene::new(&path, Fidelity::default()).expect("load G1 legs");
+    assert_eq!(scene.cfg.joints.len(), 12);
+    let m = scene.total_mass();
+    assert!((m - 32.11).abs() < 0.01, "G1 legs mass {m} (facts: 32.11 kg)");
+    for (q, p) in scene.joint_positions().iter().zip(&scene.cfg.default_pose) {
+        assert!((q - p).abs() < 1e-4);
+    }
+    for _ in 0..200 {
+        scene.step();
+    }
+    assert!(!scene.is_broken());
+    assert!(scene.base_position().z > 0.5, "pelvis at {}", scene.base_position().z);
+}
