@@ -5,6 +5,7 @@ pub mod ball;
 pub mod env;
 pub mod pendulum;
 pub mod randomization;
+pub mod render;
 pub mod robot;
 pub mod t1;
 pub mod worker;

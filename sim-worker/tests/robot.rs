@@ -271,3 +271,16 @@ fn a_second_robot_loads_from_its_own_files_with_no_code_change() {
     assert!(!scene.is_broken());
     assert!(scene.base_position().z > 0.5, "pelvis at {}", scene.base_position().z);
 }
+
+#[test]
+fn a_frame_of_the_scene_is_written_as_a_png() {
+    let dir = std::env::temp_dir().join(format!("dribble-render-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
+    let path = dir.join("frame.png");
+    dribble_sim_worker::render::write_png(&path, &scene.world, rapier3d::prelude::Vector::new(0.0, 0.0, 0.6), "t = 0").expect("render");
+    let bytes = std::fs::read(&path).expect("png written");
+    assert_eq!(&bytes[1..4], b"PNG");
+    assert!(bytes.len() > 2000, "a frame with a robot in it is more than a blank image: {} bytes", bytes.len());
+    let _ = std::fs::remove_dir_all(&dir);
+}
