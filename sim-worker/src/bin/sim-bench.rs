@@ -42,6 +42,50 @@ fn cpu_seconds() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
+/// The same robot with impulse joints (maximal coordinates): loaded at q = 0 (the loader places
+/// the bodies there), PD motors driving it to the default pose; returns (sim s / core-s,
+/// policy steps / core-s, stands, trunk height at 1 s, final trunk height).
+fn impulse_joint_run(a: &Args, iterations: usize) -> anyhow::Result<(f64, f64, bool, f32, f32)> {
+    use rapier3d::prelude::*;
+    use rapier3d_mjcf::{MjcfLoaderOptions, MjcfRobot};
+    let (cfg, model) = dribble_sim_worker::robot::RobotConfig::load(&a.robot)?;
+    let (robot, _) = MjcfRobot::from_file(&model, MjcfLoaderOptions { skip_plane_geoms: true, ..MjcfLoaderOptions::default() })
+        .map_err(|e| anyhow::anyhow!("load {}: {e:?}", model.display()))?;
+    let names: Vec<Option<String>> = robot.joints.iter().map(|j| j.name.clone()).collect();
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, 0.0, -9.81);
+    world.integration_parameters.dt = a.dt;
+    world.integration_parameters.num_solver_iterations = iterations;
+    let handles = robot.insert_using_impulse_joints(&mut world.bodies, &mut world.colliders, &mut world.impulse_joints);
+    world.insert_collider(ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)).friction(1.0), None);
+    let trunk = handles.bodies.iter().flatten().next().map(|b| b.body).ok_or_else(|| anyhow::anyhow!("no bodies"))?;
+    for (k, name) in cfg.joints.iter().enumerate() {
+        let i = names.iter().position(|n| n.as_deref() == Some(name.as_str())).ok_or_else(|| anyhow::anyhow!("joint {name}"))?;
+        let kp = if name.contains("Ankle") { a.ankle_kp.unwrap_or(cfg.kp[k]) } else { cfg.kp[k] };
+        if let Some(j) = world.impulse_joints.get_mut(handles.joints[i].joint, true) {
+            j.data.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
+            j.data.set_motor_max_force(JointAxis::AngX, cfg.torque_limit[k]);
+            j.data.set_motor_position(JointAxis::AngX, cfg.default_pose[k], kp, cfg.kd[k]);
+        }
+    }
+    let steps = (a.seconds / a.dt) as usize;
+    let t0 = cpu_seconds();
+    let (mut start_z, mut worst) = (f32::NAN, 0f32);
+    for i in 0..steps {
+        world.step();
+        let z = world.bodies[trunk].translation().z;
+        if i == 500 {
+            start_z = z;
+        }
+        if i > 500 {
+            worst = worst.max((z - start_z).abs());
+        }
+    }
+    let cpu = cpu_seconds() - t0;
+    let end_z = world.bodies[trunk].translation().z;
+    Ok((f64::from(a.seconds) / cpu, steps as f64 / f64::from(a.decimation) / cpu, start_z > 0.6 && worst < 0.05, start_z, end_z))
+}
+
 fn main() -> anyhow::Result<()> {
     let a = Args::parse();
     println!("| engine | joints | solver iterations | dt | sim s / core-s | policy steps / core-s | stands 10 s |");
@@ -75,6 +119,11 @@ fn main() -> anyhow::Result<()> {
             (steps as f64 / f64::from(a.decimation)) / cpu,
             if stands { "yes" } else { "no" }
         );
+    }
+    for &it in &a.iterations {
+        let (sim, pol, stands, z1, z2) = impulse_joint_run(&a, it)?;
+        let verdict = if stands { "yes".to_owned() } else { format!("no (trunk {z1:.2} m at 1 s, {z2:.2} m at the end)") };
+        println!("| rapier 0.36.1 | impulse (from q = 0) | {it} | {} | {sim:.1} | {pol:.0} | {verdict} |", a.dt);
     }
     for &m in &a.scenes {
         let it = a.iterations.first().copied().unwrap_or(1);
