@@ -1,5 +1,10 @@
 //! Multi-process tests of the training pipeline: the real broker, learner and worker binaries on
 //! a small Pendulum config, each test in its own temp dir (its own runs and run id).
+//!
+//! The broker, learner and sim-worker binaries belong to other packages, so cargo does not
+//! rebuild them for this test target: run `scripts/test.sh` (it builds every binary first) or
+//! `cargo build --release --workspace --bins` before `cargo test -p dribble-tests`, or these
+//! tests run yesterday's binaries.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
