@@ -427,7 +427,7 @@ impl Transport {
             .create()
             .map_err(ice("create the weights notifier"))?;
         let epoch = (unix_ns() as u32) ^ std::process::id().rotate_left(16) | 1;
-        Ok(WeightsPublisher { publisher, notifier, spec: spec.clone(), epoch })
+        Ok(WeightsPublisher { service, publisher, notifier, spec: spec.clone(), epoch, subscribers_seen: 0 })
     }
 
     /// A weights subscriber; it receives the newest weights at once if any were published.
@@ -743,18 +743,28 @@ impl RolloutSubscriber {
 
 /// Publishes the learner's weights.
 pub struct WeightsPublisher {
+    service: PubSubFactory<ipc::Service, [f32], WeightsHeader>,
     publisher: Publisher<ipc::Service, [f32], WeightsHeader>,
     notifier: Notifier<ipc::Service>,
     spec: WeightsSpec,
     epoch: u32,
+    subscribers_seen: usize,
 }
 
 impl WeightsPublisher {
     /// Connects newly arrived subscribers and hands them the newest weights (history). Call it
     /// regularly while idle: iceoryx2 runs no background thread, so a late joiner is served here
     /// or at the next publication.
-    pub fn update_connections(&self) -> Result<(), TransportError> {
-        self.publisher.update_connections().map_err(ice("update weight subscribers"))
+    pub fn update_connections(&mut self) -> Result<(), TransportError> {
+        self.publisher.update_connections().map_err(ice("update weight subscribers"))?;
+        // History reaches a new subscriber silently: wake it so it takes the weights at once
+        // instead of at its next timeout.
+        let now = self.service.dynamic_config().number_of_subscribers();
+        if now > self.subscribers_seen {
+            self.notifier.notify().map_err(ice("notify new weight subscribers"))?;
+        }
+        self.subscribers_seen = now;
+        Ok(())
     }
 
     /// Publishes weights of version `policy_version`, written in place by `fill` into the
