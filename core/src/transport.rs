@@ -242,6 +242,19 @@ impl Transport {
         self.node.wait(Duration::ZERO).is_err()
     }
 
+    /// Creates a port; if that fails, removes dead nodes (a killed predecessor may still hold the
+    /// slot) and tries once more.
+    fn create_reclaiming<T, E: std::fmt::Debug>(
+        &self,
+        op: &'static str,
+        create: impl Fn() -> Result<T, E>,
+    ) -> Result<T, TransportError> {
+        create().or_else(|_| {
+            self.node.blocking_cleanup_dead_nodes(Duration::from_secs(1));
+            create().map_err(ice(op))
+        })
+    }
+
     fn rollout_service(
         &self,
         spec: &RolloutSpec,
@@ -317,14 +330,7 @@ impl Transport {
                 })
                 .create()
         };
-        let publisher = match create() {
-            Ok(p) => p,
-            // A killed predecessor may still hold its slot: reclaim it and retry once.
-            Err(_) => {
-                self.node.try_cleanup_dead_nodes();
-                create().map_err(ice("create a rollout publisher"))?
-            }
-        };
+        let publisher = self.create_reclaiming("create a rollout publisher", create)?;
         let notifier = self
             .event_service(ROLLOUTS, spec.max_publishers, 1)?
             .notifier_builder()
@@ -354,14 +360,7 @@ impl Transport {
     pub fn rollout_subscriber(&self, spec: &RolloutSpec) -> Result<RolloutSubscriber, TransportError> {
         let service = self.rollout_service(spec)?;
         let create = || service.subscriber_builder().buffer_size(spec.subscriber_buffer).create();
-        let subscriber = match create() {
-            Ok(s) => s,
-            // A killed predecessor may still hold the one subscriber slot: reclaim it, retry.
-            Err(_) => {
-                self.node.blocking_cleanup_dead_nodes(Duration::from_secs(1));
-                create().map_err(ice("create the rollout subscriber"))?
-            }
-        };
+        let subscriber = self.create_reclaiming("create the rollout subscriber", create)?;
         let listener = self
             .event_service(ROLLOUTS, spec.max_publishers, 1)?
             .listener_builder()
@@ -414,13 +413,7 @@ impl Transport {
                 .max_loaned_samples(1)
                 .create()
         };
-        let publisher = match create() {
-            Ok(p) => p,
-            Err(_) => {
-                self.node.try_cleanup_dead_nodes();
-                create().map_err(ice("create the weights publisher"))?
-            }
-        };
+        let publisher = self.create_reclaiming("create the weights publisher", create)?;
         let notifier = self
             .event_service(WEIGHTS, 1, spec.max_subscribers)?
             .notifier_builder()
