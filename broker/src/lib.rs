@@ -129,6 +129,10 @@ struct Supervised {
 }
 
 impl Supervised {
+    fn new(label: String, make: Box<dyn Fn() -> Result<Child>>) -> Self {
+        Self { label, make, child: None, started: Instant::now(), restarts: 0, backoff: Duration::from_millis(500), next_start: None }
+    }
+
     fn start(&mut self) -> Result<()> {
         let child = (self.make)()?;
         println!("event=spawned child={} pid={}", self.label, child.id());
@@ -206,9 +210,9 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     let mut children: Vec<Supervised> = Vec::new();
     {
         let (bin, dir, id, logs) = (learner_bin.clone(), run_dir.clone(), run_id.to_string(), logs.clone());
-        children.push(Supervised {
-            label: "learner".into(),
-            make: Box::new(move || {
+        children.push(Supervised::new(
+            "learner".into(),
+            Box::new(move || {
                 let mut child = die_with_parent(&mut Command::new(&bin))
                     .args(["--run-dir".as_ref(), dir.as_os_str(), "--run-id".as_ref(), id.as_ref()])
                     .stdout(log_file(&logs, "learner.out")?)
@@ -225,18 +229,13 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
                 });
                 Ok(child)
             }),
-            child: None,
-            started: Instant::now(),
-            restarts: 0,
-            backoff: Duration::from_millis(500),
-            next_start: None,
-        });
+        ));
     }
     for w in 0..cfg.run.workers {
         let (bin, cfgp, id, logs) = (worker_bin.clone(), config_path.clone(), run_id.to_string(), logs.clone());
-        children.push(Supervised {
-            label: format!("worker-{w}"),
-            make: Box::new(move || {
+        children.push(Supervised::new(
+            format!("worker-{w}"),
+            Box::new(move || {
                 let log = log_file(&logs, &format!("worker-{w}.log"))?;
                 Ok(die_with_parent(&mut Command::new(&bin))
                     .args(["--config".as_ref(), cfgp.as_os_str(), "--run-id".as_ref(), id.as_ref(), "--worker-id".as_ref(), w.to_string().as_ref()])
@@ -244,12 +243,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
                     .stderr(log)
                     .spawn()?)
             }),
-            child: None,
-            started: Instant::now(),
-            restarts: 0,
-            backoff: Duration::from_millis(500),
-            next_start: None,
-        });
+        ));
     }
     for c in &mut children {
         c.start()?;

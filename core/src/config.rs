@@ -183,6 +183,23 @@ impl TrainConfig {
         }
     }
 
+    /// The rollout service settings of this run. The learner and every worker must open the
+    /// service with the same values, so both take them from here.
+    #[must_use]
+    pub fn rollout_spec(&self) -> crate::transport::RolloutSpec {
+        let l = self.rollout_layout();
+        let mut spec = crate::transport::RolloutSpec::new(l.len(), l.hash());
+        // One spare slot for a restarted worker whose predecessor is not yet cleaned up.
+        spec.max_publishers = self.run.workers + 1;
+        spec
+    }
+
+    /// Subscribers the weights service allows: every worker plus deploy and tools.
+    #[must_use]
+    pub fn weights_subscribers(&self) -> usize {
+        self.run.workers + 4
+    }
+
     /// Env steps in one PPO batch (all workers).
     #[must_use]
     pub fn batch_steps(&self) -> usize {

@@ -183,6 +183,17 @@ pub fn variables_layout_hash(vars: &[(String, Tensor)]) -> u64 {
     dribble_core::wire::layout_hash(&fields)
 }
 
+/// The weights service settings for broadcasting `vars` in a run of `cfg` (learner and
+/// workers must agree, so both take them from here).
+#[must_use]
+pub fn weights_spec(vars: &[(String, Tensor)], cfg: &dribble_core::config::TrainConfig) -> dribble_core::WeightsSpec {
+    dribble_core::WeightsSpec {
+        len: flat_len(vars),
+        layout_hash: variables_layout_hash(vars),
+        max_subscribers: cfg.weights_subscribers(),
+    }
+}
+
 /// Total number of floats in a variable list.
 #[must_use]
 pub fn flat_len(vars: &[(String, Tensor)]) -> usize {

@@ -13,12 +13,12 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use dribble_core::config::TrainConfig;
 use dribble_core::rollout::{Field, RolloutLayout};
-use dribble_core::{RolloutSpec, RunId, Transport, WeightsSpec};
+use dribble_core::{RunId, Transport};
 use tch::{Device, Kind, Tensor};
 
 use crate::checkpoint::{self, CheckpointMeta};
 use crate::metrics::MetricsWriter;
-use crate::model::{actor_variables, flat_len, flatten_into, variables_layout_hash, ModelSpec};
+use crate::model::{actor_variables, flatten_into, weights_spec, ModelSpec};
 use crate::ppo::{Batch, Ppo};
 
 /// Exit code for refused input (bad config, mismatched checkpoint).
@@ -140,12 +140,9 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
     let run = RunId::new(&args.run_id)?;
     let transport = Transport::open(&run, "learner")?;
     let layout = cfg.rollout_layout();
-    let mut rspec = RolloutSpec::new(layout.len(), layout.hash());
-    rspec.max_publishers = cfg.run.workers + 1;
-    let mut rollouts = transport.rollout_subscriber(&rspec)?;
+    let mut rollouts = transport.rollout_subscriber(&cfg.rollout_spec())?;
     let vars = actor_variables(&ppo.vs, "actor.");
-    let wspec = WeightsSpec { len: flat_len(&vars), layout_hash: variables_layout_hash(&vars), max_subscribers: cfg.run.workers + 4 };
-    let mut weights = transport.weights_publisher(&wspec)?;
+    let mut weights = transport.weights_publisher(&weights_spec(&vars, &cfg))?;
     weights.publish(policy_version, |dst| flatten_into(&vars, dst))?;
 
     let mut metrics = MetricsWriter::open(&args.run_dir.join("metrics.csv"))?;
@@ -156,6 +153,21 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
     let started = Instant::now();
     let lr0 = cfg.ppo.learning_rate;
     println!("learner ready: batch {} steps, {} floats per chunk", cfg.batch_steps(), layout.len());
+
+    // What a checkpoint records besides the weights, as of now.
+    let config_toml = cfg.to_toml();
+    let meta_now = |iteration, policy_version, env_steps, learning_rate, mean_return, best_return, wall_time_s| CheckpointMeta {
+        iteration,
+        policy_version,
+        env_steps,
+        learning_rate,
+        mean_return,
+        best_return,
+        wall_time_s,
+        model: spec.clone(),
+        config_toml: config_toml.clone(),
+        optimizer_state_saved: false,
+    };
 
     let mut stop = false;
     while !stop {
@@ -256,11 +268,7 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
             best = mean_ret;
         }
         if iteration % cfg.run.checkpoint_every == 0 || done {
-            let meta = CheckpointMeta {
-                iteration, policy_version, env_steps, learning_rate: ppo.learning_rate, mean_return: mean_ret,
-                best_return: best, wall_time_s: wall, model: spec.clone(), config_toml: cfg.to_toml(),
-                optimizer_state_saved: false,
-            };
+            let meta = meta_now(iteration, policy_version, env_steps, ppo.learning_rate, mean_ret, best, wall);
             let path = checkpoint::save(&ckpt_dir, &ppo.vs, &meta, cfg.run.keep_checkpoints, is_best)?;
             println!("checkpoint iteration={iteration} path={}", path.display());
         }
@@ -269,11 +277,8 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
     if transport.termination_requested() && iteration > 0 {
         // A last checkpoint on stop, so Ctrl-C loses no finished iteration.
         if checkpoint::list(&ckpt_dir)?.into_iter().max() != Some(iteration) {
-            let meta = CheckpointMeta {
-                iteration, policy_version, env_steps, learning_rate: ppo.learning_rate, mean_return: f64::NAN,
-                best_return: best, wall_time_s: wall0 + started.elapsed().as_secs_f64(), model: spec.clone(),
-                config_toml: cfg.to_toml(), optimizer_state_saved: false,
-            };
+            let wall = wall0 + started.elapsed().as_secs_f64();
+            let meta = meta_now(iteration, policy_version, env_steps, ppo.learning_rate, f64::NAN, best, wall);
             checkpoint::save(&ckpt_dir, &ppo.vs, &meta, cfg.run.keep_checkpoints, false)?;
         }
     }

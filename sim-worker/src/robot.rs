@@ -282,15 +282,29 @@ impl RobotScene {
 
     /// One policy step: `decimation` physics steps, the new `targets` taking effect at substep
     /// `delay_substeps` (the actuation delay; before it the previous targets hold, as in
-    /// booster_gym). `on_substep` sees the scene after every physics step.
-    pub fn policy_step(&mut self, targets: &[f32], decimation: u32, delay_substeps: u32, mut on_substep: impl FnMut(&Self)) {
+    /// booster_gym). `before_substep` runs ahead of every physics step (e.g. ball losses),
+    /// `after_substep` sees the scene after it. Stops early and returns `false` when the
+    /// dynamics are no longer finite (stepping on would panic inside rapier).
+    pub fn policy_step(
+        &mut self,
+        targets: &[f32],
+        decimation: u32,
+        delay_substeps: u32,
+        mut before_substep: impl FnMut(&mut PhysicsWorld),
+        mut after_substep: impl FnMut(&Self),
+    ) -> bool {
         for s in 0..decimation {
+            if !self.dynamics_finite() {
+                return false;
+            }
             if s == delay_substeps.min(decimation - 1) {
                 self.set_targets(targets);
             }
+            before_substep(&mut self.world);
             self.step();
-            on_substep(self);
+            after_substep(self);
         }
+        true
     }
 
     /// Applies one env's randomization draw: base mass and CoM, Kp/Kd/torque-limit multipliers,

@@ -109,18 +109,13 @@ impl RobotScenes {
             let dt = self.scenes[i].world.integration_parameters.dt;
             let ball = self.balls[i];
             let scene = &mut self.scenes[i];
-            let mut ok = true;
-            for s in 0..decimation {
-                if !scene.dynamics_finite() {
-                    ok = false;
-                    break;
-                }
-                if s == delays[i].min(decimation - 1) {
-                    scene.set_targets(&targets[i * n..(i + 1) * n]);
-                }
-                ball.apply_losses(&mut scene.world, dt);
-                scene.step();
-            }
+            let ok = scene.policy_step(
+                &targets[i * n..(i + 1) * n],
+                decimation,
+                delays[i],
+                |world| ball.apply_losses(world, dt),
+                |_| {},
+            );
             if !ok || scene.is_broken() {
                 broken.push(i);
             }

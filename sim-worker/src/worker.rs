@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use dribble_core::config::TrainConfig;
 use dribble_core::rollout::{disjoint_mut, Field, RolloutLayout};
-use dribble_core::{Backpressure, RolloutSpec, RunId, Transport, TransportError, WeightsSpec};
-use dribble_learner::model::{actor_variables, unflatten_from, variables_layout_hash, Actor, ModelSpec};
+use dribble_core::{Backpressure, RunId, Transport, TransportError};
+use dribble_learner::model::{actor_variables, unflatten_from, weights_spec, Actor, ModelSpec};
 use tch::{nn, Device, Kind, Tensor};
 
 use crate::env::{StepOut, VecEnv};
@@ -123,19 +123,12 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let run = RunId::new(&args.run_id)?;
     let transport = Transport::open(&run, &format!("worker-{}", args.worker_id))?;
     let layout = cfg.rollout_layout();
-    let mut spec = RolloutSpec::new(layout.len(), layout.hash());
-    spec.max_publishers = cfg.run.workers.max(1) + 1;
-    let mut publisher = transport.rollout_publisher(&spec, args.worker_id, Backpressure::Block)?;
+    let mut publisher = transport.rollout_publisher(&cfg.rollout_spec(), args.worker_id, Backpressure::Block)?;
 
     let vs = nn::VarStore::new(Device::Cpu);
     let actor = Actor::new(vs.root() / "actor", &ModelSpec::for_config(&cfg));
     let vars = actor_variables(&vs, "actor.");
-    let wspec = WeightsSpec {
-        len: dribble_learner::model::flat_len(&vars),
-        layout_hash: variables_layout_hash(&vars),
-        max_subscribers: cfg.run.workers + 4,
-    };
-    let mut weights = transport.weights_subscriber(&wspec)?;
+    let mut weights = transport.weights_subscriber(&weights_spec(&vars, &cfg))?;
 
     let mut env = make_env(&cfg, seed)?;
     let (e, od, cd, ad) = (layout.n_envs, layout.obs_dim, layout.critic_obs_dim, layout.act_dim);

@@ -154,7 +154,7 @@ fn new_targets_take_effect_after_the_actuation_delay() {
         let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
         let q: Vec<f32> = scene.cfg.default_pose.iter().map(|x| x + targets_offset).collect();
         let mut out = Vec::new();
-        scene.policy_step(&q, 10, delay, |s| out.push(s.joint_positions()[5]));
+        scene.policy_step(&q, 10, delay, |_| {}, |s| out.push(s.joint_positions()[5]));
         out
     };
     let held = trace(0.0, 0); // the old targets for the whole policy step
