@@ -34,6 +34,23 @@ pub struct RobotConfig {
     pub torque_limit: Vec<f32>,
     /// Height of the base at episode start, m.
     pub init_height: f32,
+    /// Bodies whose contacts with the ground are the foot contacts (left, right), MJCF names.
+    #[serde(default)]
+    pub feet: Vec<String>,
+    /// Where the head camera sits, if the robot has one.
+    #[serde(default)]
+    pub camera: Option<CameraMount>,
+}
+
+/// A camera fixed to a body: its pose is the body's pose times `offset` (m, in the body
+/// frame); it looks along the body's +x, with +z up (the task turns that into pixels).
+#[derive(Debug, Clone, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CameraMount {
+    /// MJCF name of the body carrying the camera.
+    pub body: String,
+    /// Camera origin in that body's frame, m.
+    pub offset: [f32; 3],
 }
 
 impl RobotConfig {
@@ -129,17 +146,33 @@ struct JointSlot {
     link_id: usize,
 }
 
-/// One robot on flat ground.
+/// One robot on its terrain.
 pub struct RobotScene {
     /// The rapier world.
     pub world: PhysicsWorld,
     multibody: MultibodyJointHandle,
     root_body: RigidBodyHandle,
     slots: Vec<JointSlot>,
-    /// The robot's config.
+    /// The robot's config as in use (after any randomization draw).
     pub cfg: RobotConfig,
+    /// The robot's config as loaded: each randomization draw starts again from it.
+    nominal: RobotConfig,
+    /// The base body's own mass properties as loaded (the draw's mass and CoM change them).
+    nominal_base_mprops: MassProperties,
+    /// Colliders of each foot (`cfg.feet` order).
+    feet: Vec<Vec<ColliderHandle>>,
+    camera: Option<(RigidBodyHandle, Vector)>,
     targets: Vec<f32>,
     push_pending: bool,
+}
+
+/// One foot's contact with anything that is not the robot, after the last physics step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FootContact {
+    /// True when any contact point touches (a non-zero impulse or a penetration).
+    pub in_contact: bool,
+    /// Contact force on the foot, world frame, N (impulses of the last step over its dt).
+    pub force: [f32; 3],
 }
 
 impl std::fmt::Debug for RobotScene {
@@ -161,6 +194,7 @@ impl RobotScene {
         let (robot, _model) = MjcfRobot::from_file(&model_path, opts)
             .map_err(|e| anyhow::anyhow!("load {}: {e:?}", model_path.display()))?;
         let joint_names: Vec<Option<String>> = robot.joints.iter().map(|j| j.name.clone()).collect();
+        let body_names: Vec<Option<String>> = robot.bodies.iter().map(|b| b.name.clone()).collect();
 
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::new(0.0, 0.0, -9.81);
@@ -188,6 +222,21 @@ impl RobotScene {
             slots.push(JointSlot { link_id });
         }
         let multibody = multibody.context("no actuated joints")?;
+        let body_named = |name: &str| {
+            body_names
+                .iter()
+                .position(|b| b.as_deref() == Some(name))
+                .and_then(|i| handles.bodies[i].as_ref())
+                .with_context(|| format!("body {name:?} of {} is not in {}", config_path.display(), model_path.display()))
+        };
+        let mut feet = Vec::with_capacity(cfg.feet.len());
+        for name in &cfg.feet {
+            feet.push(body_named(name)?.colliders.iter().map(|c| c.handle).collect());
+        }
+        let camera = match &cfg.camera {
+            Some(c) => Some((body_named(&c.body)?.body, Vector::new(c.offset[0], c.offset[1], c.offset[2]))),
+            None => None,
+        };
         let root_body = {
             let (mb, _) = world.multibody_joints.get(multibody).context("multibody")?;
             mb.root().rigid_body_handle()
@@ -199,7 +248,21 @@ impl RobotScene {
             b.recompute_mass_properties_from_colliders(colliders);
         }
         let targets = cfg.default_pose.clone();
-        let mut scene = Self { world, multibody, root_body, slots, cfg, targets, push_pending: false };
+        let nominal_base_mprops = world.bodies.get(root_body).map(|b| b.mass_properties().local_mprops).unwrap_or_default();
+        let nominal = cfg.clone();
+        let mut scene = Self {
+            world,
+            multibody,
+            root_body,
+            slots,
+            cfg,
+            nominal,
+            nominal_base_mprops,
+            feet,
+            camera,
+            targets,
+            push_pending: false,
+        };
         scene.configure_multibody();
         scene.reset();
         Ok(scene)
@@ -257,8 +320,14 @@ impl RobotScene {
         self.apply_targets();
     }
 
-    /// Sets kp of every joint whose name contains `name_part` (experiments, benchmarks).
+    /// Sets kp of every joint whose name contains `name_part` (experiments, benchmarks), in the
+    /// config in use and in the loaded one that randomization draws start from.
     pub fn override_kp(&mut self, name_part: &str, kp: f32) {
+        for (n, k) in self.nominal.joints.iter().zip(self.nominal.kp.iter_mut()) {
+            if n.contains(name_part) {
+                *k = kp;
+            }
+        }
         let new: Vec<f32> =
             self.cfg.joints.iter().zip(&self.cfg.kp).map(|(n, k)| if n.contains(name_part) { kp } else { *k }).collect();
         let kd = self.cfg.kd.clone();
@@ -309,10 +378,11 @@ impl RobotScene {
 
     /// Applies one env's randomization draw: base mass and CoM, Kp/Kd/torque-limit multipliers,
     /// joint offsets on the default pose (calibration error), the robot colliders' friction.
-    /// Action scale and delay are the env's to apply. Call on a freshly loaded scene.
+    /// Every draw starts from the config as loaded, so draws never compound. Action scale,
+    /// delay and pushes are the caller's to apply (see `t1::RobotScenes`). Resets the robot.
     pub fn apply_randomization(&mut self, d: &crate::randomization::Draw) {
+        let m = self.nominal_base_mprops;
         if let Some(b) = self.world.bodies.get_mut(self.root_body) {
-            let m = b.mass_properties().local_mprops;
             let com = m.local_com + Vector::new(d.base_com_offset[0], d.base_com_offset[1], d.base_com_offset[2]);
             let mass = (m.mass() + d.base_mass_delta).max(0.1);
             let props = MassProperties::with_principal_inertia_frame(com, mass, m.principal_inertia(), m.principal_inertia_local_frame);
@@ -328,6 +398,7 @@ impl RobotScene {
         for (_, b) in self.world.bodies.iter_mut() {
             b.recompute_mass_properties_from_colliders(colliders);
         }
+        self.cfg.clone_from(&self.nominal);
         for k in 0..self.cfg.joints.len() {
             self.cfg.kp[k] *= d.kp_scale[k];
             self.cfg.kd[k] *= d.kd_scale[k];
@@ -446,6 +517,67 @@ impl RobotScene {
     #[must_use]
     pub fn body_position(&self, index: usize) -> Option<Vector> {
         self.world.bodies.iter().nth(index).map(|(_, b)| b.translation())
+    }
+
+    /// The joint targets in effect (policy order), rad.
+    #[must_use]
+    pub fn targets(&self) -> &[f32] {
+        &self.targets
+    }
+
+    /// Joint torques (policy order), N·m: the PD law τ = kp·(q* − q) − kd·q̇ at the present
+    /// state and targets, clipped to the torque limit. rapier's motor applies this law
+    /// implicitly within the step (with the end-of-step velocity), so this is the explicit
+    /// reading of the same law, as the peers log it.
+    #[must_use]
+    pub fn joint_torques(&self) -> Vec<f32> {
+        let (q, qd) = (self.joint_positions(), self.joint_velocities());
+        (0..q.len())
+            .map(|k| {
+                let lim = self.cfg.torque_limit[k];
+                (self.cfg.kp[k] * (self.targets[k] - q[k]) - self.cfg.kd[k] * qd[k]).clamp(-lim, lim)
+            })
+            .collect()
+    }
+
+    /// Each foot's contact (`cfg.feet` order) with the ground (colliders on no body or on a
+    /// fixed body; the ball and the robot itself do not count).
+    #[must_use]
+    pub fn foot_contacts(&self) -> Vec<FootContact> {
+        let dt = self.world.integration_parameters.dt;
+        let ground = |c: ColliderHandle| {
+            self.world.colliders.get(c).is_some_and(|c| c.parent().is_none_or(|b| self.world.bodies.get(b).is_some_and(|b| b.is_fixed())))
+        };
+        self.feet
+            .iter()
+            .map(|colliders| {
+                let (mut touching, mut f) = (false, Vector::ZERO);
+                for &c in colliders {
+                    for pair in self.world.narrow_phase.contact_pairs_with(c) {
+                        let other = if pair.collider1 == c { pair.collider2 } else { pair.collider1 };
+                        if !ground(other) || !pair.has_any_active_contact() {
+                            continue;
+                        }
+                        // total_impulse pushes collider2 away from collider1.
+                        let sign = if pair.collider2 == c { 1.0 } else { -1.0 };
+                        f += sign * pair.total_impulse() / dt;
+                        touching = true;
+                    }
+                }
+                FootContact { in_contact: touching, force: [f.x, f.y, f.z] }
+            })
+            .collect()
+    }
+
+    /// The head camera's pose in the world (position; orientation as the carrying body's,
+    /// quaternion xyzw), if the robot has a camera.
+    #[must_use]
+    pub fn camera_pose(&self) -> Option<([f32; 3], [f32; 4])> {
+        let (body, offset) = self.camera?;
+        let b = self.world.bodies.get(body)?;
+        let p = b.position() * offset;
+        let q = b.rotation();
+        Some(([p.x, p.y, p.z], [q.x, q.y, q.z, q.w]))
     }
 
     /// Sum of the masses of every dynamic body, kg.

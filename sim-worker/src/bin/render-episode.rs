@@ -8,8 +8,9 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Parser;
 use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
-use dribble_sim_worker::robot::{Fidelity, Terrain};
-use dribble_sim_worker::t1::RobotScenes;
+use dribble_sim_worker::randomization::Randomization;
+use dribble_sim_worker::robot::Terrain;
+use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
 use plotters::prelude::*;
 
 /// Render a robot episode to images.
@@ -42,13 +43,12 @@ fn main() -> Result<()> {
     let a = Args::parse();
     std::fs::create_dir_all(&a.out)?;
     let terrain = if a.rough > 0.0 { Terrain::Rough { amplitude: a.rough, cell: 0.25, size: 10.0, seed: 1 } } else { Terrain::Flat };
-    let mut scenes = RobotScenes::new(&a.robot, 1, Fidelity::default(), &terrain)?;
+    let opts = ScenesOptions { decimation: (((1.0 / a.fps as f32) / 0.002).round() as u32).max(1), randomization: Randomization::none(), ..ScenesOptions::default() };
+    let mut scenes = RobotScenes::new(&a.robot, 1, &terrain, opts)?;
     if let Some(k) = a.ankle_kp {
         scenes.scene_mut(0).override_kp("Ankle", k);
     }
-    let targets = scenes.scene(0).cfg.default_pose.clone();
-    let dt = 0.002f32;
-    let decimation = ((1.0 / a.fps as f32) / dt).round().max(1.0) as u32;
+    let zero = vec![0.0; scenes.n_joints()];
     let frames = (a.seconds * a.fps as f32) as usize;
     let gif_path = a.out.join("episode.gif");
     let root = BitMapBackend::gif(&gif_path, FRAME, 1000 / a.fps)?.into_drawing_area();
@@ -56,7 +56,7 @@ fn main() -> Result<()> {
         if a.push != 0.0 && f == a.fps as usize {
             scenes.scene_mut(0).push_base(rapier3d::prelude::Vector::new(0.0, a.push, 0.0));
         }
-        scenes.policy_step(&targets, decimation, &[0]);
+        scenes.step(&zero);
         let centre = scenes.scene(0).base_position();
         let centre = rapier3d::prelude::Vector::new(centre.x, centre.y, 0.6);
         let label = format!("t = {:.2} s", (f + 1) as f32 / a.fps as f32);

@@ -5,7 +5,9 @@
 use std::path::PathBuf;
 
 use clap::Parser;
+use dribble_sim_worker::randomization::Randomization;
 use dribble_sim_worker::robot::{Fidelity, RobotScene};
+use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
 
 /// Times the T1 standing scene in rapier.
 #[derive(Parser, Debug)]
@@ -128,18 +130,18 @@ fn main() -> anyhow::Result<()> {
     for &m in &a.scenes {
         let it = a.iterations.first().copied().unwrap_or(1);
         let fid = Fidelity { dt: a.dt, solver_iterations: it };
-        let mut scenes = dribble_sim_worker::t1::RobotScenes::new(&a.robot, m, fid, &dribble_sim_worker::robot::Terrain::Flat)?;
+        let opts = ScenesOptions { fidelity: fid, decimation: a.decimation, randomization: Randomization::none(), ..ScenesOptions::default() };
+        let mut scenes = RobotScenes::new(&a.robot, m, &dribble_sim_worker::robot::Terrain::Flat, opts)?;
         if let Some(k) = a.ankle_kp {
             for i in 0..m {
                 scenes.scene_mut(i).override_kp("Ankle", k);
             }
         }
-        let targets: Vec<f32> = (0..m).flat_map(|i| scenes.scene(i).cfg.default_pose.clone()).collect();
-        let delays = vec![0u32; m];
+        let zero = vec![0.0; m * scenes.n_joints()];
         let policy_steps = (a.seconds / (a.dt * a.decimation as f32)) as usize;
         let t0 = cpu_seconds();
         for _ in 0..policy_steps {
-            scenes.policy_step(&targets, a.decimation, &delays);
+            scenes.step(&zero);
         }
         let cpu = cpu_seconds() - t0;
         let stands = (0..m).all(|i| (scenes.state(i).base_position[2] - 0.66).abs() < 0.05);
