@@ -44,8 +44,8 @@ fn cpu_seconds() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
-/// The same robot with impulse joints (maximal coordinates): loaded at q = 0 (the loader places
-/// the bodies there), PD motors driving it to the default pose; returns (sim s / core-s,
+/// The same robot with impulse joints (maximal coordinates), started at the default pose with
+/// self-contacts off like the multibody; returns (sim s / core-s,
 /// policy steps / core-s, stands, trunk height at 1 s, final trunk height).
 fn impulse_joint_run(a: &Args, iterations: usize) -> anyhow::Result<(f64, f64, bool, f32, f32)> {
     use rapier3d::prelude::*;
@@ -54,6 +54,8 @@ fn impulse_joint_run(a: &Args, iterations: usize) -> anyhow::Result<(f64, f64, b
     let (robot, _) = MjcfRobot::from_file(&model, MjcfLoaderOptions { skip_plane_geoms: true, ..MjcfLoaderOptions::default() })
         .map_err(|e| anyhow::anyhow!("load {}: {e:?}", model.display()))?;
     let names: Vec<Option<String>> = robot.joints.iter().map(|j| j.name.clone()).collect();
+    // (child body index, axis in the child frame, armature) of every joint.
+    let armatures: Vec<(usize, Vector, f32)> = robot.joints.iter().map(|j| (j.link2, j.joint.local_axis2(), j.armature_per_dof)).collect();
     let mut world = PhysicsWorld::new();
     world.gravity = Vector::new(0.0, 0.0, -9.81);
     world.integration_parameters.dt = a.dt;
@@ -61,6 +63,45 @@ fn impulse_joint_run(a: &Args, iterations: usize) -> anyhow::Result<(f64, f64, b
     let handles = robot.insert_using_impulse_joints(&mut world.bodies, &mut world.colliders, &mut world.impulse_joints);
     world.insert_collider(ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)).friction(1.0), None);
     let trunk = handles.bodies.iter().flatten().next().map(|b| b.body).ok_or_else(|| anyhow::anyhow!("no bodies"))?;
+    // No self-contacts (the multibody loader's DISABLE_SELF_CONTACTS): robot colliders are in
+    // group 1 and collide with everything but group 1.
+    let robot_groups = InteractionGroups::new(Group::GROUP_1, Group::ALL ^ Group::GROUP_1, InteractionTestMode::And);
+    for h in handles.bodies.iter().flatten().flat_map(|b| b.colliders.iter().map(|c| c.handle)) {
+        if let Some(c) = world.colliders.get_mut(h) {
+            c.set_collision_groups(robot_groups);
+        }
+    }
+    // Start at the default pose: every body where the multibody scene's reset puts it (same
+    // loader, same body order).
+    let posed = RobotScene::new(&a.robot, Fidelity { dt: a.dt, solver_iterations: iterations })?;
+    let poses: Vec<Pose> = posed.world.bodies.iter().filter(|(_, b)| b.is_dynamic()).map(|(_, b)| *b.position()).collect();
+    for (h, p) in handles.bodies.iter().flatten().map(|b| b.body).zip(&poses) {
+        if let Some(b) = world.bodies.get_mut(h) {
+            b.set_position(*p, true);
+            b.set_linear_damping(0.0);
+            b.set_angular_damping(0.0);
+        }
+    }
+    // Armature (reflected rotor inertia) as inertia of the child body about the joint axis: the
+    // maximal-coordinates stand-in for the multibody's per-DoF armature.
+    {
+        world.step(); // computes the bodies' mass properties
+
+        for &(link2, axis, arm) in &armatures {
+            let Some(h) = handles.bodies[link2].as_ref().map(|b| b.body) else { continue };
+            let b = &mut world.bodies[h];
+            let m = b.mass_properties().local_mprops;
+            let extra = MassProperties::with_principal_inertia_frame(m.local_com, 0.0, Vector::new(arm, 0.0, 0.0), Rotation::from_rotation_arc(Vector::X, axis.normalize()));
+            b.set_additional_mass_properties(m + extra, true);
+            b.recompute_mass_properties_from_colliders(&world.colliders);
+        }
+        for (h, p) in handles.bodies.iter().flatten().map(|b| b.body).zip(&poses) {
+            let b = &mut world.bodies[h];
+            b.set_position(*p, true);
+            b.set_linvel(Vector::ZERO, true);
+            b.set_angvel(Vector::ZERO, true);
+        }
+    }
     for (k, name) in cfg.joints.iter().enumerate() {
         let i = names.iter().position(|n| n.as_deref() == Some(name.as_str())).ok_or_else(|| anyhow::anyhow!("joint {name}"))?;
         let kp = if name.contains("Ankle") { a.ankle_kp.unwrap_or(cfg.kp[k]) } else { cfg.kp[k] };
@@ -125,7 +166,7 @@ fn main() -> anyhow::Result<()> {
     for &it in &a.iterations {
         let (sim, pol, stands, z1, z2) = impulse_joint_run(&a, it)?;
         let verdict = if stands { "yes".to_owned() } else { format!("no (trunk {z1:.2} m at 1 s, {z2:.2} m at the end)") };
-        println!("| rapier 0.36.1 | impulse (from q = 0) | {it} | {} | {sim:.1} | {pol:.0} | {verdict} |", a.dt);
+        println!("| rapier 0.36.1 | impulse | {it} | {} | {sim:.1} | {pol:.0} | {verdict} |", a.dt);
     }
     for &m in &a.scenes {
         let it = a.iterations.first().copied().unwrap_or(1);
