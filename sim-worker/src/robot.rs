@@ -162,6 +162,8 @@ pub struct RobotScene {
     /// Colliders of each foot (`cfg.feet` order).
     feet: Vec<Vec<ColliderHandle>>,
     camera: Option<(RigidBodyHandle, Vector)>,
+    /// Every robot body with its MJCF name, in the model's order.
+    bodies: Vec<(String, RigidBodyHandle)>,
     targets: Vec<f32>,
     push_pending: bool,
 }
@@ -247,6 +249,11 @@ impl RobotScene {
             b.set_angular_damping(0.0);
             b.recompute_mass_properties_from_colliders(colliders);
         }
+        let bodies = body_names
+            .iter()
+            .zip(&handles.bodies)
+            .filter_map(|(n, h)| Some((n.clone().unwrap_or_default(), h.as_ref()?.body)))
+            .collect();
         let targets = cfg.default_pose.clone();
         let nominal_base_mprops = world.bodies.get(root_body).map(|b| b.mass_properties().local_mprops).unwrap_or_default();
         let nominal = cfg.clone();
@@ -260,6 +267,7 @@ impl RobotScene {
             nominal_base_mprops,
             feet,
             camera,
+            bodies,
             targets,
             push_pending: false,
         };
@@ -501,22 +509,25 @@ impl RobotScene {
             .map(|(_, toi)| 10.0 - toi)
     }
 
-    /// Whole-robot centre of mass in the world, m.
+    /// Mass (kg) and world centre of mass (m) of the robot bodies whose MJCF name passes `keep`.
     #[must_use]
-    pub fn center_of_mass(&self) -> Vector {
-        let mut m = 0.0;
-        let mut c = Vector::ZERO;
-        for (_, b) in self.world.bodies.iter().filter(|(_, b)| b.is_dynamic()) {
-            m += b.mass();
-            c += b.center_of_mass() * b.mass();
+    pub fn mass_and_com(&self, keep: impl Fn(&str) -> bool) -> (f32, Vector) {
+        let (mut m, mut c) = (0.0, Vector::ZERO);
+        for (name, h) in &self.bodies {
+            if let Some(b) = self.world.bodies.get(*h).filter(|_| keep(name)) {
+                m += b.mass();
+                // From the pose: world_com is refreshed only by a step.
+                c += (b.position() * b.mass_properties().local_mprops.local_com) * b.mass();
+            }
         }
-        c / m
+        (m, c / m)
     }
 
-    /// World position of the origin of the `index`-th rigid body (insertion order), if any.
+    /// World pose of the robot body with this MJCF name.
     #[must_use]
-    pub fn body_position(&self, index: usize) -> Option<Vector> {
-        self.world.bodies.iter().nth(index).map(|(_, b)| b.translation())
+    pub fn body_pose(&self, name: &str) -> Option<Pose> {
+        let (_, h) = self.bodies.iter().find(|(n, _)| n == name)?;
+        self.world.bodies.get(*h).map(|b| *b.position())
     }
 
     /// The joint targets in effect (policy order), rad.

@@ -53,36 +53,26 @@ fn with_stiff_ankles_and_zero_action_the_t1_stands_for_10_seconds() {
     assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "trunk from {start} to {end}, lowest {lowest}");
 }
 
+/// Why the facts' gains (ankle kp 50) cannot hold the default pose without a policy. With the
+/// feet flat, the robot above the ankles is an inverted pendulum about the ankle-pitch axes: a
+/// lean θ costs gravity torque m·g·l·θ (m the mass above the ankles, l its COM height above the
+/// axis) and the two ankles give back 2·kp·θ. With 2·kp < m·g·l the pose is statically
+/// unstable in any simulator — MuJoCo falls the same way (`scripts/mujoco_stand.py --ankle-kp
+/// 50`). On the robot the policy balances; the standing test above uses stiff ankles.
 #[test]
-#[ignore = "fails today: the T1 lands at 0.66 m, holds about 1 s, then tips forward (ankle pitch runs to about -0.7 rad) and falls; see the note on issue 4"]
-fn with_zero_action_the_t1_stands_for_10_seconds() {
+fn the_facts_ankle_gains_are_below_the_static_stability_bound_and_the_t1_falls_with_them() {
     let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
-    // It is dropped from 0.72 m; take the height after settling (0.5 s) as the start.
-    let (start, end, lowest) = stand_for_10_s(&mut scene);
-    assert!(start > 0.6, "trunk settled at {start}");
-    assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "trunk from {start} to {end}, lowest {lowest}");
-}
-
-#[test]
-#[ignore = "debugging aid: prints the trunk height and joint angles while standing"]
-fn print_standing_trace() {
-    let iters = std::env::var("ITERS").ok().and_then(|v| v.parse().ok()).unwrap_or(4);
-    let dt = std::env::var("DT").ok().and_then(|v| v.parse().ok()).unwrap_or(0.002);
-    let mut scene = RobotScene::new(&t1(), Fidelity { dt, solver_iterations: iters }).expect("load T1");
-    let com = scene.center_of_mass();
-    println!("com {com:?} base {:?}", scene.base_position());
-    for k in 0..16 {
-        if let Some(p) = scene.body_position(k) {
-            println!("body {k} at {p:?}");
-        }
-    }
-    for i in 0..2000 {
-        if i % 100 == 0 {
-            let q: Vec<String> = scene.joint_positions().iter().map(|x| format!("{x:.2}")).collect();
-            println!("t={:.2} z={:.3} q=[{}]", i as f32 * 0.002, scene.base_position().z, q.join(" "));
-        }
-        scene.step();
-    }
+    let above = |n: &str| !n.starts_with("Ankle_Cross") && !n.ends_with("foot_link");
+    let (m, com) = scene.mass_and_com(above);
+    let ankle = scene.body_pose("Ankle_Cross_Left").expect("ankle body").translation;
+    let l = com.z - ankle.z;
+    let bound = m * 9.81 * l / 2.0;
+    assert!((m - (31.614 - 2.0 * (0.073 + 0.685))).abs() < 0.01, "mass above the ankles {m}");
+    assert!(l > 0.45 && l < 0.65, "COM {l} m above the ankle axis");
+    let kp = scene.cfg.kp[scene.cfg.joints.iter().position(|j| j == "Left_Ankle_Pitch").expect("joint")];
+    assert!(kp < bound, "ankle kp {kp} is below the bound {bound} N·m/rad");
+    let (start, _, lowest) = stand_for_10_s(&mut scene);
+    assert!(start - lowest > 0.2, "with kp {kp} < {bound} the T1 falls: trunk from {start} down to {lowest}");
 }
 
 #[test]
