@@ -21,6 +21,9 @@ p.add_argument("--ankle-kp", type=float, default=None, help="override the ankle 
 p.add_argument("--ankle-limit", type=float, default=None, help="override the ankle torque limits (experiments)")
 p.add_argument("--quiet", action="store_true")
 p.add_argument("--table", action="store_true", help="print one markdown row (for bench_physics.sh)")
+p.add_argument("--internal-pd", action="store_true",
+               help="the same PD law as MuJoCo position actuators (kp, kv, force range), stepped in C "
+                    "a policy step (decimation 10) per call: MuJoCo without Python in the physics loop")
 a = p.parse_args()
 
 cfg = tomllib.loads((root / "assets/t1/robot.toml").read_text())
@@ -39,6 +42,16 @@ if a.ankle_limit is not None:
     for k, n in enumerate(cfg["joints"]):
         if "Ankle" in n:
             lim[k] = a.ankle_limit
+if a.internal_pd:
+    # force = kp·ctrl − kp·q − kd·q̇, clipped to ±limit: the explicit PD law above, inside MuJoCo.
+    for k, i in enumerate(act):
+        model.actuator_gaintype[i] = mujoco.mjtGain.mjGAIN_FIXED
+        model.actuator_gainprm[i, 0] = kp[k]
+        model.actuator_biastype[i] = mujoco.mjtBias.mjBIAS_AFFINE
+        model.actuator_biasprm[i, :3] = (0.0, -kp[k], -kd[k])
+        model.actuator_forcelimited[i] = 1
+        model.actuator_forcerange[i] = (-lim[k], lim[k])
+        model.actuator_ctrllimited[i] = 0
 data.qpos[2] = cfg["init_height"]
 data.qpos[qadr] = q0
 mujoco.mj_forward(model, data)
@@ -47,7 +60,17 @@ if not a.table:
 steps = int(a.seconds / a.dt)
 start_z, worst = float("nan"), 0.0
 start = time.process_time()
+if a.internal_pd:
+    data.ctrl[act] = q0
 for i in range(steps):
+    if a.internal_pd:
+        if i % 10 == 0:
+            mujoco.mj_step(model, data, nstep=10)
+        if i == 250:
+            start_z = data.qpos[2]
+        if i > 250:
+            worst = max(worst, abs(data.qpos[2] - start_z))
+        continue
     tau = np.clip(kp * (q0 - data.qpos[qadr]) - kd * data.qvel[vadr], -lim, lim)
     data.ctrl[act] = tau
     mujoco.mj_step(model, data)
@@ -60,6 +83,7 @@ for i in range(steps):
 cpu = time.process_time() - start
 stands = "yes" if start_z > 0.6 and worst < 0.05 else "no"
 if a.table:
-    print(f"| MuJoCo {mujoco.__version__} | generalized | {model.opt.iterations} (solver {['PGS','CG','Newton'][model.opt.solver]}) | {a.dt} | {a.seconds / cpu:.1f} | {steps / 10 / cpu:.0f} | {stands} |")
+    how = "generalized, PD in MuJoCo actuators" if a.internal_pd else "generalized, PD in a Python loop"
+    print(f"| MuJoCo {mujoco.__version__} | {how} | {model.opt.iterations} (solver {['PGS','CG','Newton'][model.opt.solver]}) | {a.dt} | {a.seconds / cpu:.1f} | {steps / 10 / cpu:.0f} | {stands} |")
 else:
     print(f"final z={data.qpos[2]:.3f}; {a.seconds / cpu:.1f} simulated s per core-s ({steps / cpu:.0f} steps/s); stands: {stands}")

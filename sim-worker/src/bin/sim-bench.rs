@@ -30,6 +30,9 @@ struct Args {
     /// Override the ankle kp (N·m/rad); the facts' 50 does not stand passively (see README).
     #[arg(long)]
     ankle_kp: Option<f32>,
+    /// Skip the impulse-joint rows (for profiling the multibody alone).
+    #[arg(long)]
+    no_impulse: bool,
     /// Also time M robot + ball scenes in this process (RobotScenes), one row per M.
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 8])]
     scenes: Vec<usize>,
@@ -44,10 +47,11 @@ fn cpu_seconds() -> f64 {
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
-/// The same robot with impulse joints (maximal coordinates), started at the default pose with
-/// self-contacts off like the multibody; returns (sim s / core-s,
+/// The same robot with impulse joints (maximal coordinates), self-contacts off like the
+/// multibody, started at the default pose at `init_height` or, `settled`, from the stiff-ankled
+/// multibody's stance 3 s after landing; returns (sim s / core-s,
 /// policy steps / core-s, stands, trunk height at 1 s, final trunk height).
-fn impulse_joint_run(a: &Args, iterations: usize) -> anyhow::Result<(f64, f64, bool, f32, f32)> {
+fn impulse_joint_run(a: &Args, iterations: usize, settled: bool) -> anyhow::Result<(f64, f64, bool, f32, f32)> {
     use rapier3d::prelude::*;
     use rapier3d_mjcf::{MjcfLoaderOptions, MjcfRobot};
     let (cfg, model) = dribble_sim_worker::robot::RobotConfig::load(&a.robot)?;
@@ -73,7 +77,14 @@ fn impulse_joint_run(a: &Args, iterations: usize) -> anyhow::Result<(f64, f64, b
     }
     // Start at the default pose: every body where the multibody scene's reset puts it (same
     // loader, same body order).
-    let posed = RobotScene::new(&a.robot, Fidelity { dt: a.dt, solver_iterations: iterations })?;
+    let mut posed = RobotScene::new(&a.robot, Fidelity { dt: a.dt, solver_iterations: iterations })?;
+    if settled {
+        // Let the (stiff-ankled) multibody land and settle for 3 s, then start from its state.
+        posed.override_kp("Ankle", 400.0);
+        for _ in 0..(3.0 / a.dt) as usize {
+            posed.step();
+        }
+    }
     let poses: Vec<Pose> = posed.world.bodies.iter().filter(|(_, b)| b.is_dynamic()).map(|(_, b)| *b.position()).collect();
     for (h, p) in handles.bodies.iter().flatten().map(|b| b.body).zip(&poses) {
         if let Some(b) = world.bodies.get_mut(h) {
@@ -163,10 +174,13 @@ fn main() -> anyhow::Result<()> {
             if stands { "yes" } else { "no" }
         );
     }
-    for &it in &a.iterations {
-        let (sim, pol, stands, z1, z2) = impulse_joint_run(&a, it)?;
-        let verdict = if stands { "yes".to_owned() } else { format!("no (trunk {z1:.2} m at 1 s, {z2:.2} m at the end)") };
-        println!("| rapier 0.36.1 | impulse | {it} | {} | {sim:.1} | {pol:.0} | {verdict} |", a.dt);
+    for settled in [false, true].into_iter().filter(|_| !a.no_impulse) {
+        for &it in &a.iterations {
+            let (sim, pol, stands, z1, z2) = impulse_joint_run(&a, it, settled)?;
+            let verdict = if stands { "yes".to_owned() } else { format!("no (trunk {z1:.2} m at 1 s, {z2:.2} m at the end)") };
+            let joints = if settled { "impulse, settled start" } else { "impulse" };
+            println!("| rapier 0.36.1 | {joints} | {it} | {} | {sim:.1} | {pol:.0} | {verdict} |", a.dt);
+        }
     }
     for &m in &a.scenes {
         let it = a.iterations.first().copied().unwrap_or(1);
