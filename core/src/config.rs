@@ -59,17 +59,20 @@ impl Default for RunConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
-    /// Which task: `pendulum` (gymnasium Pendulum-v1 dynamics).
+    /// Which task: `pendulum` (gymnasium Pendulum-v1 dynamics) or `t1-stand` (keep the
+    /// Booster T1 upright, `sim-worker/src/t1_stand.rs`).
     pub kind: String,
     /// Environments per worker process. Default 8.
     pub envs_per_worker: usize,
     /// Steps per environment in one rollout chunk (the PPO horizon). Default 128.
     pub horizon: usize,
+    /// Robot tasks: draw the paper's domain randomization (and pushes) per env. Default true.
+    pub randomize: bool,
 }
 
 impl Default for EnvConfig {
     fn default() -> Self {
-        Self { kind: "pendulum".into(), envs_per_worker: 8, horizon: 128 }
+        Self { kind: "pendulum".into(), envs_per_worker: 8, horizon: 128, randomize: true }
     }
 }
 
@@ -164,6 +167,8 @@ impl EnvConfig {
     pub fn dims(&self) -> Option<EnvDims> {
         match self.kind.as_str() {
             "pendulum" => Some(EnvDims { obs: 3, critic_obs: 3, act: 1 }),
+            // sim-worker/src/t1_stand.rs: OBS_DIM, CRITIC_OBS_DIM, ACT_DIM (a test checks).
+            "t1-stand" => Some(EnvDims { obs: 48, critic_obs: 56, act: 14 }),
             _ => None,
         }
     }
@@ -296,8 +301,8 @@ impl TrainConfig {
             out.push(err("run.learner_threads", r.learner_threads, "1 to 256"));
         }
         let e = &self.env;
-        if e.kind != "pendulum" {
-            out.push(err("env.kind", format!("{:?}", e.kind), "\"pendulum\""));
+        if e.dims().is_none() {
+            out.push(err("env.kind", format!("{:?}", e.kind), "\"pendulum\" or \"t1-stand\""));
         }
         if !(1..=65536).contains(&e.envs_per_worker) {
             out.push(err("env.envs_per_worker", e.envs_per_worker, "1 to 65536"));

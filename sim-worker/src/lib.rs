@@ -8,4 +8,5 @@ pub mod randomization;
 pub mod render;
 pub mod robot;
 pub mod t1;
+pub mod t1_stand;
 pub mod worker;

@@ -530,6 +530,12 @@ impl RobotScene {
         self.world.bodies.get(*h).map(|b| *b.position())
     }
 
+    /// The robot's config as loaded, before any randomization draw (what a policy may know).
+    #[must_use]
+    pub fn nominal(&self) -> &RobotConfig {
+        &self.nominal
+    }
+
     /// The joint targets in effect (policy order), rad.
     #[must_use]
     pub fn targets(&self) -> &[f32] {

@@ -172,7 +172,7 @@ impl RobotScenes {
         let n_joints = scenes.first().map_or(0, |s| s.cfg.joints.len());
         let draws = (0..m as u64)
             .map(|i| {
-                let mut rng = SplitMix::new(opts.seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+                let mut rng = scene_rng(opts.seed, i);
                 let draw = opts.randomization.draw(&mut rng, n_joints);
                 SceneDraw { rng, draw, delay_substeps: 0, steps_to_push: 0 }
             })
@@ -224,6 +224,15 @@ impl RobotScenes {
     #[must_use]
     pub fn delay_substeps(&self, i: usize) -> u32 {
         self.draws[i].delay_substeps
+    }
+
+    /// Restarts every scene from `seed`: new draw streams (scene i its own), fresh draws.
+    pub fn reseed(&mut self, seed: u64) {
+        self.opts.seed = seed;
+        for i in 0..self.scenes.len() {
+            self.draws[i].rng = scene_rng(seed, i as u64);
+            self.start_episode(i, true);
+        }
     }
 
     /// Resets scene `i` in place with a fresh randomization draw: robot at the start, ball back
@@ -339,6 +348,11 @@ impl RobotScenes {
             ball_linvel: ball.map_or([f32::NAN; 3], |b| arr(b.linvel())),
         }
     }
+}
+
+/// Scene `i`'s own draw stream.
+fn scene_rng(seed: u64, i: u64) -> SplitMix {
+    SplitMix::new(seed ^ i.wrapping_mul(0x9E37_79B9_7F4A_7C15))
 }
 
 /// Policy steps until the next push: uniform in [0.5, 1.5] × the mean interval.

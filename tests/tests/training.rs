@@ -147,6 +147,47 @@ fn a_short_run_trains_checkpoints_and_resumes_where_it_stopped() {
     assert_eq!(iters[11..], [12.0, 13.0, 14.0, 15.0], "{iters:?}");
 }
 
+/// The humanoid through the whole pipeline: the T1 stand task (rapier multibody, randomization,
+/// pushes) in two worker processes, the learner training on its 48/56-wide observations.
+#[test]
+fn the_t1_task_trains_through_the_pipeline() {
+    let config = r#"
+[run]
+name = "t1"
+workers = 2
+max_iterations = 3
+learner_threads = 1
+
+[env]
+kind = "t1-stand"
+envs_per_worker = 2
+horizon = 40
+
+[ppo]
+epochs = 1
+minibatches = 2
+max_policy_lag = 0
+
+[model]
+actor_hidden = [16, 16]
+critic_hidden = [16, 16]
+"#;
+    let fx = Fixture::new(config);
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    b.wait_line("event=done", T);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    assert_eq!(column(&run_dir, "charts/policy_version"), [1.0, 2.0, 3.0]);
+    assert_eq!(column(&run_dir, "env_steps").last(), Some(&(3.0 * 2.0 * 2.0 * 40.0)));
+    // The facts' gains fall within about 1.5 s (75 steps): episodes end and are reported.
+    let episodes = column(&run_dir, "charts/episodes");
+    let lengths = column(&run_dir, "charts/episodic_length");
+    assert!(episodes.iter().sum::<f64>() >= 1.0, "episodes {episodes:?}");
+    assert!(lengths.iter().any(|l| *l > 10.0 && *l <= 120.0), "lengths {lengths:?}");
+    assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
+    assert!(run_id.leftover_files().is_empty());
+}
+
 #[test]
 fn a_killed_worker_is_restarted_and_training_goes_on() {
     let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 0"));
