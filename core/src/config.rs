@@ -66,13 +66,16 @@ pub struct EnvConfig {
     pub envs_per_worker: usize,
     /// Steps per environment in one rollout chunk (the PPO horizon). Default 128.
     pub horizon: usize,
-    /// Robot tasks: draw the paper's domain randomization (and pushes) per env. Default true.
+    /// Robot tasks: draw domain randomization (and pushes) per env from `randomization`.
+    /// Default true; false = none at all.
     pub randomize: bool,
+    /// Robot tasks: the ranges (`[env.randomization]`); the paper's by default.
+    pub randomization: crate::randomization::Randomization,
 }
 
 impl Default for EnvConfig {
     fn default() -> Self {
-        Self { kind: "pendulum".into(), envs_per_worker: 8, horizon: 128, randomize: true }
+        Self { kind: "pendulum".into(), envs_per_worker: 8, horizon: 128, randomize: true, randomization: Default::default() }
     }
 }
 
@@ -258,16 +261,26 @@ impl TrainConfig {
         let (key, value) = (key.trim(), value.trim());
         let mut doc: toml::Table = toml::from_str(&self.to_toml())
             .map_err(|e| err("config", e.message(), "valid TOML"))?;
-        let Some((section, field)) = key.split_once('.') else {
+        let path: Vec<&str> = key.split('.').collect();
+        if path.len() < 2 {
             return Err(err("--set", key, "a dotted key such as ppo.learning_rate"));
-        };
+        }
         let parsed: toml::Value = toml::from_str::<toml::Table>(&format!("v = {value}"))
             .ok()
             .and_then(|mut t| t.remove("v"))
             .unwrap_or_else(|| toml::Value::String(value.to_owned()));
-        let Some(toml::Value::Table(sec)) = doc.get_mut(section) else {
-            return Err(err("--set", key, "a section among run, env, ppo, model"));
+        let mut sec: &mut toml::Table = match doc.get_mut(path[0]) {
+            Some(toml::Value::Table(t)) => t,
+            _ => return Err(err("--set", key, "a section among run, env, ppo, model")),
         };
+        // Nested tables, e.g. env.randomization.kp_scale.
+        for part in &path[1..path.len() - 1] {
+            match sec.get_mut(*part) {
+                Some(toml::Value::Table(t)) => sec = t,
+                _ => return Err(err(key, value, "a known key of that section (see core/src/config.rs)")),
+            }
+        }
+        let field = path[path.len() - 1];
         if !sec.contains_key(field) {
             return Err(err(key, value, "a known key of that section (see core/src/config.rs)"));
         }
@@ -310,6 +323,7 @@ impl TrainConfig {
         if !(1..=100_000).contains(&e.horizon) {
             out.push(err("env.horizon", e.horizon, "1 to 100000"));
         }
+        out.extend(e.randomization.validate());
         let p = &self.ppo;
         check_range(&mut out, "ppo.gamma", p.gamma, 0.0, 1.0, "0 to 1");
         check_range(&mut out, "ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, "0 to 1");
@@ -377,5 +391,17 @@ mod tests {
         assert!(c.set("nosection.x=1").is_err());
         c.set("env.horizon=64").expect("known key");
         assert_eq!(c.env.horizon, 64);
+    }
+
+    #[test]
+    fn randomization_ranges_are_config_keys_with_named_errors() {
+        let mut c = TrainConfig::from_toml("[env]\nkind = \"t1-stand\"\n[env.randomization]\nkp_scale = [0.9, 1.1]\n").expect("parse");
+        assert_eq!(c.env.randomization.kp_scale, [0.9, 1.1]);
+        assert_eq!(c.env.randomization.friction, [0.5, 1.5], "the rest keeps the paper's ranges");
+        c.set("env.randomization.delay_s=[0.0, 0.5]").expect("nested key");
+        assert!(c.set("env.randomization.nonsense=1").is_err());
+        let msgs: Vec<String> = c.validate().iter().map(ToString::to_string).collect();
+        assert!(msgs.iter().any(|m| m.contains("env.randomization.delay_s = [0.0, 0.5]")), "{msgs:?}");
+        assert!(TrainConfig::from_toml("[env.randomization]\nkp = 1\n").is_err(), "unknown range key");
     }
 }

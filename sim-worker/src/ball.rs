@@ -29,7 +29,15 @@ pub struct BallParams {
 
 impl Default for BallParams {
     fn default() -> Self {
-        Self { radius: 0.11, mass: 0.43, friction: 0.8, restitution: 0.5, rolling_resistance: 0.05, drag_coefficient: 0.25 }
+        use dribble_core::randomization as r;
+        Self {
+            radius: 0.11,
+            mass: 0.43,
+            friction: r::BALL_FRICTION,
+            restitution: r::BALL_RESTITUTION,
+            rolling_resistance: r::BALL_ROLLING_RESISTANCE,
+            drag_coefficient: r::BALL_DRAG,
+        }
     }
 }
 
@@ -61,6 +69,16 @@ impl Ball {
             Some(body),
         );
         Self { body, collider, params }
+    }
+
+    /// Replaces the friction, restitution, rolling resistance and drag (a randomization draw);
+    /// radius and mass stay.
+    pub fn set_params(&mut self, world: &mut PhysicsWorld, params: BallParams) {
+        self.params = BallParams { radius: self.params.radius, mass: self.params.mass, ..params };
+        if let Some(c) = world.colliders.get_mut(self.collider) {
+            c.set_friction(params.friction);
+            c.set_restitution(params.restitution);
+        }
     }
 
     /// Applies rolling resistance and drag for the coming step of length `dt`.

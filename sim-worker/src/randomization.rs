@@ -1,57 +1,10 @@
-//! Domain randomization: the paper's table of ranges (action scale, terrain friction, base mass
-//! and CoM, Kp, Kd, torque, joint offsets) plus actuation delay and pushes, sampled per env at
-//! reset from a seeded generator. Every range lives in the config; `validate` names the field,
-//! the value and what is allowed.
+//! Domain randomization in the simulation: one env's draw from the config's ranges
+//! (`dribble_core::randomization::Randomization`, `[env.randomization]`), sampled per env at
+//! reset from a seeded generator and applied by `t1::RobotScenes`.
 
-use serde::{Deserialize, Serialize};
+pub use dribble_core::randomization::Randomization;
 
 use crate::pendulum::SplitMix;
-
-/// Ranges (`[low, high]`, sampled uniformly) and symmetric bounds (`±x`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Randomization {
-    /// Multiplier of the action scale. Paper [0.95, 1.05].
-    pub action_scale: [f32; 2],
-    /// Ground friction. Paper [0.5, 1.5].
-    pub friction: [f32; 2],
-    /// Added base mass, kg. Paper [−2, 2].
-    pub base_mass_delta: [f32; 2],
-    /// Base CoM offset per axis, ± m. Paper 0.04.
-    pub base_com_offset: f32,
-    /// Kp multiplier per joint. Paper [0.7, 1.3].
-    pub kp_scale: [f32; 2],
-    /// Kd multiplier per joint. Paper [0.8, 1.2].
-    pub kd_scale: [f32; 2],
-    /// Torque-limit multiplier per joint. Paper [0.95, 1.0].
-    pub torque_scale: [f32; 2],
-    /// Joint position offset per joint, ± rad. Paper 0.02.
-    pub joint_offset: f32,
-    /// Actuation delay, s. Paper 0–20 ms.
-    pub delay_s: [f32; 2],
-    /// Mean time between pushes, s (0 = none).
-    pub push_interval_s: f32,
-    /// Largest push impulse on the base, N·s.
-    pub push_impulse: f32,
-}
-
-impl Default for Randomization {
-    fn default() -> Self {
-        Self {
-            action_scale: [0.95, 1.05],
-            friction: [0.5, 1.5],
-            base_mass_delta: [-2.0, 2.0],
-            base_com_offset: 0.04,
-            kp_scale: [0.7, 1.3],
-            kd_scale: [0.8, 1.2],
-            torque_scale: [0.95, 1.0],
-            joint_offset: 0.02,
-            delay_s: [0.0, 0.02],
-            push_interval_s: 5.0,
-            push_impulse: 5.0,
-        }
-    }
-}
 
 /// One env's draw.
 #[derive(Debug, Clone, PartialEq)]
@@ -74,58 +27,18 @@ pub struct Draw {
     pub joint_offset: Vec<f32>,
     /// Actuation delay, s.
     pub delay_s: f32,
+    /// Ball parameters (radius and mass stay the size-5 ball's).
+    pub ball: crate::ball::BallParams,
 }
 
-impl Randomization {
-    /// No randomization at all (every multiplier 1, every offset 0).
-    #[must_use]
-    pub fn none() -> Self {
-        Self {
-            action_scale: [1.0, 1.0],
-            friction: [1.0, 1.0],
-            base_mass_delta: [0.0, 0.0],
-            base_com_offset: 0.0,
-            kp_scale: [1.0, 1.0],
-            kd_scale: [1.0, 1.0],
-            torque_scale: [1.0, 1.0],
-            joint_offset: 0.0,
-            delay_s: [0.0, 0.0],
-            push_interval_s: 0.0,
-            push_impulse: 0.0,
-        }
-    }
-
-    /// Every value that is not allowed, as `field = value is not allowed: allowed`.
-    #[must_use]
-    pub fn validate(&self) -> Vec<String> {
-        let mut out = Vec::new();
-        let mut range = |field: &str, r: [f32; 2], lo: f32, hi: f32| {
-            if !(r[0].is_finite() && r[1].is_finite() && lo <= r[0] && r[0] <= r[1] && r[1] <= hi) {
-                out.push(format!("randomization.{field} = {r:?} is not allowed: [low, high] with {lo} <= low <= high <= {hi}"));
-            }
-        };
-        range("action_scale", self.action_scale, 0.0, 10.0);
-        range("friction", self.friction, 0.0, 10.0);
-        range("base_mass_delta", self.base_mass_delta, -10.0, 10.0);
-        range("kp_scale", self.kp_scale, 0.0, 10.0);
-        range("kd_scale", self.kd_scale, 0.0, 10.0);
-        range("torque_scale", self.torque_scale, 0.0, 10.0);
-        range("delay_s", self.delay_s, 0.0, 0.1);
-        for (field, v, hi) in [
-            ("base_com_offset", self.base_com_offset, 0.5),
-            ("joint_offset", self.joint_offset, 0.5),
-            ("push_interval_s", self.push_interval_s, 1e6),
-            ("push_impulse", self.push_impulse, 1e3),
-        ] {
-            if !(v.is_finite() && (0.0..=hi).contains(&v)) {
-                out.push(format!("randomization.{field} = {v} is not allowed: 0 to {hi}"));
-            }
-        }
-        out
-    }
-
+/// Drawing from the ranges.
+pub trait Sample {
     /// Draws one env's parameters for `n_joints` joints.
-    pub fn draw(&self, rng: &mut SplitMix, n_joints: usize) -> Draw {
+    fn draw(&self, rng: &mut SplitMix, n_joints: usize) -> Draw;
+}
+
+impl Sample for Randomization {
+    fn draw(&self, rng: &mut SplitMix, n_joints: usize) -> Draw {
         let mut u = |r: [f32; 2]| rng.uniform(r[0], r[1].max(r[0] + f32::MIN_POSITIVE));
         let action_scale = u(self.action_scale);
         let friction = u(self.friction);
@@ -138,7 +51,14 @@ impl Randomization {
         let j = self.joint_offset;
         let joint_offset = (0..n_joints).map(|_| u([-j, j])).collect();
         let delay_s = u(self.delay_s);
-        Draw { action_scale, friction, base_mass_delta, base_com_offset, kp_scale, kd_scale, torque_scale, joint_offset, delay_s }
+        let ball = crate::ball::BallParams {
+            friction: u(self.ball_friction),
+            restitution: u(self.ball_restitution),
+            rolling_resistance: u(self.ball_rolling_resistance),
+            drag_coefficient: u(self.ball_drag),
+            ..crate::ball::BallParams::default()
+        };
+        Draw { action_scale, friction, base_mass_delta, base_com_offset, kp_scale, kd_scale, torque_scale, joint_offset, delay_s, ball }
     }
 }
 
@@ -161,18 +81,10 @@ mod tests {
             assert!(d.torque_scale.iter().all(|x| (0.95..=1.0).contains(x)));
             assert!(d.joint_offset.iter().all(|x| x.abs() <= 0.02));
             assert!((0.0..=0.02).contains(&d.delay_s));
+            assert!((0.6..=1.0).contains(&d.ball.friction) && (0.3..=0.7).contains(&d.ball.restitution));
+            assert!((0.03..=0.08).contains(&d.ball.rolling_resistance) && (0.2..=0.3).contains(&d.ball.drag_coefficient));
         }
         assert_eq!(r.draw(&mut SplitMix::new(5), 14), r.draw(&mut SplitMix::new(5), 14));
         assert_ne!(r.draw(&mut SplitMix::new(5), 14), r.draw(&mut SplitMix::new(6), 14));
-    }
-
-    #[test]
-    fn bad_ranges_are_refused_with_field_and_value() {
-        let r = Randomization { kp_scale: [1.3, 0.7], joint_offset: -1.0, ..Randomization::default() };
-        let errs = r.validate();
-        assert!(errs.iter().any(|e| e.contains("randomization.kp_scale = [1.3, 0.7]")), "{errs:?}");
-        assert!(errs.iter().any(|e| e.contains("randomization.joint_offset = -1")), "{errs:?}");
-        assert!(Randomization::default().validate().is_empty());
-        assert!(Randomization::none().validate().is_empty());
     }
 }

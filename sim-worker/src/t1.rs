@@ -11,7 +11,7 @@ use rapier3d::prelude::*;
 
 use crate::ball::{Ball, BallParams};
 use crate::pendulum::SplitMix;
-use crate::randomization::{Draw, Randomization};
+use crate::randomization::{Draw, Randomization, Sample};
 use crate::robot::{FootContact, Fidelity, RobotScene, Terrain};
 
 /// How actions become targets, and what each scene draws at reset.
@@ -48,7 +48,7 @@ impl ScenesOptions {
     /// Every value that is not allowed, named with its field and what is allowed.
     #[must_use]
     pub fn validate(&self) -> Vec<String> {
-        let mut out = self.randomization.validate();
+        let mut out: Vec<String> = self.randomization.validate().iter().map(ToString::to_string).collect();
         let f = self.fidelity;
         if !(f.dt.is_finite() && f.dt > 0.0 && f.dt <= 0.05) {
             out.push(format!("dt = {} is not allowed: 0 < dt <= 0.05 s", f.dt));
@@ -67,7 +67,7 @@ impl ScenesOptions {
         let longest = self.decimation as f32 * f.dt;
         if self.randomization.delay_s[1] > longest + 1e-6 {
             out.push(format!(
-                "randomization.delay_s = {:?} is not allowed: the delay must fit in one policy step (decimation × dt = {longest:.4} s)",
+                "env.randomization.delay_s = {:?} is not allowed: the delay must fit in one policy step (decimation × dt = {longest:.4} s)",
                 self.randomization.delay_s
             ));
         }
@@ -256,6 +256,7 @@ impl RobotScenes {
         d.delay_substeps = substeps.min(self.opts.decimation - 1);
         d.steps_to_push = next_push(&mut d.rng, &self.opts);
         self.scenes[i].apply_randomization(&d.draw);
+        self.balls[i].set_params(&mut self.scenes[i].world, d.draw.ball);
         let ball = self.balls[i];
         if let Some(b) = self.scenes[i].world.bodies.get_mut(ball.body) {
             b.set_position(Pose::from_translation(self.ball_start), true);
@@ -471,6 +472,10 @@ mod tests {
             assert!((kp - nominal.kp[k] * d.kp_scale[k]).abs() < 1e-3, "joint {k}: kp {kp} from nominal {} × {}", nominal.kp[k], d.kp_scale[k]);
         }
         assert!(delays.iter().any(|&x| x != delays[0]) || delays[0] > 0, "delays drawn: {delays:?}");
+        let ball = scenes.balls[0];
+        assert_eq!(ball.params.rolling_resistance, d.ball.rolling_resistance);
+        let c = scenes.scene(0).world.colliders.get(ball.collider).expect("ball collider");
+        assert_eq!((c.friction(), c.restitution()), (d.ball.friction, d.ball.restitution));
     }
 
     #[test]
@@ -511,6 +516,6 @@ mod tests {
         assert!(text.contains("action_scale = -1"), "{text}");
         let o = ScenesOptions { decimation: 5, ..ScenesOptions::default() };
         let text = o.validate().join("\n");
-        assert!(text.contains("randomization.delay_s") && text.contains("0.0100 s"), "{text}");
+        assert!(text.contains("env.randomization.delay_s") && text.contains("0.0100 s"), "{text}");
     }
 }

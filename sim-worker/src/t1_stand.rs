@@ -69,12 +69,13 @@ fn rotate_inv(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
 }
 
 impl T1Stand {
-    /// `n` envs of the shipped T1, seeded with `seed`; `randomize` = the paper's ranges (else none).
-    pub fn new(n: usize, seed: u64, randomize: bool) -> Result<Self> {
+    /// `n` envs of the shipped T1, seeded with `seed`, drawing from `randomization` (`None`:
+    /// no randomization at all).
+    pub fn new(n: usize, seed: u64, randomization: Option<&Randomization>) -> Result<Self> {
         let opts = ScenesOptions {
             // One solver iteration: the fastest setting that stands (docs/BENCHMARKS.md).
             fidelity: Fidelity { dt: 0.002, solver_iterations: 1 },
-            randomization: if randomize { Randomization::default() } else { Randomization::none() },
+            randomization: randomization.cloned().unwrap_or_else(Randomization::none),
             seed,
             ..ScenesOptions::default()
         };
@@ -258,7 +259,7 @@ mod tests {
 
     #[test]
     fn at_the_start_the_observation_is_the_upright_default_pose() {
-        let env = T1Stand::new(2, 1, false).expect("env");
+        let env = T1Stand::new(2, 1, None).expect("env");
         let (mut obs, mut critic) = (vec![0.0; 2 * OBS_DIM], vec![0.0; 2 * CRITIC_OBS_DIM]);
         env.observe(&mut obs, &mut critic);
         assert!((obs[2] + 1.0).abs() < 1e-6, "gravity straight down: {:?}", &obs[..3]);
@@ -269,7 +270,7 @@ mod tests {
 
     #[test]
     fn with_zero_action_the_t1_falls_terminates_and_restarts() {
-        let mut env = T1Stand::new(1, 2, false).expect("env");
+        let mut env = T1Stand::new(1, 2, None).expect("env");
         let mut b = Bufs::new(1);
         let zero = vec![0.0; ACT_DIM];
         let mut ended = None;

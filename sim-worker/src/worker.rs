@@ -33,7 +33,10 @@ pub struct WorkerArgs {
 pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
     match cfg.env.kind.as_str() {
         "pendulum" => Ok(Box::new(Pendulum::new(cfg.env.envs_per_worker, seed))),
-        "t1-stand" => Ok(Box::new(crate::t1_stand::T1Stand::new(cfg.env.envs_per_worker, seed, cfg.env.randomize)?)),
+        "t1-stand" => {
+            let r = cfg.env.randomize.then_some(&cfg.env.randomization);
+            Ok(Box::new(crate::t1_stand::T1Stand::new(cfg.env.envs_per_worker, seed, r)?))
+        }
         other => bail!("env.kind = {other:?} is not allowed: \"pendulum\" or \"t1-stand\""),
     }
 }
