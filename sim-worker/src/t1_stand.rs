@@ -100,6 +100,11 @@ impl T1Stand {
         &self.scenes
     }
 
+    /// The scenes underneath, mutably (e.g. to push a robot in a rendering).
+    pub fn scenes_mut(&mut self) -> &mut RobotScenes {
+        &mut self.scenes
+    }
+
     fn write_obs(&self, i: usize, s: &SceneState, obs: &mut [f32], critic: Option<&mut [f32]>) {
         let q = s.base_orientation;
         let g = rotate_inv(q, [0.0, 0.0, -1.0]);

@@ -186,6 +186,21 @@ critic_hidden = [16, 16]
     assert!(lengths.iter().any(|l| *l > 10.0 && *l <= 120.0), "lengths {lengths:?}");
     assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
     assert!(run_id.leftover_files().is_empty());
+
+    // The trained actor plays back from the run's checkpoint and is drawn.
+    let out = fx.path().join("render");
+    let render = broker_bin().with_file_name("render-episode");
+    let r = Command::new(render)
+        .args(["--seconds", "0.4", "--fps", "25", "--out"])
+        .arg(&out)
+        .arg("--run")
+        .arg(&run_dir)
+        .output()
+        .expect("run render-episode");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+    assert!(text.contains("playing ") && text.contains("policy: "), "{text}");
+    assert!(out.join("episode.gif").metadata().expect("gif").len() > 1000);
 }
 
 #[test]

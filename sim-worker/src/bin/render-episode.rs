@@ -1,12 +1,20 @@
-//! Renders an episode of a robot scene to PNG frames and an animated GIF: zero action (default
-//! pose under PD), an optional push, side and top views of robot, ball and ground.
+//! Renders an episode of a robot scene to PNG frames and an animated GIF, side and top views of
+//! robot, ball and ground: zero action (default pose under PD) with an optional push, or — with
+//! `--run` — a trained `t1-stand` policy (its mean action) from the run's checkpoint.
 //!
 //! `target/release/render-episode --out runs/render --ankle-kp 400 --push 40`
+//! `target/release/render-episode --out runs/render --run runs/t1-stand-<UTC time> --push 40`
 
 use std::path::PathBuf;
 
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
 use clap::Parser;
+use dribble_core::config::TrainConfig;
+use dribble_learner::checkpoint;
+use dribble_learner::model::{Actor, ModelSpec};
+use dribble_sim_worker::env::{StepOut, VecEnv};
+use dribble_sim_worker::t1_stand::{T1Stand, CRITIC_OBS_DIM, OBS_DIM};
+use tch::{nn, Device, Tensor};
 use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
 use dribble_sim_worker::randomization::Randomization;
 use dribble_sim_worker::robot::Terrain;
@@ -34,36 +42,125 @@ struct Args {
     /// Sideways push on the trunk at t = 1 s, N·s (0 = none).
     #[arg(long, default_value_t = 0.0)]
     push: f32,
-    /// Rough ground with this vertex noise amplitude, m (0 = flat).
+    /// Rough ground with this vertex noise amplitude, m (0 = flat; zero-action mode only).
     #[arg(long, default_value_t = 0.0)]
     rough: f32,
+    /// A `t1-stand` run directory: play its policy (`checkpoints/best`, else the newest).
+    #[arg(long)]
+    run: Option<PathBuf>,
+    /// Seed of the played episode's randomization draw (`--run` only).
+    #[arg(long, default_value_t = 7)]
+    seed: u64,
+}
+
+/// A trained actor and the env it was trained on.
+struct Player {
+    env: T1Stand,
+    actor: Actor,
+    _vs: nn::VarStore,
+    obs: Vec<f32>,
+    critic: Vec<f32>,
+    ret: f32,
+    len: u32,
+    fell: bool,
+}
+
+impl Player {
+    fn load(run: &std::path::Path, seed: u64) -> Result<Self> {
+        let cfg_path = run.join("config.toml");
+        let text = std::fs::read_to_string(&cfg_path).with_context(|| format!("read {}", cfg_path.display()))?;
+        let cfg = TrainConfig::from_toml(&text)?;
+        if cfg.env.kind != "t1-stand" {
+            bail!("{}: env.kind = {:?}; --run plays t1-stand runs only", cfg_path.display(), cfg.env.kind);
+        }
+        let dir = run.join("checkpoints");
+        let best = dir.join("best.safetensors");
+        let weights = if best.exists() {
+            best
+        } else {
+            checkpoint::latest(&dir)?.map(|(w, _)| w).with_context(|| format!("no checkpoint in {}", dir.display()))?
+        };
+        let mut vs = nn::VarStore::new(Device::Cpu);
+        let actor = Actor::new(vs.root() / "actor", &ModelSpec::for_config(&cfg));
+        vs.load_partial(&weights).with_context(|| format!("load {}", weights.display()))?;
+        println!("playing {}", weights.display());
+        let r = cfg.env.randomize.then_some(&cfg.env.randomization);
+        let env = T1Stand::new(1, seed, r)?;
+        Ok(Self { env, actor, _vs: vs, obs: vec![0.0; OBS_DIM], critic: vec![0.0; CRITIC_OBS_DIM], ret: 0.0, len: 0, fell: false })
+    }
+
+    /// One policy step with the mean action.
+    fn step(&mut self) -> Result<()> {
+        self.env.observe(&mut self.obs, &mut self.critic);
+        let obs = Tensor::from_slice(&self.obs).view([1, OBS_DIM as i64]);
+        let mean = tch::no_grad(|| self.actor.mean(&obs));
+        let action: Vec<f32> = Vec::<f32>::try_from(mean.view([-1]))?;
+        let (mut r, mut te, mut tr, mut nc, mut er, mut el) = ([0.0], [0.0], [0.0], vec![0.0; CRITIC_OBS_DIM], [0.0], [0.0]);
+        self.env.step(&action, StepOut {
+            reward: &mut r,
+            terminated: &mut te,
+            truncated: &mut tr,
+            next_critic_obs: &mut nc,
+            episode_return: &mut er,
+            episode_length: &mut el,
+        });
+        if !self.fell {
+            self.ret += r[0];
+            self.len += 1;
+            self.fell = te[0] == 1.0;
+        }
+        Ok(())
+    }
 }
 
 fn main() -> Result<()> {
     let a = Args::parse();
     std::fs::create_dir_all(&a.out)?;
-    let terrain = if a.rough > 0.0 { Terrain::Rough { amplitude: a.rough, cell: 0.25, size: 10.0, seed: 1 } } else { Terrain::Flat };
-    let opts = ScenesOptions { decimation: (((1.0 / a.fps as f32) / 0.002).round() as u32).max(1), randomization: Randomization::none(), ..ScenesOptions::default() };
-    let mut scenes = RobotScenes::new(&a.robot, 1, &terrain, opts)?;
-    if let Some(k) = a.ankle_kp {
-        scenes.scene_mut(0).override_kp("Ankle", k);
-    }
-    let zero = vec![0.0; scenes.n_joints()];
     let frames = (a.seconds * a.fps as f32) as usize;
     let gif_path = a.out.join("episode.gif");
     let root = BitMapBackend::gif(&gif_path, FRAME, 1000 / a.fps)?.into_drawing_area();
-    for f in 0..frames {
-        if a.push != 0.0 && f == a.fps as usize {
-            scenes.scene_mut(0).push_base(rapier3d::prelude::Vector::new(0.0, a.push, 0.0));
-        }
-        scenes.step(&zero);
-        let centre = scenes.scene(0).base_position();
-        let centre = rapier3d::prelude::Vector::new(centre.x, centre.y, 0.6);
+    let frame = |f: usize, world: &rapier3d::prelude::PhysicsWorld, base: rapier3d::prelude::Vector| -> Result<()> {
+        let centre = rapier3d::prelude::Vector::new(base.x, base.y, 0.6);
         let label = format!("t = {:.2} s", (f + 1) as f32 / a.fps as f32);
-        draw_frame(&root, &scenes.scene(0).world, centre, &label)?;
+        draw_frame(&root, world, centre, &label)?;
         root.present()?;
         if f % (a.fps as usize / 5).max(1) == 0 {
-            write_png(&a.out.join(format!("frame-{f:04}.png")), &scenes.scene(0).world, centre, &label)?;
+            write_png(&a.out.join(format!("frame-{f:04}.png")), world, centre, &label)?;
+        }
+        Ok(())
+    };
+    let push = rapier3d::prelude::Vector::new(0.0, a.push, 0.0);
+    if let Some(run) = &a.run {
+        if 50 % a.fps != 0 {
+            bail!("--fps {} is not allowed with --run: a divisor of the policy's 50 Hz", a.fps);
+        }
+        let mut p = Player::load(run, a.seed)?;
+        for f in 0..frames {
+            if a.push != 0.0 && f == a.fps as usize {
+                p.env.scenes_mut().scene_mut(0).push_base(push);
+            }
+            for _ in 0..50 / a.fps {
+                p.step()?;
+            }
+            let scene = p.env.scenes().scene(0);
+            frame(f, &scene.world, scene.base_position())?;
+        }
+        let verdict = if p.fell { format!("fell after {:.2} s", p.len as f32 * 0.02) } else { "stood the whole time".to_owned() };
+        println!("policy: {verdict}, return {:.1} over {} steps", p.ret, p.len);
+    } else {
+        let terrain = if a.rough > 0.0 { Terrain::Rough { amplitude: a.rough, cell: 0.25, size: 10.0, seed: 1 } } else { Terrain::Flat };
+        let opts = ScenesOptions { decimation: (((1.0 / a.fps as f32) / 0.002).round() as u32).max(1), randomization: Randomization::none(), ..ScenesOptions::default() };
+        let mut scenes = RobotScenes::new(&a.robot, 1, &terrain, opts)?;
+        if let Some(k) = a.ankle_kp {
+            scenes.scene_mut(0).override_kp("Ankle", k);
+        }
+        let zero = vec![0.0; scenes.n_joints()];
+        for f in 0..frames {
+            if a.push != 0.0 && f == a.fps as usize {
+                scenes.scene_mut(0).push_base(push);
+            }
+            scenes.step(&zero);
+            frame(f, &scenes.scene(0).world, scenes.scene(0).base_position())?;
         }
     }
     println!("wrote {} and PNG frames in {}", gif_path.display(), a.out.display());
