@@ -124,14 +124,14 @@ fn main() -> Result<()> {
         let label = format!("t = {:.2} s", (f + 1) as f32 / a.fps as f32);
         draw_frame(&root, world, centre, &label)?;
         root.present()?;
-        if f % (a.fps as usize / 5).max(1) == 0 {
+        if f.is_multiple_of((a.fps as usize / 5).max(1)) {
             write_png(&a.out.join(format!("frame-{f:04}.png")), world, centre, &label)?;
         }
         Ok(())
     };
     let push = rapier3d::prelude::Vector::new(0.0, a.push, 0.0);
     if let Some(run) = &a.run {
-        if 50 % a.fps != 0 {
+        if !50u32.is_multiple_of(a.fps) {
             bail!("--fps {} is not allowed with --run: a divisor of the policy's 50 Hz", a.fps);
         }
         let mut p = Player::load(run, a.seed)?;
