@@ -34,7 +34,7 @@ struct Args {
     #[arg(long, default_value_t = 3.0)]
     seconds: f32,
     /// Frames per simulated second.
-    #[arg(long, default_value_t = 25)]
+    #[arg(long, default_value_t = 25, value_parser = clap::value_parser!(u32).range(1..=100))]
     fps: u32,
     /// Override the ankle kp (the facts' 50 does not stand passively).
     #[arg(long)]
