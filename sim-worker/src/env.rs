@@ -17,6 +17,52 @@ pub struct StepOut<'a> {
     pub episode_length: &'a mut [f32],
 }
 
+/// Owned buffers for one vectorised step, for callers outside a rollout chunk (tests,
+/// playback); the worker writes straight into the chunk instead.
+#[derive(Debug, Clone)]
+pub struct StepBuffers {
+    /// See [`StepOut::reward`].
+    pub reward: Vec<f32>,
+    /// See [`StepOut::terminated`].
+    pub terminated: Vec<f32>,
+    /// See [`StepOut::truncated`].
+    pub truncated: Vec<f32>,
+    /// See [`StepOut::next_critic_obs`].
+    pub next_critic_obs: Vec<f32>,
+    /// See [`StepOut::episode_return`].
+    pub episode_return: Vec<f32>,
+    /// See [`StepOut::episode_length`].
+    pub episode_length: Vec<f32>,
+}
+
+impl StepBuffers {
+    /// Zeroed buffers for `n_envs` envs with critic observations `critic_obs_dim` wide.
+    #[must_use]
+    pub fn new(n_envs: usize, critic_obs_dim: usize) -> Self {
+        let v = || vec![0.0; n_envs];
+        Self {
+            reward: v(),
+            terminated: v(),
+            truncated: v(),
+            next_critic_obs: vec![0.0; n_envs * critic_obs_dim],
+            episode_return: v(),
+            episode_length: v(),
+        }
+    }
+
+    /// The buffers as a step's output.
+    pub fn out(&mut self) -> StepOut<'_> {
+        StepOut {
+            reward: &mut self.reward,
+            terminated: &mut self.terminated,
+            truncated: &mut self.truncated,
+            next_critic_obs: &mut self.next_critic_obs,
+            episode_return: &mut self.episode_return,
+            episode_length: &mut self.episode_length,
+        }
+    }
+}
+
 /// M environments stepped together. Envs whose episode ends are reset automatically inside
 /// `step`, so `observe` after `step` always describes the next state to act in.
 pub trait VecEnv {

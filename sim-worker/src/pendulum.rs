@@ -169,16 +169,9 @@ mod tests {
     use super::*;
 
     fn step1(p: &mut Pendulum, u: f32) -> (f32, f32) {
-        let (mut r, mut te, mut tr, mut nc, mut er, mut el) = ([0.0], [0.0], [0.0], [0.0; 3], [0.0], [0.0]);
-        p.step(&[u], StepOut {
-            reward: &mut r,
-            terminated: &mut te,
-            truncated: &mut tr,
-            next_critic_obs: &mut nc,
-            episode_return: &mut er,
-            episode_length: &mut el,
-        });
-        (r[0], tr[0])
+        let mut b = crate::env::StepBuffers::new(1, 3);
+        p.step(&[u], b.out());
+        (b.reward[0], b.truncated[0])
     }
 
     #[test]

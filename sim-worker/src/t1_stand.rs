@@ -221,31 +221,6 @@ impl VecEnv for T1Stand {
 mod tests {
     use super::*;
 
-    struct Bufs {
-        r: Vec<f32>,
-        te: Vec<f32>,
-        tr: Vec<f32>,
-        nc: Vec<f32>,
-        er: Vec<f32>,
-        el: Vec<f32>,
-    }
-
-    impl Bufs {
-        fn new(n: usize) -> Self {
-            Self { r: vec![0.0; n], te: vec![0.0; n], tr: vec![0.0; n], nc: vec![0.0; n * CRITIC_OBS_DIM], er: vec![0.0; n], el: vec![0.0; n] }
-        }
-        fn out(&mut self) -> StepOut<'_> {
-            StepOut {
-                reward: &mut self.r,
-                terminated: &mut self.te,
-                truncated: &mut self.tr,
-                next_critic_obs: &mut self.nc,
-                episode_return: &mut self.er,
-                episode_length: &mut self.el,
-            }
-        }
-    }
-
     #[test]
     fn the_config_dims_are_the_env_dims() {
         let cfg = dribble_core::config::EnvConfig { kind: "t1-stand".into(), ..Default::default() };
@@ -276,14 +251,14 @@ mod tests {
     #[test]
     fn with_zero_action_the_t1_falls_terminates_and_restarts() {
         let mut env = T1Stand::new(1, 2, None).expect("env");
-        let mut b = Bufs::new(1);
+        let mut b = crate::env::StepBuffers::new(1, CRITIC_OBS_DIM);
         let zero = vec![0.0; ACT_DIM];
         let mut ended = None;
         for k in 1..=200 {
             env.step(&zero, b.out());
-            assert!(b.r[0].is_finite());
-            if b.te[0] == 1.0 {
-                ended = Some((k, b.el[0], b.er[0]));
+            assert!(b.reward[0].is_finite());
+            if b.terminated[0] == 1.0 {
+                ended = Some((k, b.episode_length[0], b.episode_return[0]));
                 break;
             }
         }
@@ -291,11 +266,11 @@ mod tests {
         assert_eq!(len, k as f32);
         assert!(ret > 0.0 && ret < k as f32, "alive bonus minus penalties: {ret} over {k} steps");
         // The critic's next observation is the fallen state; the env itself restarted.
-        assert!(b.nc[OBS_DIM + 3] < FALL_HEIGHT, "fallen base height {}", b.nc[OBS_DIM + 3]);
+        assert!(b.next_critic_obs[OBS_DIM + 3] < FALL_HEIGHT, "fallen base height {}", b.next_critic_obs[OBS_DIM + 3]);
         let (mut obs, mut critic) = (vec![0.0; OBS_DIM], vec![0.0; CRITIC_OBS_DIM]);
         env.observe(&mut obs, &mut critic);
         assert!((critic[OBS_DIM + 3] - 0.72).abs() < 0.05, "restarted at {}", critic[OBS_DIM + 3]);
         let sum: f64 = env.reward_terms().iter().sum();
-        assert!((sum - f64::from(b.r[0])).abs() < 1e-4, "terms add up to the reward");
+        assert!((sum - f64::from(b.reward[0])).abs() < 1e-4, "terms add up to the reward");
     }
 }

@@ -12,7 +12,7 @@ use clap::Parser;
 use dribble_core::config::TrainConfig;
 use dribble_learner::checkpoint;
 use dribble_learner::model::{Actor, ModelSpec};
-use dribble_sim_worker::env::{StepOut, VecEnv};
+use dribble_sim_worker::env::{StepBuffers, VecEnv};
 use dribble_sim_worker::t1_stand::{T1Stand, CRITIC_OBS_DIM, OBS_DIM};
 use tch::{nn, Device, Tensor};
 use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
@@ -60,6 +60,7 @@ struct Player {
     _vs: nn::VarStore,
     obs: Vec<f32>,
     critic: Vec<f32>,
+    out: StepBuffers,
     ret: f32,
     len: u32,
     fell: bool,
@@ -86,7 +87,7 @@ impl Player {
         println!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
         let env = T1Stand::new(1, seed, r)?;
-        Ok(Self { env, actor, _vs: vs, obs: vec![0.0; OBS_DIM], critic: vec![0.0; CRITIC_OBS_DIM], ret: 0.0, len: 0, fell: false })
+        Ok(Self { env, actor, _vs: vs, obs: vec![0.0; OBS_DIM], critic: vec![0.0; CRITIC_OBS_DIM], out: StepBuffers::new(1, CRITIC_OBS_DIM), ret: 0.0, len: 0, fell: false })
     }
 
     /// One policy step with the mean action.
@@ -95,19 +96,11 @@ impl Player {
         let obs = Tensor::from_slice(&self.obs).view([1, OBS_DIM as i64]);
         let mean = tch::no_grad(|| self.actor.mean(&obs));
         let action: Vec<f32> = Vec::<f32>::try_from(mean.view([-1]))?;
-        let (mut r, mut te, mut tr, mut nc, mut er, mut el) = ([0.0], [0.0], [0.0], vec![0.0; CRITIC_OBS_DIM], [0.0], [0.0]);
-        self.env.step(&action, StepOut {
-            reward: &mut r,
-            terminated: &mut te,
-            truncated: &mut tr,
-            next_critic_obs: &mut nc,
-            episode_return: &mut er,
-            episode_length: &mut el,
-        });
+        self.env.step(&action, self.out.out());
         if !self.fell {
-            self.ret += r[0];
+            self.ret += self.out.reward[0];
             self.len += 1;
-            self.fell = te[0] == 1.0;
+            self.fell = self.out.terminated[0] == 1.0;
         }
         Ok(())
     }
