@@ -162,6 +162,8 @@ pub struct EnvDims {
     pub critic_obs: usize,
     /// Action width.
     pub act: usize,
+    /// Names of the reward terms the task reports (logged as `rewards/<name>`).
+    pub reward_terms: &'static [&'static str],
 }
 
 impl EnvConfig {
@@ -169,9 +171,15 @@ impl EnvConfig {
     #[must_use]
     pub fn dims(&self) -> Option<EnvDims> {
         match self.kind.as_str() {
-            "pendulum" => Some(EnvDims { obs: 3, critic_obs: 3, act: 1 }),
-            // sim-worker/src/t1_stand.rs: OBS_DIM, CRITIC_OBS_DIM, ACT_DIM (a test checks).
-            "t1-stand" => Some(EnvDims { obs: 48, critic_obs: 56, act: 14 }),
+            // sim-worker/src/pendulum.rs (a test checks they agree).
+            "pendulum" => Some(EnvDims { obs: 3, critic_obs: 3, act: 1, reward_terms: &["angle", "velocity", "torque"] }),
+            // sim-worker/src/t1_stand.rs: OBS_DIM, CRITIC_OBS_DIM, ACT_DIM, TERMS (a test checks).
+            "t1-stand" => Some(EnvDims {
+                obs: 48,
+                critic_obs: 56,
+                act: 14,
+                reward_terms: &["alive", "upright", "height", "joint_velocity", "action_rate", "torque"],
+            }),
             _ => None,
         }
     }
@@ -181,13 +189,14 @@ impl TrainConfig {
     /// The layout of one worker's rollout chunk.
     #[must_use]
     pub fn rollout_layout(&self) -> crate::rollout::RolloutLayout {
-        let d = self.env.dims().unwrap_or(EnvDims { obs: 1, critic_obs: 1, act: 1 });
+        let d = self.env.dims().unwrap_or(EnvDims { obs: 1, critic_obs: 1, act: 1, reward_terms: &[] });
         crate::rollout::RolloutLayout {
             n_steps: self.env.horizon,
             n_envs: self.env.envs_per_worker,
             obs_dim: d.obs,
             critic_obs_dim: d.critic_obs,
             act_dim: d.act,
+            n_reward_terms: d.reward_terms.len(),
         }
     }
 

@@ -16,6 +16,8 @@ pub struct RolloutLayout {
     pub critic_obs_dim: usize,
     /// Action width.
     pub act_dim: usize,
+    /// Reward terms reported per (step, env) (the task's names, `EnvDims::reward_terms`).
+    pub n_reward_terms: usize,
 }
 
 /// One field of the layout.
@@ -41,11 +43,13 @@ pub enum Field {
     EpisodeReturn,
     /// Episode length, written on the step an episode ends (else 0).
     EpisodeLength,
+    /// The reward split into the task's terms (they sum to `Reward`), for logging.
+    RewardTerms,
 }
 
 impl Field {
     /// Every field in payload order.
-    pub const ALL: [Field; 10] = [
+    pub const ALL: [Field; 11] = [
         Field::Obs,
         Field::CriticObs,
         Field::NextCriticObs,
@@ -56,6 +60,7 @@ impl Field {
         Field::Truncated,
         Field::EpisodeReturn,
         Field::EpisodeLength,
+        Field::RewardTerms,
     ];
 
     /// Stable name (enters the layout hash).
@@ -72,6 +77,7 @@ impl Field {
             Field::Truncated => "truncated",
             Field::EpisodeReturn => "episode_return",
             Field::EpisodeLength => "episode_length",
+            Field::RewardTerms => "reward_terms",
         }
     }
 }
@@ -84,6 +90,7 @@ impl RolloutLayout {
             Field::Obs => self.obs_dim,
             Field::CriticObs | Field::NextCriticObs => self.critic_obs_dim,
             Field::Action => self.act_dim,
+            Field::RewardTerms => self.n_reward_terms,
             _ => 1,
         }
     }
@@ -153,7 +160,7 @@ mod tests {
 
     #[test]
     fn fields_tile_the_payload_without_overlap() {
-        let l = RolloutLayout { n_steps: 3, n_envs: 2, obs_dim: 4, critic_obs_dim: 5, act_dim: 1 };
+        let l = RolloutLayout { n_steps: 3, n_envs: 2, obs_dim: 4, critic_obs_dim: 5, act_dim: 1, n_reward_terms: 2 };
         let mut end = 0;
         for f in Field::ALL {
             assert_eq!(l.offset(f), end, "{f:?}");
@@ -172,7 +179,7 @@ mod tests {
 
     #[test]
     fn the_hash_changes_with_any_width() {
-        let a = RolloutLayout { n_steps: 3, n_envs: 2, obs_dim: 4, critic_obs_dim: 5, act_dim: 1 };
+        let a = RolloutLayout { n_steps: 3, n_envs: 2, obs_dim: 4, critic_obs_dim: 5, act_dim: 1, n_reward_terms: 2 };
         let b = RolloutLayout { obs_dim: 5, ..a };
         let c = RolloutLayout { n_envs: 3, ..a };
         assert_ne!(a.hash(), b.hash());

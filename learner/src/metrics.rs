@@ -31,26 +31,35 @@ pub const COLUMNS: &[&str] = &[
     "time/learn_s",
 ];
 
+/// The task's columns after [`COLUMNS`]: `rewards/<term>`, each term's mean per env step over
+/// the iteration's batch (the terms sum to the mean reward).
+#[must_use]
+pub fn reward_columns(terms: &[&str]) -> Vec<String> {
+    terms.iter().map(|t| format!("rewards/{t}")).collect()
+}
+
 /// Appends rows to `metrics.csv` (writing the header when the file is new).
 #[derive(Debug)]
 pub struct MetricsWriter {
     file: File,
+    width: usize,
 }
 
 impl MetricsWriter {
-    /// Opens (or creates) `path` for appending.
-    pub fn open(path: &Path) -> Result<Self> {
+    /// Opens (or creates) `path` for appending; the header is [`COLUMNS`] then `extra`.
+    pub fn open(path: &Path, extra: &[String]) -> Result<Self> {
         let fresh = !path.exists() || std::fs::metadata(path)?.len() == 0;
         let mut file = OpenOptions::new().create(true).append(true).open(path)?;
+        let header: Vec<&str> = COLUMNS.iter().copied().chain(extra.iter().map(String::as_str)).collect();
         if fresh {
-            writeln!(file, "{}", COLUMNS.join(","))?;
+            writeln!(file, "{}", header.join(","))?;
         }
-        Ok(Self { file })
+        Ok(Self { file, width: header.len() })
     }
 
-    /// Writes one row; `values` follow [`COLUMNS`].
+    /// Writes one row; `values` follow the header.
     pub fn row(&mut self, values: &[f64]) -> Result<()> {
-        assert_eq!(values.len(), COLUMNS.len(), "one value per column");
+        assert_eq!(values.len(), self.width, "one value per column");
         let cells: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
         writeln!(self.file, "{}", cells.join(","))?;
         self.file.flush()?;

@@ -145,7 +145,9 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
     let mut weights = transport.weights_publisher(&weights_spec(&vars, &cfg))?;
     weights.publish(policy_version, |dst| flatten_into(&vars, dst))?;
 
-    let mut metrics = MetricsWriter::open(&args.run_dir.join("metrics.csv"))?;
+    let term_names = cfg.env.dims().map_or(&[][..], |d| d.reward_terms);
+    let term_columns = crate::metrics::reward_columns(term_names);
+    let mut metrics = MetricsWriter::open(&args.run_dir.join("metrics.csv"), &term_columns)?;
     let mut events = crate::tensorboard::EventWriter::create(&args.run_dir.join("tensorboard"))?;
     let buffers = BatchBuffers::new(&layout, cfg.run.workers);
     let mut episodes: VecDeque<(f64, f64)> = VecDeque::new();
@@ -245,15 +247,21 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
         let wall = wall0 + started.elapsed().as_secs_f64();
         let sps = cfg.batch_steps() as f64 / (collect_s + learn_s);
         let lag = lag_sum as f64 / cfg.run.workers as f64;
-        let row = [
+        let mut row = vec![
             iteration as f64, env_steps as f64, wall, sps, mean_ret, mean_len, episodes_total as f64,
             stats.learning_rate, policy_version as f64, lag, stale as f64, rollouts.refused() as f64,
             stats.policy_loss, stats.value_loss, stats.entropy, stats.approx_kl, stats.clipfrac,
             stats.explained_variance, collect_s, learn_s,
         ];
+        if !term_names.is_empty() {
+            // [T, W·E, n_terms] → the mean of each term per env step.
+            let means = buffers.get(Field::RewardTerms).mean_dim(&[0i64, 1][..], false, Kind::Double);
+            row.extend(Vec::<f64>::try_from(means)?);
+        }
         metrics.row(&row)?;
         let unix = dribble_core::transport::unix_ns() as f64 / 1e9;
-        let tagged: Vec<(&str, f64)> = crate::metrics::COLUMNS.iter().copied().zip(row).skip(3).collect();
+        let names = crate::metrics::COLUMNS.iter().copied().chain(term_columns.iter().map(String::as_str));
+        let tagged: Vec<(&str, f64)> = names.zip(row.iter().copied()).skip(3).collect();
         events.scalars(env_steps as i64, unix, &tagged)?;
         eprintln!(
             "it {iteration:>5} | steps {env_steps:>9} | sps {sps:>7.0} | return {mean_ret:>8.1} | len {mean_len:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | ent {:.2} | vloss {:.3} | lr {:.1e} | lag {lag:.2} | collect {collect_s:.2}s learn {learn_s:.2}s",

@@ -15,6 +15,8 @@ pub struct StepOut<'a> {
     pub episode_return: &'a mut [f32],
     /// Length of the episode that ended on this step (else 0).
     pub episode_length: &'a mut [f32],
+    /// The reward split into the task's terms, `[n_envs, n_terms]` (they sum to `reward`).
+    pub reward_terms: &'a mut [f32],
 }
 
 /// Owned buffers for one vectorised step, for callers outside a rollout chunk (tests,
@@ -33,12 +35,15 @@ pub struct StepBuffers {
     pub episode_return: Vec<f32>,
     /// See [`StepOut::episode_length`].
     pub episode_length: Vec<f32>,
+    /// See [`StepOut::reward_terms`].
+    pub reward_terms: Vec<f32>,
 }
 
 impl StepBuffers {
-    /// Zeroed buffers for `n_envs` envs with critic observations `critic_obs_dim` wide.
+    /// Zeroed buffers for `n_envs` envs, critic observations `critic_obs_dim` wide and
+    /// `n_terms` reward terms.
     #[must_use]
-    pub fn new(n_envs: usize, critic_obs_dim: usize) -> Self {
+    pub fn new(n_envs: usize, critic_obs_dim: usize, n_terms: usize) -> Self {
         let v = || vec![0.0; n_envs];
         Self {
             reward: v(),
@@ -47,6 +52,7 @@ impl StepBuffers {
             next_critic_obs: vec![0.0; n_envs * critic_obs_dim],
             episode_return: v(),
             episode_length: v(),
+            reward_terms: vec![0.0; n_envs * n_terms],
         }
     }
 
@@ -59,6 +65,7 @@ impl StepBuffers {
             next_critic_obs: &mut self.next_critic_obs,
             episode_return: &mut self.episode_return,
             episode_length: &mut self.episode_length,
+            reward_terms: &mut self.reward_terms,
         }
     }
 }
@@ -74,7 +81,7 @@ pub trait VecEnv {
     fn critic_obs_dim(&self) -> usize;
     /// Action width.
     fn act_dim(&self) -> usize;
-    /// Names of the reward terms reported by [`VecEnv::reward_terms`].
+    /// Names of the reward terms written to [`StepOut::reward_terms`].
     fn reward_term_names(&self) -> &'static [&'static str];
     /// Resets every env from `seed`.
     fn reset_all(&mut self, seed: u64);
@@ -83,6 +90,4 @@ pub trait VecEnv {
     fn observe(&self, obs: &mut [f32], critic_obs: &mut [f32]);
     /// Applies `actions` `[n_envs, act_dim]`, advances one step and fills `out`.
     fn step(&mut self, actions: &[f32], out: StepOut<'_>);
-    /// Per-term reward sums of the last step, `[n_terms]` summed over envs.
-    fn reward_terms(&self) -> &[f64];
 }

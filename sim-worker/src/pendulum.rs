@@ -17,7 +17,8 @@ const L: f32 = 1.0;
 pub const MAX_EPISODE_STEPS: u32 = 200;
 
 /// Reward terms of the pendulum.
-const TERMS: &[&str] = &["angle", "velocity", "torque"];
+/// Reward terms (cost parts, negated), in the order of `StepOut::reward_terms`.
+pub const TERMS: &[&str] = &["angle", "velocity", "torque"];
 
 /// A small deterministic PRNG (SplitMix64), so a seed fixes every reset.
 #[derive(Debug, Clone)]
@@ -61,7 +62,6 @@ pub struct Pendulum {
     steps: Vec<u32>,
     ret: Vec<f32>,
     rng: SplitMix,
-    terms: [f64; 3],
 }
 
 impl Pendulum {
@@ -74,7 +74,6 @@ impl Pendulum {
             steps: vec![0; n],
             ret: vec![0.0; n],
             rng: SplitMix::new(seed),
-            terms: [0.0; 3],
         };
         p.reset_all(seed);
         p
@@ -126,7 +125,6 @@ impl VecEnv for Pendulum {
     }
 
     fn step(&mut self, actions: &[f32], out: StepOut<'_>) {
-        self.terms = [0.0; 3];
         for (i, action) in actions.iter().enumerate().take(self.num_envs()) {
             let u = action.clamp(-MAX_TORQUE, MAX_TORQUE);
             let (th, thdot) = (self.th[i], self.thdot[i]);
@@ -134,9 +132,7 @@ impl VecEnv for Pendulum {
             let v = 0.1 * thdot * thdot;
             let t = 0.001 * u * u;
             let cost = a + v + t;
-            self.terms[0] -= f64::from(a);
-            self.terms[1] -= f64::from(v);
-            self.terms[2] -= f64::from(t);
+            out.reward_terms[i * 3..i * 3 + 3].copy_from_slice(&[-a, -v, -t]);
             let newthdot = (thdot + (3.0 * G / (2.0 * L) * th.sin() + 3.0 / (M * L * L) * u) * DT)
                 .clamp(-MAX_SPEED, MAX_SPEED);
             self.th[i] = th + newthdot * DT;
@@ -158,10 +154,6 @@ impl VecEnv for Pendulum {
             }
         }
     }
-
-    fn reward_terms(&self) -> &[f64] {
-        &self.terms
-    }
 }
 
 #[cfg(test)]
@@ -169,7 +161,7 @@ mod tests {
     use super::*;
 
     fn step1(p: &mut Pendulum, u: f32) -> (f32, f32) {
-        let mut b = crate::env::StepBuffers::new(1, 3);
+        let mut b = crate::env::StepBuffers::new(1, 3, 3);
         p.step(&[u], b.out());
         (b.reward[0], b.truncated[0])
     }
@@ -195,6 +187,14 @@ mod tests {
             assert_eq!(tr == 1.0, k == 200, "step {k}");
         }
         assert_eq!(p.steps[0], 0);
+    }
+
+    #[test]
+    fn the_config_dims_are_the_env_dims() {
+        let cfg = dribble_core::config::EnvConfig::default();
+        let d = cfg.dims().expect("pendulum is a known kind");
+        let p = Pendulum::new(1, 0);
+        assert_eq!((d.obs, d.critic_obs, d.act, d.reward_terms), (p.obs_dim(), p.critic_obs_dim(), p.act_dim(), TERMS));
     }
 
     #[test]

@@ -25,7 +25,7 @@ pub const ACT_DIM: usize = 14;
 pub const OBS_DIM: usize = 6 + 3 * ACT_DIM;
 /// Critic observation width.
 pub const CRITIC_OBS_DIM: usize = OBS_DIM + 8;
-/// Reward terms, in the order of [`VecEnv::reward_terms`].
+/// Reward terms, in the order of `StepOut::reward_terms`.
 pub const TERMS: &[&str] = &["alive", "upright", "height", "joint_velocity", "action_rate", "torque"];
 /// Episodes end after this many policy steps (10 s at 50 Hz).
 pub const MAX_EPISODE_STEPS: u32 = 500;
@@ -46,7 +46,6 @@ pub struct T1Stand {
     last_action: Vec<f32>,
     steps: Vec<u32>,
     ret: Vec<f32>,
-    terms: Vec<f64>,
     weight: f32,
 }
 
@@ -89,7 +88,6 @@ impl T1Stand {
             last_action: vec![0.0; n * ACT_DIM],
             steps: vec![0; n],
             ret: vec![0.0; n],
-            terms: vec![0.0; TERMS.len()],
             weight,
         })
     }
@@ -174,16 +172,13 @@ impl VecEnv for T1Stand {
     }
 
     fn step(&mut self, actions: &[f32], out: StepOut<'_>) {
-        self.terms.fill(0.0);
         let broken = self.scenes.step(actions);
         let mut scratch = [0.0; OBS_DIM];
         for i in 0..self.num_envs() {
             let s = self.scenes.state(i);
             let action = &actions[i * ACT_DIM..(i + 1) * ACT_DIM];
             let terms = self.reward_terms_of(i, &s, action);
-            for (acc, t) in self.terms.iter_mut().zip(terms) {
-                *acc += f64::from(t);
-            }
+            out.reward_terms[i * TERMS.len()..(i + 1) * TERMS.len()].copy_from_slice(&terms);
             let reward: f32 = terms.iter().sum();
             self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].copy_from_slice(action);
             self.steps[i] += 1;
@@ -211,10 +206,6 @@ impl VecEnv for T1Stand {
             }
         }
     }
-
-    fn reward_terms(&self) -> &[f64] {
-        &self.terms
-    }
 }
 
 #[cfg(test)]
@@ -225,7 +216,7 @@ mod tests {
     fn the_config_dims_are_the_env_dims() {
         let cfg = dribble_core::config::EnvConfig { kind: "t1-stand".into(), ..Default::default() };
         let d = cfg.dims().expect("t1-stand is a known kind");
-        assert_eq!((d.obs, d.critic_obs, d.act), (OBS_DIM, CRITIC_OBS_DIM, ACT_DIM));
+        assert_eq!((d.obs, d.critic_obs, d.act, d.reward_terms), (OBS_DIM, CRITIC_OBS_DIM, ACT_DIM, TERMS));
     }
 
     #[test]
@@ -251,7 +242,7 @@ mod tests {
     #[test]
     fn with_zero_action_the_t1_falls_terminates_and_restarts() {
         let mut env = T1Stand::new(1, 2, None).expect("env");
-        let mut b = crate::env::StepBuffers::new(1, CRITIC_OBS_DIM);
+        let mut b = crate::env::StepBuffers::new(1, CRITIC_OBS_DIM, TERMS.len());
         let zero = vec![0.0; ACT_DIM];
         let mut ended = None;
         for k in 1..=200 {
@@ -270,7 +261,8 @@ mod tests {
         let (mut obs, mut critic) = (vec![0.0; OBS_DIM], vec![0.0; CRITIC_OBS_DIM]);
         env.observe(&mut obs, &mut critic);
         assert!((critic[OBS_DIM + 3] - 0.72).abs() < 0.05, "restarted at {}", critic[OBS_DIM + 3]);
-        let sum: f64 = env.reward_terms().iter().sum();
-        assert!((sum - f64::from(b.reward[0])).abs() < 1e-4, "terms add up to the reward");
+        let sum: f32 = b.reward_terms.iter().sum();
+        assert!((sum - b.reward[0]).abs() < 1e-4, "terms add up to the reward");
+        assert_eq!(b.reward_terms[0], 1.0, "alive");
     }
 }

@@ -29,18 +29,27 @@ pub struct WorkerArgs {
     pub worker_id: u32,
 }
 
-/// Builds the configured vectorised env.
+/// Builds the configured vectorised env, checked against the sizes the config promises the
+/// learner (`EnvConfig::dims`, which lays out the rollout chunks).
 pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
-    match cfg.env.kind.as_str() {
-        "pendulum" => Ok(Box::new(Pendulum::new(cfg.env.envs_per_worker, seed))),
+    let env: Box<dyn VecEnv> = match cfg.env.kind.as_str() {
+        "pendulum" => Box::new(Pendulum::new(cfg.env.envs_per_worker, seed)),
         "t1-stand" => {
             let r = cfg.env.randomize.then_some(&cfg.env.randomization);
-            Ok(Box::new(crate::t1_stand::T1Stand::new(cfg.env.envs_per_worker, seed, r)?))
+            Box::new(crate::t1_stand::T1Stand::new(cfg.env.envs_per_worker, seed, r)?)
         }
         other => bail!("env.kind = {other:?} is not allowed: \"pendulum\" or \"t1-stand\""),
+    };
+    let d = cfg.env.dims().context("env.kind has no sizes")?;
+    let (got, want) = (
+        (env.obs_dim(), env.critic_obs_dim(), env.act_dim(), env.reward_term_names()),
+        (d.obs, d.critic_obs, d.act, d.reward_terms),
+    );
+    if got != want {
+        bail!("env {:?}: (obs, critic obs, action, reward terms) = {got:?} but the config lays out {want:?}", cfg.env.kind);
     }
+    Ok(env)
 }
-
 
 /// Timing and counters of a worker, printed on exit.
 #[derive(Debug, Default, Clone, Copy)]
@@ -68,7 +77,7 @@ pub fn collect_chunk(
 ) {
     let (e, od, ad) = (layout.n_envs, layout.obs_dim, layout.act_dim);
     for t in 0..layout.n_steps {
-        let [obs, cobs, ncobs, act, logp, rew, term, trunc, eret, elen] =
+        let [obs, cobs, ncobs, act, logp, rew, term, trunc, eret, elen, terms] =
             disjoint_mut(payload, Field::ALL.map(|f| layout.step_range(f, t)));
         env.observe(obs, cobs);
         let t0 = Instant::now();
@@ -89,6 +98,7 @@ pub fn collect_chunk(
             next_critic_obs: ncobs,
             episode_return: eret,
             episode_length: elen,
+            reward_terms: terms,
         });
         stats.infer_s += (t1 - t0).as_secs_f64();
         stats.sim_s += t1.elapsed().as_secs_f64();

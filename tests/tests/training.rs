@@ -137,6 +137,11 @@ fn a_short_run_trains_checkpoints_and_resumes_where_it_stopped() {
     assert!(ckpts.iter().filter(|c| c.ends_with(".msgpack") && c.starts_with("ckpt-")).count() <= 2, "keeps the last 2: {ckpts:?}");
     assert!(std::fs::read_dir(run_dir.join("tensorboard")).expect("tb dir").count() >= 1);
     assert!(run_id.leftover_files().is_empty());
+    // Pendulum's reward terms are its negated cost parts.
+    for term in ["angle", "velocity", "torque"] {
+        let v = column(&run_dir, &format!("rewards/{term}"));
+        assert!(v.len() == 12 && v.iter().all(|x| *x <= 0.0), "{term}: {v:?}");
+    }
 
     // Resume with a higher iteration limit: the count goes on from 12.
     let dir_arg = run_dir.to_string_lossy().into_owned();
@@ -185,6 +190,12 @@ critic_hidden = [16, 16]
     assert!(episodes.iter().sum::<f64>() >= 1.0, "episodes {episodes:?}");
     assert!(lengths.iter().any(|l| *l > 10.0 && *l <= 120.0), "lengths {lengths:?}");
     assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
+    // The reward terms come through the chunks: alive is 1 on every step, the penalties ≤ 0.
+    assert_eq!(column(&run_dir, "rewards/alive"), [1.0, 1.0, 1.0]);
+    for term in ["upright", "height", "joint_velocity", "action_rate", "torque"] {
+        let v = column(&run_dir, &format!("rewards/{term}"));
+        assert!(v.iter().all(|x| *x <= 0.0 && x.is_finite()), "{term}: {v:?}");
+    }
     assert!(run_id.leftover_files().is_empty());
 
     // The trained actor plays back from the run's checkpoint and is drawn.

@@ -13,7 +13,7 @@ use dribble_core::config::TrainConfig;
 use dribble_learner::checkpoint;
 use dribble_learner::model::{Actor, ModelSpec};
 use dribble_sim_worker::env::{StepBuffers, VecEnv};
-use dribble_sim_worker::t1_stand::{T1Stand, CRITIC_OBS_DIM, OBS_DIM};
+use dribble_sim_worker::t1_stand::{T1Stand, CRITIC_OBS_DIM, OBS_DIM, TERMS};
 use tch::{nn, Device, Tensor};
 use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
 use dribble_sim_worker::randomization::Randomization;
@@ -87,7 +87,7 @@ impl Player {
         println!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
         let env = T1Stand::new(1, seed, r)?;
-        Ok(Self { env, actor, _vs: vs, obs: vec![0.0; OBS_DIM], critic: vec![0.0; CRITIC_OBS_DIM], out: StepBuffers::new(1, CRITIC_OBS_DIM), ret: 0.0, len: 0, fell: false })
+        Ok(Self { env, actor, _vs: vs, obs: vec![0.0; OBS_DIM], critic: vec![0.0; CRITIC_OBS_DIM], out: StepBuffers::new(1, CRITIC_OBS_DIM, TERMS.len()), ret: 0.0, len: 0, fell: false })
     }
 
     /// One policy step with the mean action.
