@@ -120,6 +120,10 @@ fn timestamp() -> String {
 /// A supervised child process.
 struct Supervised {
     label: String,
+    /// Its heartbeat file (`dribble_core::heartbeat`).
+    heartbeat: PathBuf,
+    /// Times it was found hung and killed.
+    hangs: u32,
     make: Box<dyn Fn() -> Result<Child>>,
     child: Option<Child>,
     started: Instant,
@@ -129,11 +133,14 @@ struct Supervised {
 }
 
 impl Supervised {
-    fn new(label: String, make: Box<dyn Fn() -> Result<Child>>) -> Self {
-        Self { label, make, child: None, started: Instant::now(), restarts: 0, backoff: Duration::from_millis(500), next_start: None }
+    fn new(label: String, run_dir: &Path, make: Box<dyn Fn() -> Result<Child>>) -> Self {
+        let heartbeat = dribble_core::heartbeat::path(run_dir, &label);
+        Self { label, heartbeat, hangs: 0, make, child: None, started: Instant::now(), restarts: 0, backoff: Duration::from_millis(500), next_start: None }
     }
 
     fn start(&mut self) -> Result<()> {
+        // A beat left by the previous incarnation must not vouch for this one.
+        let _ = fs::remove_file(&self.heartbeat);
         let child = (self.make)()?;
         println!("event=spawned child={} pid={}", self.label, child.id());
         self.child = Some(child);
@@ -212,6 +219,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         let (bin, dir, id, logs) = (learner_bin.clone(), run_dir.clone(), run_id.to_string(), logs.clone());
         children.push(Supervised::new(
             "learner".into(),
+            &run_dir,
             Box::new(move || {
                 let mut child = die_with_parent(&mut Command::new(&bin))
                     .args(["--run-dir".as_ref(), dir.as_os_str(), "--run-id".as_ref(), id.as_ref()])
@@ -235,6 +243,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         let (bin, cfgp, id, logs) = (worker_bin.clone(), config_path.clone(), run_id.to_string(), logs.clone());
         children.push(Supervised::new(
             format!("worker-{w}"),
+            &run_dir,
             Box::new(move || {
                 let log = log_file(&logs, &format!("worker-{w}.log"))?;
                 Ok(die_with_parent(&mut Command::new(&bin))
@@ -249,17 +258,19 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         c.start()?;
     }
 
-    let outcome = supervise(&mut children);
+    let hang_timeout = (cfg.run.hang_timeout_s > 0.0).then(|| Duration::from_secs_f64(cfg.run.hang_timeout_s));
+    let outcome = supervise(&mut children, hang_timeout);
     stop_all(&mut children);
     let leftover = cleanup(&run_id);
     eprintln!(
-        "broker: stopped ({}); restarts: {}; shared-memory files left: {leftover}",
+        "broker: stopped ({}); restarts: {}; hung: {}; shared-memory files left: {leftover}",
         match &outcome {
             Ok(Outcome::Finished) => "training finished".to_owned(),
             Ok(Outcome::Interrupted) => "interrupted".to_owned(),
             Err(e) => format!("error: {e}"),
         },
-        children.iter().map(|c| format!("{}={}", c.label, c.restarts)).collect::<Vec<_>>().join(" ")
+        children.iter().map(|c| format!("{}={}", c.label, c.restarts)).collect::<Vec<_>>().join(" "),
+        children.iter().map(|c| c.hangs).sum::<u32>()
     );
     outcome?;
     Ok(run_dir)
@@ -270,10 +281,31 @@ enum Outcome {
     Interrupted,
 }
 
-fn supervise(children: &mut [Supervised]) -> Result<Outcome> {
+/// Kills a running child whose heartbeat is older than `timeout` (or missing for longer than
+/// that since its start); the exit is then handled like any other (restart with backoff).
+fn kill_if_hung(c: &mut Supervised, timeout: Duration) {
+    let Some(child) = c.child.as_mut() else { return };
+    let age = dribble_core::heartbeat::age(&c.heartbeat).unwrap_or_else(|| c.started.elapsed());
+    if age <= timeout || c.started.elapsed() <= timeout {
+        return;
+    }
+    eprintln!("broker: {} hung (no heartbeat for {age:.1?}); killing it", c.label);
+    println!("event=hung child={} pid={}", c.label, child.id());
+    c.hangs += 1;
+    let _ = child.kill();
+}
+
+fn supervise(children: &mut [Supervised], hang_timeout: Option<Duration>) -> Result<Outcome> {
+    let mut last_hang_check = Instant::now();
     loop {
         if STOP.load(Ordering::SeqCst) {
             return Ok(Outcome::Interrupted);
+        }
+        if let Some(t) = hang_timeout.filter(|_| last_hang_check.elapsed() >= Duration::from_millis(250)) {
+            last_hang_check = Instant::now();
+            for c in children.iter_mut() {
+                kill_if_hung(c, t);
+            }
         }
         for c in children.iter_mut() {
             if let Some(when) = c.next_start {

@@ -38,6 +38,9 @@ pub struct RunConfig {
     pub keep_checkpoints: usize,
     /// libtorch threads of the learner. Default 2.
     pub learner_threads: usize,
+    /// A child whose heartbeat is older than this is taken as hung, killed and restarted;
+    /// 0 = never. Default 120 s (a PPO update or a chunk must finish well inside it).
+    pub hang_timeout_s: f64,
 }
 
 impl Default for RunConfig {
@@ -51,6 +54,7 @@ impl Default for RunConfig {
             checkpoint_every: 10,
             keep_checkpoints: 3,
             learner_threads: 2,
+            hang_timeout_s: 120.0,
         }
     }
 }
@@ -316,6 +320,7 @@ impl TrainConfig {
         if r.checkpoint_every == 0 {
             out.push(err("run.checkpoint_every", 0, "at least 1"));
         }
+        check_range(&mut out, "run.hang_timeout_s", r.hang_timeout_s, 0.0, 86_400.0, "0 (off) to 86400 s");
         if r.keep_checkpoints == 0 {
             out.push(err("run.keep_checkpoints", 0, "at least 1"));
         }

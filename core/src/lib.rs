@@ -2,6 +2,7 @@
 //! service names, per-run isolation and the iceoryx2 zero-copy transport built on them.
 
 pub mod config;
+pub mod heartbeat;
 pub mod randomization;
 pub mod rollout;
 pub mod run;

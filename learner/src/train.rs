@@ -171,9 +171,11 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
         optimizer_state_saved: false,
     };
 
+    let mut heartbeat = dribble_core::heartbeat::Heartbeat::new(&args.run_dir, "learner");
     let mut stop = false;
     while !stop {
         // collect
+        heartbeat.beat();
         let t_collect = Instant::now();
         let mut filled = 0usize;
         let mut lag_sum = 0u64;
@@ -182,6 +184,7 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
                 stop = true;
                 break;
             }
+            heartbeat.beat();
             weights.update_connections()?;
             let sample = match rollouts.receive_timeout(Duration::from_millis(100)) {
                 Ok(Some(s)) => s,

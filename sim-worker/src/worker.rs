@@ -152,10 +152,14 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let mut stats = WorkerStats::default();
     println!("worker {} ready: {e} envs × {} steps per chunk", args.worker_id, layout.n_steps);
 
+    // The run directory holds the resolved config.
+    let run_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
+    let mut heartbeat = dribble_core::heartbeat::Heartbeat::new(run_dir, &format!("worker-{}", args.worker_id));
     'chunks: loop {
         // Fresh weights: take newer ones if there are any; wait if this version is used up.
         let wait_start = Instant::now();
         loop {
+            heartbeat.beat();
             if transport.termination_requested() {
                 break 'chunks;
             }
@@ -185,6 +189,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
         stats.wait_s += wait_start.elapsed().as_secs_f64();
         let policy_version = version.map_or(0, |(_, v)| v);
 
+        heartbeat.beat();
         let mut loan = publisher.loan()?;
         collect_chunk(env.as_mut(), &actor, &layout, loan.payload_mut(), &mut stats);
         let h = loan.header_mut();

@@ -234,6 +234,33 @@ fn a_killed_worker_is_restarted_and_training_goes_on() {
     assert!(iters.windows(2).all(|w| w[1] == w[0] + 1.0), "{iters:?}");
 }
 
+/// A hung process (here a frozen one: SIGSTOP) is not an exit `waitpid` sees; its stale
+/// heartbeat gives it away, and the broker kills and restarts it.
+#[test]
+fn a_hung_worker_is_found_by_its_heartbeat_killed_and_restarted() {
+    let config = SMALL.replace("max_iterations = 12", "max_iterations = 0\nhang_timeout_s = 2.0");
+    let fx = Fixture::new(&config);
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, _run_id) = run_of(&mut b, fx.path());
+    let _learner = pid_of(&mut b, "learner");
+    let _w0 = pid_of(&mut b, "worker-0");
+    let w1 = pid_of(&mut b, "worker-1");
+    wait_for("3 iterations", &run_dir, T, || metrics_rows(&run_dir).len() >= 3);
+    // SAFETY: kill(2) on a pid the broker reported as its live child.
+    unsafe {
+        libc::kill(w1, libc::SIGSTOP);
+    }
+    let hung = b.wait_line("event=hung child=", T);
+    assert!(hung.contains(&format!("pid={w1}")), "the frozen worker is the one found: {hung}");
+    b.wait_line("event=exited child=worker-1", T);
+    b.wait_line("event=spawned child=worker-1", T);
+    let before = metrics_rows(&run_dir).len();
+    wait_for("more iterations after the restart", &run_dir, T, || metrics_rows(&run_dir).len() >= before + 3);
+    b.signal(libc::SIGINT);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    assert!(b.report().contains("hung: 1"), "{}", b.report());
+}
+
 #[test]
 fn a_killed_learner_resumes_from_its_checkpoint() {
     let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 0"));
