@@ -508,6 +508,22 @@ mod tests {
     }
 
     #[test]
+    fn a_second_robot_runs_through_the_env_loop_with_its_own_feet_and_no_camera() {
+        let g1 = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/g1/robot.toml");
+        let mut scenes = RobotScenes::new(&g1, 2, &Terrain::Flat, ScenesOptions { seed: 3, ..ScenesOptions::default() }).expect("load G1");
+        assert_eq!(scenes.n_joints(), 12);
+        let zero = vec![0.0; 2 * 12];
+        for _ in 0..20 {
+            scenes.step(&zero);
+        }
+        let s = scenes.state(0);
+        assert_eq!(s.feet.len(), 2);
+        assert!(s.feet.iter().any(|f| f.in_contact), "the G1 has landed on its feet: {:?}", s.feet);
+        assert!(s.camera_position.iter().all(|x| x.is_nan()), "no camera in its config");
+        assert!(s.q.iter().chain(&s.tau).all(|x| x.is_finite()));
+    }
+
+    #[test]
     fn options_out_of_range_are_refused_by_name() {
         let mut o = ScenesOptions { decimation: 0, action_scale: -1.0, ..ScenesOptions::default() };
         o.randomization.delay_s = [0.0, 0.05];
