@@ -200,8 +200,9 @@ fn main() -> anyhow::Result<()> {
         }
         let cpu = cpu_seconds() - t0;
         let stands = (0..m).all(|i| (scenes.state(i).base_position[2] - 0.66).abs() < 0.05);
+        let scenes_label = if m == 1 { "1 scene".to_owned() } else { format!("{m} scenes") };
         println!(
-            "| rapier 0.36.1, robot + ball, {m} scenes per process | multibody | {it} | {} | {:.1} | {:.0} | {} |",
+            "| rapier 0.36.1, robot + ball, {scenes_label} per process | multibody | {it} | {} | {:.1} | {:.0} | {} |",
             a.dt,
             f64::from(a.seconds) * m as f64 / cpu,
             (policy_steps * m) as f64 / cpu,
