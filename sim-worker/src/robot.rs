@@ -89,6 +89,16 @@ impl Default for Fidelity {
     }
 }
 
+/// An empty world with gravity along −z and the fidelity's step and solver iterations.
+#[must_use]
+pub fn physics_world(fidelity: Fidelity) -> PhysicsWorld {
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::new(0.0, 0.0, -9.81);
+    world.integration_parameters.dt = fidelity.dt;
+    world.integration_parameters.num_solver_iterations = fidelity.solver_iterations;
+    world
+}
+
 /// The ground under the robot.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Terrain {
@@ -112,7 +122,8 @@ impl Terrain {
         Some((n, (0..n * n).map(|_| rng.uniform(-amplitude, amplitude)).collect()))
     }
 
-    fn collider(&self, friction: f32) -> ColliderBuilder {
+    /// The ground's fixed collider with Coulomb `friction`.
+    pub fn collider(&self, friction: f32) -> ColliderBuilder {
         match self {
             Terrain::Flat => ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)),
             Terrain::Rough { cell, size, .. } => {
@@ -168,7 +179,7 @@ pub struct RobotScene {
     push_pending: bool,
 }
 
-/// One foot's contact with anything that is not the robot, after the last physics step.
+/// One foot's contact with the ground, after the last physics step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FootContact {
     /// True when any contact point touches (a non-zero impulse or a penetration).
@@ -198,10 +209,7 @@ impl RobotScene {
         let joint_names: Vec<Option<String>> = robot.joints.iter().map(|j| j.name.clone()).collect();
         let body_names: Vec<Option<String>> = robot.bodies.iter().map(|b| b.name.clone()).collect();
 
-        let mut world = PhysicsWorld::new();
-        world.gravity = Vector::new(0.0, 0.0, -9.81);
-        world.integration_parameters.dt = fidelity.dt;
-        world.integration_parameters.num_solver_iterations = fidelity.solver_iterations;
+        let mut world = physics_world(fidelity);
         let handles = robot.insert_using_multibody_joints(
             &mut world.bodies,
             &mut world.colliders,
@@ -276,6 +284,7 @@ impl RobotScene {
         Ok(scene)
     }
 
+    /// Motor model and torque limits; the targets and gains follow in `reset` (`apply_targets`).
     fn configure_multibody(&mut self) {
         let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) else { return };
         // rapier puts 0.1 damping on every free angular DoF, the floating base's included.
@@ -285,7 +294,6 @@ impl RobotScene {
                 let j = &mut link.joint.data;
                 j.set_motor_model(JointAxis::AngX, MotorModel::ForceBased);
                 j.set_motor_max_force(JointAxis::AngX, self.cfg.torque_limit[k]);
-                j.set_motor_position(JointAxis::AngX, self.cfg.default_pose[k], self.cfg.kp[k], self.cfg.kd[k]);
             }
         }
     }
@@ -321,25 +329,17 @@ impl RobotScene {
         self.apply_targets();
     }
 
-    /// Replaces the PD gains (policy order) and re-applies them to the motors.
-    pub fn set_gains(&mut self, kp: &[f32], kd: &[f32]) {
-        self.cfg.kp.copy_from_slice(kp);
-        self.cfg.kd.copy_from_slice(kd);
-        self.apply_targets();
-    }
-
     /// Sets kp of every joint whose name contains `name_part` (experiments, benchmarks), in the
     /// config in use and in the loaded one that randomization draws start from.
     pub fn override_kp(&mut self, name_part: &str, kp: f32) {
-        for (n, k) in self.nominal.joints.iter().zip(self.nominal.kp.iter_mut()) {
-            if n.contains(name_part) {
-                *k = kp;
+        for cfg in [&mut self.nominal, &mut self.cfg] {
+            for (n, k) in cfg.joints.iter().zip(cfg.kp.iter_mut()) {
+                if n.contains(name_part) {
+                    *k = kp;
+                }
             }
         }
-        let new: Vec<f32> =
-            self.cfg.joints.iter().zip(&self.cfg.kp).map(|(n, k)| if n.contains(name_part) { kp } else { *k }).collect();
-        let kd = self.cfg.kd.clone();
-        self.set_gains(&new, &kd);
+        self.apply_targets();
     }
 
     /// Sets the joint position targets (policy order), rad.
@@ -396,15 +396,16 @@ impl RobotScene {
             let props = MassProperties::with_principal_inertia_frame(com, mass, m.principal_inertia(), m.principal_inertia_local_frame);
             b.set_additional_mass_properties(props, true);
         }
-        let colliders: Vec<ColliderHandle> = self.world.bodies.iter().filter(|(_, b)| b.is_dynamic()).flat_map(|(_, b)| b.colliders().to_vec()).collect();
-        for h in colliders {
-            if let Some(c) = self.world.colliders.get_mut(h) {
-                c.set_friction(d.friction);
+        // The robot's own bodies only: a ball in the same world keeps its parameters.
+        for (_, h) in &self.bodies {
+            let Some(b) = self.world.bodies.get_mut(*h) else { continue };
+            for c in b.colliders().to_vec() {
+                if let Some(c) = self.world.colliders.get_mut(c) {
+                    c.set_friction(d.friction);
+                }
             }
-        }
-        let colliders = &self.world.colliders;
-        for (_, b) in self.world.bodies.iter_mut() {
-            b.recompute_mass_properties_from_colliders(colliders);
+            let b = &mut self.world.bodies[*h];
+            b.recompute_mass_properties_from_colliders(&self.world.colliders);
         }
         self.cfg.clone_from(&self.nominal);
         for k in 0..self.cfg.joints.len() {
@@ -597,9 +598,9 @@ impl RobotScene {
         Some(([p.x, p.y, p.z], [q.x, q.y, q.z, q.w]))
     }
 
-    /// Sum of the masses of every dynamic body, kg.
+    /// Sum of the masses of the robot's bodies (not of a ball in the same world), kg.
     #[must_use]
     pub fn total_mass(&self) -> f32 {
-        self.world.bodies.iter().filter(|(_, b)| b.is_dynamic()).map(|(_, b)| b.mass()).sum()
+        self.mass_and_com(|_| true).0
     }
 }

@@ -103,7 +103,8 @@ impl T1Stand {
         &mut self.scenes
     }
 
-    fn write_obs(&self, i: usize, s: &SceneState, obs: &mut [f32], critic: Option<&mut [f32]>) {
+    /// Writes scene `i`'s actor observation into `obs` and its critic observation into `critic`.
+    fn write_obs(&self, i: usize, s: &SceneState, obs: &mut [f32], critic: &mut [f32]) {
         let q = s.base_orientation;
         let g = rotate_inv(q, [0.0, 0.0, -1.0]);
         let w = rotate_inv(q, s.base_angvel);
@@ -115,15 +116,13 @@ impl T1Stand {
             obs[6 + ACT_DIM + k] = 0.1 * s.qd[k];
             obs[6 + 2 * ACT_DIM + k] = self.last_action[i * ACT_DIM + k];
         }
-        if let Some(c) = critic {
-            c[..OBS_DIM].copy_from_slice(obs);
-            let v = rotate_inv(q, s.base_linvel);
-            c[OBS_DIM..OBS_DIM + 3].copy_from_slice(&v);
-            c[OBS_DIM + 3] = s.base_position[2];
-            for (f, foot) in s.feet.iter().take(2).enumerate() {
-                c[OBS_DIM + 4 + f] = if foot.in_contact { 1.0 } else { 0.0 };
-                c[OBS_DIM + 6 + f] = foot.force[2] / self.weight;
-            }
+        critic[..OBS_DIM].copy_from_slice(obs);
+        let v = rotate_inv(q, s.base_linvel);
+        critic[OBS_DIM..OBS_DIM + 3].copy_from_slice(&v);
+        critic[OBS_DIM + 3] = s.base_position[2];
+        for (f, foot) in s.feet.iter().take(2).enumerate() {
+            critic[OBS_DIM + 4 + f] = if foot.in_contact { 1.0 } else { 0.0 };
+            critic[OBS_DIM + 6 + f] = foot.force[2] / self.weight;
         }
     }
 
@@ -167,7 +166,7 @@ impl VecEnv for T1Stand {
         for i in 0..self.num_envs() {
             let s = self.scenes.state(i);
             let (o, c) = (&mut obs[i * OBS_DIM..(i + 1) * OBS_DIM], &mut critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM]);
-            self.write_obs(i, &s, o, Some(c));
+            self.write_obs(i, &s, o, c);
         }
     }
 
@@ -185,7 +184,7 @@ impl VecEnv for T1Stand {
             self.ret[i] += reward;
             out.reward[i] = reward;
             let c = &mut out.next_critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
-            self.write_obs(i, &s, &mut scratch, Some(c));
+            self.write_obs(i, &s, &mut scratch, c);
             // A broken scene was already reset by the scenes (and counted there).
             let fell = broken.contains(&i) || s.base_position[2] < FALL_HEIGHT;
             let timeout = self.steps[i] >= MAX_EPISODE_STEPS;

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use dribble_sim_worker::randomization::Randomization;
-use dribble_sim_worker::robot::{Fidelity, RobotScene};
+use dribble_sim_worker::robot::{physics_world, Fidelity, RobotScene, Terrain};
 use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
 
 /// Times the T1 standing scene in rapier.
@@ -38,6 +38,32 @@ struct Args {
     scenes: Vec<usize>,
 }
 
+/// "Stands": the trunk height stays within 5 cm of its height at step `settle` (after the
+/// landing) for the rest of the run, and that height is above 0.6 m.
+struct StandCheck {
+    settle: usize,
+    start_z: f32,
+    worst: f32,
+}
+
+impl StandCheck {
+    fn new(settle: usize) -> Self {
+        Self { settle, start_z: f32::NAN, worst: 0.0 }
+    }
+
+    fn observe(&mut self, step: usize, z: f32) {
+        if step == self.settle {
+            self.start_z = z;
+        } else if step > self.settle {
+            self.worst = self.worst.max((z - self.start_z).abs());
+        }
+    }
+
+    fn stands(&self) -> bool {
+        self.start_z > 0.6 && self.worst < 0.05
+    }
+}
+
 fn cpu_seconds() -> f64 {
     let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
     // SAFETY: clock_gettime writes into the timespec we own.
@@ -60,12 +86,10 @@ fn impulse_joint_run(a: &Args, iterations: usize, settled: bool) -> anyhow::Resu
     let names: Vec<Option<String>> = robot.joints.iter().map(|j| j.name.clone()).collect();
     // (child body index, axis in the child frame, armature) of every joint.
     let armatures: Vec<(usize, Vector, f32)> = robot.joints.iter().map(|j| (j.link2, j.joint.local_axis2(), j.armature_per_dof)).collect();
-    let mut world = PhysicsWorld::new();
-    world.gravity = Vector::new(0.0, 0.0, -9.81);
-    world.integration_parameters.dt = a.dt;
-    world.integration_parameters.num_solver_iterations = iterations;
+    let fidelity = Fidelity { dt: a.dt, solver_iterations: iterations };
+    let mut world = physics_world(fidelity);
     let handles = robot.insert_using_impulse_joints(&mut world.bodies, &mut world.colliders, &mut world.impulse_joints);
-    world.insert_collider(ColliderBuilder::cuboid(50.0, 50.0, 0.5).translation(Vector::new(0.0, 0.0, -0.5)).friction(1.0), None);
+    world.insert_collider(Terrain::Flat.collider(1.0), None);
     let trunk = handles.bodies.iter().flatten().next().map(|b| b.body).ok_or_else(|| anyhow::anyhow!("no bodies"))?;
     // No self-contacts (the multibody loader's DISABLE_SELF_CONTACTS): robot colliders are in
     // group 1 and collide with everything but group 1.
@@ -77,7 +101,7 @@ fn impulse_joint_run(a: &Args, iterations: usize, settled: bool) -> anyhow::Resu
     }
     // Start at the default pose: every body where the multibody scene's reset puts it (same
     // loader, same body order).
-    let mut posed = RobotScene::new(&a.robot, Fidelity { dt: a.dt, solver_iterations: iterations })?;
+    let mut posed = RobotScene::new(&a.robot, fidelity)?;
     if settled {
         // Let the (stiff-ankled) multibody land and settle for 3 s, then start from its state.
         posed.override_kp("Ankle", 400.0);
@@ -86,32 +110,27 @@ fn impulse_joint_run(a: &Args, iterations: usize, settled: bool) -> anyhow::Resu
         }
     }
     let poses: Vec<Pose> = posed.world.bodies.iter().filter(|(_, b)| b.is_dynamic()).map(|(_, b)| *b.position()).collect();
-    for (h, p) in handles.bodies.iter().flatten().map(|b| b.body).zip(&poses) {
-        if let Some(b) = world.bodies.get_mut(h) {
-            b.set_position(*p, true);
-            b.set_linear_damping(0.0);
-            b.set_angular_damping(0.0);
-        }
+    let robot_bodies: Vec<RigidBodyHandle> = handles.bodies.iter().flatten().map(|b| b.body).collect();
+    for &h in &robot_bodies {
+        world.bodies[h].set_linear_damping(0.0);
+        world.bodies[h].set_angular_damping(0.0);
     }
     // Armature (reflected rotor inertia) as inertia of the child body about the joint axis: the
     // maximal-coordinates stand-in for the multibody's per-DoF armature.
-    {
-        world.step(); // computes the bodies' mass properties
-
-        for &(link2, axis, arm) in &armatures {
-            let Some(h) = handles.bodies[link2].as_ref().map(|b| b.body) else { continue };
-            let b = &mut world.bodies[h];
-            let m = b.mass_properties().local_mprops;
-            let extra = MassProperties::with_principal_inertia_frame(m.local_com, 0.0, Vector::new(arm, 0.0, 0.0), Rotation::from_rotation_arc(Vector::X, axis.normalize()));
-            b.set_additional_mass_properties(m + extra, true);
-            b.recompute_mass_properties_from_colliders(&world.colliders);
-        }
-        for (h, p) in handles.bodies.iter().flatten().map(|b| b.body).zip(&poses) {
-            let b = &mut world.bodies[h];
-            b.set_position(*p, true);
-            b.set_linvel(Vector::ZERO, true);
-            b.set_angvel(Vector::ZERO, true);
-        }
+    world.step(); // computes the bodies' mass properties
+    for &(link2, axis, arm) in &armatures {
+        let Some(h) = handles.bodies[link2].as_ref().map(|b| b.body) else { continue };
+        let b = &mut world.bodies[h];
+        let m = b.mass_properties().local_mprops;
+        let extra = MassProperties::with_principal_inertia_frame(m.local_com, 0.0, Vector::new(arm, 0.0, 0.0), Rotation::from_rotation_arc(Vector::X, axis.normalize()));
+        b.set_additional_mass_properties(m + extra, true);
+        b.recompute_mass_properties_from_colliders(&world.colliders);
+    }
+    for (&h, p) in robot_bodies.iter().zip(&poses) {
+        let b = &mut world.bodies[h];
+        b.set_position(*p, true);
+        b.set_linvel(Vector::ZERO, true);
+        b.set_angvel(Vector::ZERO, true);
     }
     for (k, name) in cfg.joints.iter().enumerate() {
         let i = names.iter().position(|n| n.as_deref() == Some(name.as_str())).ok_or_else(|| anyhow::anyhow!("joint {name}"))?;
@@ -124,20 +143,14 @@ fn impulse_joint_run(a: &Args, iterations: usize, settled: bool) -> anyhow::Resu
     }
     let steps = (a.seconds / a.dt) as usize;
     let t0 = cpu_seconds();
-    let (mut start_z, mut worst) = (f32::NAN, 0f32);
+    let mut check = StandCheck::new(500);
     for i in 0..steps {
         world.step();
-        let z = world.bodies[trunk].translation().z;
-        if i == 500 {
-            start_z = z;
-        }
-        if i > 500 {
-            worst = worst.max((z - start_z).abs());
-        }
+        check.observe(i, world.bodies[trunk].translation().z);
     }
     let cpu = cpu_seconds() - t0;
     let end_z = world.bodies[trunk].translation().z;
-    Ok((f64::from(a.seconds) / cpu, steps as f64 / f64::from(a.decimation) / cpu, start_z > 0.6 && worst < 0.05, start_z, end_z))
+    Ok((f64::from(a.seconds) / cpu, steps as f64 / f64::from(a.decimation) / cpu, check.stands(), check.start_z, end_z))
 }
 
 fn main() -> anyhow::Result<()> {
@@ -151,21 +164,14 @@ fn main() -> anyhow::Result<()> {
         }
         let steps = (a.seconds / a.dt) as usize;
         let t0 = cpu_seconds();
-        let mut start_z = f32::NAN;
-        let mut worst = 0f32;
+        let mut check = StandCheck::new(250);
         for i in 0..steps {
             scene.step();
-            let z = scene.base_position().z;
-            if i == 250 {
-                start_z = z;
-            }
-            if i > 250 {
-                worst = worst.max((z - start_z).abs());
-            }
+            check.observe(i, scene.base_position().z);
         }
         let cpu = cpu_seconds() - t0;
         let sim = f64::from(a.seconds);
-        let stands = start_z > 0.6 && worst < 0.05;
+        let stands = check.stands();
         println!(
             "| rapier 0.36.1 | multibody | {it} | {} | {:.1} | {:.0} | {} |",
             a.dt,
@@ -186,7 +192,7 @@ fn main() -> anyhow::Result<()> {
         let it = a.iterations.first().copied().unwrap_or(1);
         let fid = Fidelity { dt: a.dt, solver_iterations: it };
         let opts = ScenesOptions { fidelity: fid, decimation: a.decimation, randomization: Randomization::none(), ..ScenesOptions::default() };
-        let mut scenes = RobotScenes::new(&a.robot, m, &dribble_sim_worker::robot::Terrain::Flat, opts)?;
+        let mut scenes = RobotScenes::new(&a.robot, m, &Terrain::Flat, opts)?;
         if let Some(k) = a.ankle_kp {
             for i in 0..m {
                 scenes.scene_mut(i).override_kp("Ankle", k);
