@@ -171,6 +171,9 @@ pub struct EnvDims {
 }
 
 impl EnvConfig {
+    /// The task kinds there are (each has `dims`), as the allowed values in error messages.
+    pub const KINDS_ALLOWED: &'static str = "\"pendulum\" or \"t1-stand\"";
+
     /// The sizes of the configured task (`None` for an unknown kind).
     #[must_use]
     pub fn dims(&self) -> Option<EnvDims> {
@@ -329,7 +332,7 @@ impl TrainConfig {
         }
         let e = &self.env;
         if e.dims().is_none() {
-            out.push(err("env.kind", format!("{:?}", e.kind), "\"pendulum\" or \"t1-stand\""));
+            out.push(err("env.kind", format!("{:?}", e.kind), EnvConfig::KINDS_ALLOWED));
         }
         if !(1..=65536).contains(&e.envs_per_worker) {
             out.push(err("env.envs_per_worker", e.envs_per_worker, "1 to 65536"));

@@ -38,7 +38,7 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
             let r = cfg.env.randomize.then_some(&cfg.env.randomization);
             Box::new(crate::t1_stand::T1Stand::new(cfg.env.envs_per_worker, seed, r)?)
         }
-        other => bail!("env.kind = {other:?} is not allowed: \"pendulum\" or \"t1-stand\""),
+        other => bail!("env.kind = {other:?} is not allowed: {}", dribble_core::config::EnvConfig::KINDS_ALLOWED),
     };
     let d = cfg.env.dims().context("env.kind has no sizes")?;
     let (got, want) = (
