@@ -9,7 +9,6 @@ use std::fs::{self, File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -52,22 +51,13 @@ pub struct TrainArgs {
     pub runs_dir: PathBuf,
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-fn install_signal_handlers() {
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
-    }
+fn stop_requested() -> bool {
+    dribble_core::signals::termination_requested()
 }
 
 /// Resolves the config: file (or default), then flags, then `--set`; validated.
 pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
+    let mut config_dir = None;
     let mut cfg = if let Some(dir) = &args.resume {
         let path = dir.join("config.toml");
         let text = fs::read_to_string(&path)
@@ -76,6 +66,7 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
     } else if let Some(path) = &args.config {
         let text = fs::read_to_string(path)
             .map_err(|e| BadInput(format!("--config {}: cannot read the file: {e}", path.display())))?;
+        config_dir = path.parent().map(Path::to_path_buf);
         TrainConfig::from_toml(&text).map_err(|e| BadInput(format!("--config {}: {e}", path.display())))?
     } else {
         TrainConfig::default()
@@ -93,6 +84,13 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
         cfg.set(s).map_err(|e| BadInput(e.to_string()))?;
     }
     let errors = cfg.validate();
+    if errors.is_empty() {
+        // A relative robot path: beside the config file, else in the repository.
+        let cwd = std::env::current_dir().ok();
+        let config_dir = config_dir.map(|d| if d.as_os_str().is_empty() { PathBuf::from(".") } else { d });
+        let config_dir = config_dir.as_deref().or(cwd.as_deref());
+        cfg.resolve_robot_path(config_dir, dribble_core::config::repo_root().as_deref()).map_err(|e| BadInput(e.to_string()))?;
+    }
     if !errors.is_empty() {
         let lines: Vec<String> = errors.iter().map(ToString::to_string).collect();
         return Err(BadInput(lines.join("\n")).into());
@@ -100,21 +98,9 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
     Ok(cfg)
 }
 
+/// The UTC time as `YYYYmmdd-HHMMSS`, for run directory names.
 fn timestamp() -> String {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-    // UTC civil time from the Unix epoch (Howard Hinnant's days-from-civil inverse).
-    let days = (secs / 86_400) as i64;
-    let rem = secs % 86_400;
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = doy - (153 * mp + 2) / 5 + 1;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 };
-    let y = yoe + era * 400 + i64::from(m <= 2);
-    format!("{y:04}{m:02}{d:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+    jiff::Timestamp::now().strftime("%Y%m%d-%H%M%S").to_string()
 }
 
 /// A supervised child process.
@@ -122,32 +108,87 @@ struct Supervised {
     label: String,
     /// Its heartbeat file (`dribble_core::heartbeat`).
     heartbeat: PathBuf,
+    /// Its log, whose last error line tells one exit from another (crash-loop rule).
+    log: PathBuf,
     /// Times it was found hung and killed.
     hangs: u32,
-    make: Box<dyn Fn() -> Result<Child>>,
-    child: Option<Child>,
+    make: Box<dyn Fn() -> Result<Spawned>>,
+    child: Option<Spawned>,
     started: Instant,
     restarts: u32,
     backoff: Duration,
     next_start: Option<Instant>,
+    /// The exits in a row that looked alike: (status, last error line), the first one's time.
+    same_exits: Option<(String, Instant, u32)>,
+}
+
+/// A running child and the thread that copies its stderr, if any.
+struct Spawned {
+    child: Child,
+    tee: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Supervised {
-    fn new(label: String, run_dir: &Path, make: Box<dyn Fn() -> Result<Child>>) -> Self {
-        let heartbeat = dribble_core::heartbeat::path(run_dir, &label);
-        Self { label, heartbeat, hangs: 0, make, child: None, started: Instant::now(), restarts: 0, backoff: Duration::from_millis(500), next_start: None }
+    fn new(label: String, run: &RunId, log: PathBuf, make: Box<dyn Fn() -> Result<Spawned>>) -> Self {
+        let heartbeat = dribble_core::heartbeat::path(run, &label);
+        Self {
+            label,
+            heartbeat,
+            log,
+            hangs: 0,
+            make,
+            child: None,
+            started: Instant::now(),
+            restarts: 0,
+            backoff: Duration::from_millis(500),
+            next_start: None,
+            same_exits: None,
+        }
     }
 
     fn start(&mut self) -> Result<()> {
         // A beat left by the previous incarnation must not vouch for this one.
         let _ = fs::remove_file(&self.heartbeat);
-        let child = (self.make)()?;
-        println!("event=spawned child={} pid={}", self.label, child.id());
-        self.child = Some(child);
+        let spawned = (self.make)()?;
+        println!("event=spawned child={} pid={}", self.label, spawned.child.id());
+        self.child = Some(spawned);
         self.started = Instant::now();
         self.next_start = None;
         Ok(())
     }
+
+    /// Counts an exit for the crash-loop rule; the message that stops the run once `limit`
+    /// exits in a row looked alike within `window`.
+    fn note_exit(&mut self, status: &str, limit: u32, window: Duration) -> Option<String> {
+        let error = last_error_line(&self.log).unwrap_or_default();
+        let key = format!("{status}: {error}");
+        let now = Instant::now();
+        let (count, first) = match &self.same_exits {
+            Some((k, first, n)) if *k == key && now.duration_since(*first) <= window => (n + 1, *first),
+            _ => (1, now),
+        };
+        self.same_exits = Some((key, first, count));
+        (count >= limit).then(|| {
+            format!(
+                "{} exited {count} times in {:.0} s with the same error ({status}): {error}; giving up (run.crash_loop_exits = {limit}); see {}",
+                self.label,
+                now.duration_since(first).as_secs_f64(),
+                self.log.display()
+            )
+        })
+    }
+}
+
+/// The last line of `log` that reports an error (`error:` or a panic), from its last 16 KiB.
+fn last_error_line(log: &Path) -> Option<String> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut f = File::open(log).ok()?;
+    let len = f.metadata().ok()?.len();
+    f.seek(SeekFrom::Start(len.saturating_sub(16 * 1024))).ok()?;
+    let mut tail = Vec::new();
+    f.read_to_end(&mut tail).ok()?;
+    let text = String::from_utf8_lossy(&tail);
+    text.lines().rev().find(|l| l.starts_with("error") || l.contains("panicked at") || l.contains(" ERROR ")).map(|l| l.trim().to_owned())
 }
 
 fn sibling_binary(name: &str) -> Result<PathBuf> {
@@ -207,7 +248,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     }
     eprintln!("broker: run {} in {} ({} workers)", run_id, run_dir.display(), cfg.run.workers);
     println!("event=run_dir path={} run_id={run_id}", run_dir.display());
-    install_signal_handlers();
+    dribble_core::signals::install();
 
     let learner_bin = sibling_binary("learner")?;
     let worker_bin = sibling_binary("sim-worker")?;
@@ -219,7 +260,8 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         let (bin, dir, id, logs) = (learner_bin.clone(), run_dir.clone(), run_id.to_string(), logs.clone());
         children.push(Supervised::new(
             "learner".into(),
-            &run_dir,
+            &run_id,
+            logs.join("learner.log"),
             Box::new(move || {
                 let mut child = die_with_parent(&mut Command::new(&bin))
                     .args(["--run-dir".as_ref(), dir.as_os_str(), "--run-id".as_ref(), id.as_ref()])
@@ -229,28 +271,31 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
                 // Tee the learner's progress lines to the terminal and its log.
                 let err = child.stderr.take().context("learner stderr")?;
                 let mut log = log_file(&logs, "learner.log")?;
-                std::thread::spawn(move || {
+                let tee = std::thread::spawn(move || {
                     for line in BufReader::new(err).lines().map_while(Result::ok) {
                         let _ = writeln!(log, "{line}");
                         eprintln!("{line}");
                     }
                 });
-                Ok(child)
+                Ok(Spawned { child, tee: Some(tee) })
             }),
         ));
     }
     for w in 0..cfg.run.workers {
         let (bin, cfgp, id, logs) = (worker_bin.clone(), config_path.clone(), run_id.to_string(), logs.clone());
+        let log_path = logs.join(format!("worker-{w}.log"));
         children.push(Supervised::new(
             format!("worker-{w}"),
-            &run_dir,
+            &run_id,
+            log_path,
             Box::new(move || {
                 let log = log_file(&logs, &format!("worker-{w}.log"))?;
-                Ok(die_with_parent(&mut Command::new(&bin))
+                let child = die_with_parent(&mut Command::new(&bin))
                     .args(["--config".as_ref(), cfgp.as_os_str(), "--run-id".as_ref(), id.as_ref(), "--worker-id".as_ref(), w.to_string().as_ref()])
                     .stdout(log.try_clone()?)
                     .stderr(log)
-                    .spawn()?)
+                    .spawn()?;
+                Ok(Spawned { child, tee: None })
             }),
         ));
     }
@@ -258,9 +303,16 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         c.start()?;
     }
 
-    let hang_timeout = (cfg.run.hang_timeout_s > 0.0).then(|| Duration::from_secs_f64(cfg.run.hang_timeout_s));
-    let outcome = supervise(&mut children, hang_timeout);
+    let rules = Rules {
+        hang_timeout: (cfg.run.hang_timeout_s > 0.0).then(|| Duration::from_secs_f64(cfg.run.hang_timeout_s)),
+        crash_loop_exits: cfg.run.crash_loop_exits,
+        crash_loop_window: Duration::from_secs_f64(cfg.run.crash_loop_window_s),
+    };
+    let outcome = supervise(&mut children, &rules);
     stop_all(&mut children);
+    for c in &children {
+        let _ = fs::remove_file(&c.heartbeat);
+    }
     let leftover = cleanup(&run_id);
     eprintln!(
         "broker: stopped ({}); restarts: {}; hung: {}; shared-memory files left: {leftover}",
@@ -281,10 +333,20 @@ enum Outcome {
     Interrupted,
 }
 
+/// The broker's rules for its children.
+struct Rules {
+    /// Kill a child whose heartbeat is older than this.
+    hang_timeout: Option<Duration>,
+    /// Give up after this many alike exits in a row…
+    crash_loop_exits: u32,
+    /// …within this window.
+    crash_loop_window: Duration,
+}
+
 /// Kills a running child whose heartbeat is older than `timeout` (or missing for longer than
 /// that since its start); the exit is then handled like any other (restart with backoff).
 fn kill_if_hung(c: &mut Supervised, timeout: Duration) {
-    let Some(child) = c.child.as_mut() else { return };
+    let Some(Spawned { child, .. }) = c.child.as_mut() else { return };
     let age = dribble_core::heartbeat::age(&c.heartbeat).unwrap_or_else(|| c.started.elapsed());
     if age <= timeout || c.started.elapsed() <= timeout {
         return;
@@ -295,13 +357,13 @@ fn kill_if_hung(c: &mut Supervised, timeout: Duration) {
     let _ = child.kill();
 }
 
-fn supervise(children: &mut [Supervised], hang_timeout: Option<Duration>) -> Result<Outcome> {
+fn supervise(children: &mut [Supervised], rules: &Rules) -> Result<Outcome> {
     let mut last_hang_check = Instant::now();
     loop {
-        if STOP.load(Ordering::SeqCst) {
+        if stop_requested() {
             return Ok(Outcome::Interrupted);
         }
-        if let Some(t) = hang_timeout.filter(|_| last_hang_check.elapsed() >= Duration::from_millis(250)) {
+        if let Some(t) = rules.hang_timeout.filter(|_| last_hang_check.elapsed() >= Duration::from_millis(250)) {
             last_hang_check = Instant::now();
             for c in children.iter_mut() {
                 kill_if_hung(c, t);
@@ -315,10 +377,13 @@ fn supervise(children: &mut [Supervised], hang_timeout: Option<Duration>) -> Res
                 }
                 continue;
             }
-            let Some(child) = c.child.as_mut() else { continue };
-            let Some(status) = child.try_wait()? else { continue };
-            c.child = None;
-            if STOP.load(Ordering::SeqCst) {
+            let Some(spawned) = c.child.as_mut() else { continue };
+            let Some(status) = spawned.child.try_wait()? else { continue };
+            if let Some(tee) = c.child.take().and_then(|s| s.tee) {
+                // The child is gone, so its stderr is at EOF: the log now holds its last line.
+                let _ = tee.join();
+            }
+            if stop_requested() {
                 return Ok(Outcome::Interrupted);
             }
             if c.label == "learner" {
@@ -329,6 +394,10 @@ fn supervise(children: &mut [Supervised], hang_timeout: Option<Duration>) -> Res
                     }
                     _ => {}
                 }
+            }
+            if let Some(msg) = c.note_exit(&describe(status), rules.crash_loop_exits, rules.crash_loop_window) {
+                println!("event=crash_loop child={}", c.label);
+                anyhow::bail!(msg);
             }
             if c.started.elapsed() > Duration::from_secs(30) {
                 c.backoff = Duration::from_millis(500);
@@ -354,16 +423,16 @@ fn describe(status: ExitStatus) -> String {
 
 fn stop_all(children: &mut [Supervised]) {
     for c in children.iter() {
-        if let Some(child) = &c.child {
+        if let Some(s) = &c.child {
             // SAFETY: kill(2) on our own, not yet reaped child.
             unsafe {
-                libc::kill(child.id() as i32, libc::SIGINT);
+                libc::kill(s.child.id() as i32, libc::SIGINT);
             }
         }
     }
     let deadline = Instant::now() + Duration::from_secs(15);
     for c in children.iter_mut() {
-        if let Some(mut child) = c.child.take() {
+        if let Some(Spawned { mut child, .. }) = c.child.take() {
             loop {
                 match child.try_wait() {
                     Ok(Some(_)) | Err(_) => break,

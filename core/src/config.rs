@@ -2,7 +2,11 @@
 //! name the field, the value and what is allowed. The broker writes the resolved config into the
 //! run directory; the learner and the workers read that file.
 
+use std::path::{Path, PathBuf};
+
 use serde::{Deserialize, Serialize};
+
+use crate::task::TaskKind;
 
 /// Everything a training run needs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -39,8 +43,15 @@ pub struct RunConfig {
     /// libtorch threads of the learner. Default 2.
     pub learner_threads: usize,
     /// A child whose heartbeat is older than this is taken as hung, killed and restarted;
-    /// 0 = never. Default 120 s (a PPO update or a chunk must finish well inside it).
+    /// 0 = never. Default 120 s. The learner beats between minibatches and does its disk I/O
+    /// on a thread of its own, so only one minibatch (or one worker chunk) must fit inside it.
     pub hang_timeout_s: f64,
+    /// Crash-loop rule: when one child exits this many times in a row with the same status and
+    /// the same last error line, each within `crash_loop_window_s` of the first, the broker stops
+    /// the run with that error instead of restarting it again. Default 5.
+    pub crash_loop_exits: u32,
+    /// The window of the crash-loop rule, s. Default 300.
+    pub crash_loop_window_s: f64,
 }
 
 impl Default for RunConfig {
@@ -55,6 +66,8 @@ impl Default for RunConfig {
             keep_checkpoints: 3,
             learner_threads: 2,
             hang_timeout_s: 120.0,
+            crash_loop_exits: 5,
+            crash_loop_window_s: 300.0,
         }
     }
 }
@@ -63,9 +76,13 @@ impl Default for RunConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
-    /// Which task: `pendulum` (gymnasium Pendulum-v1 dynamics) or `t1-stand` (keep the
-    /// Booster T1 upright, `sim-worker/src/t1_stand.rs`).
-    pub kind: String,
+    /// Which task (`core/src/task.rs`): `pendulum` (gymnasium Pendulum-v1 dynamics) or
+    /// `t1-stand` (keep the Booster T1 upright, `sim-worker/src/t1_stand.rs`).
+    pub kind: TaskKind,
+    /// Robot tasks: the robot config (`robot.toml` beside its MJCF). A relative path is taken
+    /// relative to the config file's directory, else to the repository; the broker writes the
+    /// absolute path into the run's config. Default `assets/t1/robot.toml`.
+    pub robot: PathBuf,
     /// Environments per worker process. Default 8.
     pub envs_per_worker: usize,
     /// Steps per environment in one rollout chunk (the PPO horizon). Default 128.
@@ -79,7 +96,14 @@ pub struct EnvConfig {
 
 impl Default for EnvConfig {
     fn default() -> Self {
-        Self { kind: "pendulum".into(), envs_per_worker: 8, horizon: 128, randomize: true, randomization: Default::default() }
+        Self {
+            kind: TaskKind::Pendulum,
+            robot: PathBuf::from("assets/t1/robot.toml"),
+            envs_per_worker: 8,
+            horizon: 128,
+            randomize: true,
+            randomization: Default::default(),
+        }
     }
 }
 
@@ -104,7 +128,7 @@ pub struct PpoConfig {
     /// Initial (or fixed) Adam learning rate. Default 1e-3.
     pub learning_rate: f64,
     /// `adaptive` (rsl_rl's KL rule), `fixed` or `linear` (anneal to 0). Default `adaptive`.
-    pub schedule: String,
+    pub schedule: Schedule,
     /// Target KL of the adaptive schedule. Default 0.01.
     pub desired_kl: f64,
     /// Epochs over each batch. Default 5.
@@ -129,7 +153,7 @@ impl Default for PpoConfig {
             ent_coef: 0.0,
             max_grad_norm: 1.0,
             learning_rate: 1e-3,
-            schedule: "adaptive".into(),
+            schedule: Schedule::Adaptive,
             desired_kl: 0.01,
             epochs: 5,
             minibatches: 4,
@@ -137,6 +161,19 @@ impl Default for PpoConfig {
             max_policy_lag: 1,
         }
     }
+}
+
+/// How the learning rate moves during training.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Schedule {
+    /// rsl_rl's rule after every minibatch: ÷1.5 when the KL exceeds 2 × `desired_kl`, ×1.5
+    /// when it is below half of it (bounded to [1e-5, 1e-2]).
+    Adaptive,
+    /// `learning_rate` throughout.
+    Fixed,
+    /// From `learning_rate` down to 0 at `run.max_iterations`.
+    Linear,
 }
 
 /// Network shapes (ELU MLPs).
@@ -157,54 +194,11 @@ impl Default for ModelConfig {
     }
 }
 
-/// Observation and action sizes of a task.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct EnvDims {
-    /// Actor observation width.
-    pub obs: usize,
-    /// Critic observation width.
-    pub critic_obs: usize,
-    /// Action width.
-    pub act: usize,
-    /// Names of the reward terms the task reports (logged as `rewards/<name>`).
-    pub reward_terms: &'static [&'static str],
-}
-
-impl EnvConfig {
-    /// The task kinds there are (each has `dims`), as the allowed values in error messages.
-    pub const KINDS_ALLOWED: &'static str = "\"pendulum\" or \"t1-stand\"";
-
-    /// The sizes of the configured task (`None` for an unknown kind).
-    #[must_use]
-    pub fn dims(&self) -> Option<EnvDims> {
-        match self.kind.as_str() {
-            // sim-worker/src/pendulum.rs (a test checks they agree).
-            "pendulum" => Some(EnvDims { obs: 3, critic_obs: 3, act: 1, reward_terms: &["angle", "velocity", "torque"] }),
-            // sim-worker/src/t1_stand.rs: OBS_DIM, CRITIC_OBS_DIM, ACT_DIM, TERMS (a test checks).
-            "t1-stand" => Some(EnvDims {
-                obs: 48,
-                critic_obs: 56,
-                act: 14,
-                reward_terms: &["alive", "upright", "height", "joint_velocity", "action_rate", "torque"],
-            }),
-            _ => None,
-        }
-    }
-}
-
 impl TrainConfig {
     /// The layout of one worker's rollout chunk.
     #[must_use]
     pub fn rollout_layout(&self) -> crate::rollout::RolloutLayout {
-        let d = self.env.dims().unwrap_or(EnvDims { obs: 1, critic_obs: 1, act: 1, reward_terms: &[] });
-        crate::rollout::RolloutLayout {
-            n_steps: self.env.horizon,
-            n_envs: self.env.envs_per_worker,
-            obs_dim: d.obs,
-            critic_obs_dim: d.critic_obs,
-            act_dim: d.act,
-            n_reward_terms: d.reward_terms.len(),
-        }
+        self.env.kind.spec().layout(self.env.horizon, self.env.envs_per_worker)
     }
 
     /// The rollout service settings of this run. The learner and every worker must open the
@@ -229,6 +223,15 @@ impl TrainConfig {
     pub fn batch_steps(&self) -> usize {
         self.run.workers * self.env.envs_per_worker * self.env.horizon
     }
+}
+
+/// The repository a binary was built in (the nearest ancestor of the executable with a
+/// `Cargo.toml` and an `assets/` directory), else the current directory: where relative robot
+/// paths are looked up after the config file's directory.
+#[must_use]
+pub fn repo_root() -> Option<PathBuf> {
+    let exe = std::env::current_exe().ok()?;
+    exe.ancestors().find(|d| d.join("Cargo.toml").is_file() && d.join("assets").is_dir()).map(Path::to_path_buf).or_else(|| std::env::current_dir().ok())
 }
 
 /// A config value that is not allowed.
@@ -256,11 +259,52 @@ fn check_range(out: &mut Vec<ConfigError>, field: &str, v: f64, lo: f64, hi: f64
 impl TrainConfig {
     /// Parses TOML text; unknown keys and wrong types are errors naming the key.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        toml::from_str(text).map_err(|e| ConfigError {
-            field: "config".into(),
-            value: e.message().to_owned(),
-            allowed: "the keys and types documented in core/src/config.rs".into(),
+        toml::from_str(text).map_err(|e| {
+            // Name the offending line and its section, so an unknown variant or a wrong type
+            // reads `[env] kind = "walk": unknown variant ...`.
+            let at = e.span().map_or(0, |s| s.start).min(text.len());
+            let line_start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+            let line = text[line_start..].lines().next().unwrap_or("").trim();
+            let section = text[..line_start].lines().rev().map(str::trim).find(|l| l.starts_with('[')).unwrap_or("");
+            let field = match (section, line.is_empty() || line.starts_with('[')) {
+                (_, true) | ("", _) => line.to_owned(),
+                (sec, false) => format!("{sec} {line}"),
+            };
+            ConfigError {
+                field: if field.is_empty() { "config".into() } else { field },
+                value: e.message().to_owned(),
+                allowed: "the keys and types documented in core/src/config.rs".into(),
+            }
         })
+    }
+
+    /// Resolves `env.robot` for tasks that use a robot: an absolute path stays; a relative one is
+    /// looked up in `config_dir` (the config file's directory), then in `repo_root`. Refused
+    /// with the places tried when the file is in none of them.
+    pub fn resolve_robot_path(&mut self, config_dir: Option<&Path>, repo_root: Option<&Path>) -> Result<(), ConfigError> {
+        if !self.env.kind.spec().uses_robot {
+            return Ok(());
+        }
+        let given = self.env.robot.clone();
+        let candidates: Vec<PathBuf> = if given.is_absolute() {
+            vec![given.clone()]
+        } else {
+            config_dir.into_iter().chain(repo_root).map(|d| d.join(&given)).collect()
+        };
+        match candidates.iter().find(|c| c.is_file()) {
+            Some(found) => {
+                self.env.robot = found.canonicalize().unwrap_or_else(|_| found.clone());
+                Ok(())
+            }
+            None => Err(err(
+                "env.robot",
+                format!("{:?}", given.display().to_string()),
+                &format!(
+                    "a robot config file; looked for {}",
+                    candidates.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(" and ")
+                ),
+            )),
+        }
     }
 
     /// The config as TOML.
@@ -330,10 +374,11 @@ impl TrainConfig {
         if !(1..=256).contains(&r.learner_threads) {
             out.push(err("run.learner_threads", r.learner_threads, "1 to 256"));
         }
-        let e = &self.env;
-        if e.dims().is_none() {
-            out.push(err("env.kind", format!("{:?}", e.kind), EnvConfig::KINDS_ALLOWED));
+        if r.crash_loop_exits < 2 {
+            out.push(err("run.crash_loop_exits", r.crash_loop_exits, "at least 2"));
         }
+        check_range(&mut out, "run.crash_loop_window_s", r.crash_loop_window_s, 1.0, 86_400.0, "1 to 86400 s");
+        let e = &self.env;
         if !(1..=65536).contains(&e.envs_per_worker) {
             out.push(err("env.envs_per_worker", e.envs_per_worker, "1 to 65536"));
         }
@@ -350,9 +395,6 @@ impl TrainConfig {
         check_range(&mut out, "ppo.max_grad_norm", p.max_grad_norm, 1e-9, 1e9, "greater than 0");
         check_range(&mut out, "ppo.learning_rate", p.learning_rate, 1e-12, 1.0, "greater than 0, at most 1");
         check_range(&mut out, "ppo.desired_kl", p.desired_kl, 1e-9, 10.0, "greater than 0");
-        if !["adaptive", "fixed", "linear"].contains(&p.schedule.as_str()) {
-            out.push(err("ppo.schedule", format!("{:?}", p.schedule), "\"adaptive\", \"fixed\" or \"linear\""));
-        }
         if !(1..=1000).contains(&p.epochs) {
             out.push(err("ppo.epochs", p.epochs, "1 to 1000"));
         }
@@ -399,6 +441,36 @@ mod tests {
         let msgs: Vec<String> = c.validate().iter().map(ToString::to_string).collect();
         assert!(msgs.iter().any(|m| m.contains("run.workers = 0") && m.contains("1 to 64")), "{msgs:?}");
         assert!(msgs.iter().any(|m| m.contains("ppo.learning_rate = -0.1")), "{msgs:?}");
+    }
+
+    #[test]
+    fn an_unknown_task_or_schedule_names_the_line_and_the_allowed_values() {
+        let e = TrainConfig::from_toml("[run]\nseed = 2\n[env]\nkind = \"walk\"\n").expect_err("unknown kind");
+        let m = e.to_string();
+        assert!(m.contains("[env] kind = \"walk\"") && m.contains("pendulum") && m.contains("t1-stand"), "{m}");
+        let e = TrainConfig::from_toml("[ppo]\nschedule = \"cosine\"\n").expect_err("unknown schedule");
+        assert!(e.to_string().contains("adaptive"), "{e}");
+        let c = TrainConfig::from_toml("[env]\nkind = \"t1-stand\"\n[ppo]\nschedule = \"linear\"\n").expect("parse");
+        assert_eq!((c.env.kind, c.ppo.schedule), (TaskKind::T1Stand, Schedule::Linear));
+    }
+
+    #[test]
+    fn the_robot_path_resolves_against_the_config_dir_then_the_repo() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let (cfg_dir, repo) = (dir.path().join("configs"), dir.path().join("repo"));
+        std::fs::create_dir_all(cfg_dir.join("r")).expect("mkdir");
+        std::fs::create_dir_all(repo.join("assets")).expect("mkdir");
+        std::fs::write(repo.join("assets/robot.toml"), "").expect("write");
+        std::fs::write(cfg_dir.join("r/robot.toml"), "").expect("write");
+        let mut c = TrainConfig::from_toml("[env]\nkind = \"t1-stand\"\nrobot = \"assets/robot.toml\"\n").expect("parse");
+        c.resolve_robot_path(Some(&cfg_dir), Some(&repo)).expect("found in the repo");
+        assert!(c.env.robot.is_absolute() && c.env.robot.ends_with("repo/assets/robot.toml"), "{}", c.env.robot.display());
+        c.env.robot = PathBuf::from("r/robot.toml");
+        c.resolve_robot_path(Some(&cfg_dir), Some(&repo)).expect("found beside the config");
+        assert!(c.env.robot.ends_with("configs/r/robot.toml"));
+        c.env.robot = PathBuf::from("nope.toml");
+        let e = c.resolve_robot_path(Some(&cfg_dir), Some(&repo)).expect_err("missing");
+        assert!(e.to_string().contains("env.robot") && e.to_string().contains("nope.toml"), "{e}");
     }
 
     #[test]

@@ -1,17 +1,22 @@
 //! The one authority on what crosses a process boundary in dribble: wire layouts with versions,
-//! service names, per-run isolation and the iceoryx2 zero-copy transport built on them.
+//! service names, per-run isolation, the task table and config, and the iceoryx2 zero-copy
+//! transport built on them.
 
 pub mod config;
+pub mod every;
 pub mod heartbeat;
 pub mod randomization;
 pub mod rollout;
 pub mod run;
+pub mod signals;
+pub mod task;
 pub mod transport;
 pub mod wire;
 
 pub use run::{RunId, RunIdError};
+pub use task::{TaskKind, TaskSpec};
 pub use transport::{
-    Backpressure, RolloutPublisher, RolloutSample, RolloutSpec, RolloutSubscriber, Transport,
-    TransportError, WeightsPublisher, WeightsSample, WeightsSpec, WeightsSubscriber,
+    Backpressure, RolloutPublisher, RolloutSample, RolloutSpec, RolloutSubscriber, Transport, TransportError, WeightsPublisher,
+    WeightsSample, WeightsSpec, WeightsSubscriber,
 };
 pub use wire::{RolloutHeader, WeightsHeader, WIRE_VERSION};

@@ -239,7 +239,7 @@ impl Transport {
     /// True once SIGINT or SIGTERM has been received by this process.
     #[must_use]
     pub fn termination_requested(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_err()
+        crate::signals::termination_requested()
     }
 
     /// Creates a port; if that fails, removes dead nodes (a killed predecessor may still hold the

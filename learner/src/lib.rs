@@ -1,5 +1,5 @@
-//! The PPO learner: networks (one policy definition shared with the workers and deploy), the
-//! PPO update, checkpoints, metrics and the learner process loop.
+//! The PPO learner: the critic beside the policy crate's actor, the PPO update, checkpoints,
+//! metrics, the disk writer and the learner process's runner.
 
 pub mod checkpoint;
 pub mod metrics;
@@ -7,3 +7,4 @@ pub mod model;
 pub mod ppo;
 pub mod tensorboard;
 pub mod train;
+pub mod writer;

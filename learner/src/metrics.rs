@@ -1,68 +1,183 @@
-//! Metrics under fixed names (CleanRL's where they exist), one CSV row per iteration, and the
-//! one-line progress report.
+//! Metrics under fixed names (CleanRL's where they exist): one row per iteration, built by the
+//! runner as one list of `(name, value)` pairs, from which the CSV header, the CSV row and the
+//! TensorBoard tags all come — inserting a metric cannot mislabel the others.
+//!
+//! Every row starts with `iteration`, `env_steps` and `wall_time_s` (the CSV's index columns;
+//! TensorBoard's step is `env_steps`). On resume the CSV is cut back to the checkpoint's
+//! iteration and the TensorBoard file rebuilt from the rows kept, so every iteration appears
+//! once after a crash.
 
-use std::fs::{File, OpenOptions};
+use std::fs::{self, File, OpenOptions};
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{bail, Context, Result};
 
-/// Column names of `metrics.csv`, in order. Stable: tools and tests read them by name.
-pub const COLUMNS: &[&str] = &[
-    "iteration",
-    "env_steps",
-    "wall_time_s",
-    "charts/SPS",
-    "charts/episodic_return",
-    "charts/episodic_length",
-    "charts/episodes",
-    "charts/learning_rate",
-    "charts/policy_version",
-    "charts/policy_lag",
-    "charts/stale_chunks_dropped",
-    "charts/refused_chunks",
-    "losses/policy_loss",
-    "losses/value_loss",
-    "losses/entropy",
-    "losses/approx_kl",
-    "losses/clipfrac",
-    "losses/explained_variance",
-    "time/collect_s",
-    "time/learn_s",
-];
+use crate::tensorboard::EventWriter;
 
-/// The task's columns after [`COLUMNS`]: `rewards/<term>`, each term's mean per env step over
-/// the iteration's batch (the terms sum to the mean reward).
+/// One metrics row: `(name, value)` in column order.
+pub type Row = Vec<(String, f64)>;
+
+/// The columns every row starts with; the rest are TensorBoard scalars.
+pub const INDEX_COLUMNS: [&str; 3] = ["iteration", "env_steps", "wall_time_s"];
+
+/// A task's reward-term column: `rewards/<term>`, the term's mean per env step over the batch.
 #[must_use]
-pub fn reward_columns(terms: &[&str]) -> Vec<String> {
-    terms.iter().map(|t| format!("rewards/{t}")).collect()
+pub fn reward_column(term: &str) -> String {
+    format!("rewards/{term}")
 }
 
-/// Appends rows to `metrics.csv` (writing the header when the file is new).
-#[derive(Debug)]
-pub struct MetricsWriter {
-    file: File,
-    width: usize,
+/// A parsed `metrics.csv`: its header and rows (unparsable cells are NaN).
+#[derive(Debug, Default, Clone)]
+pub struct Table {
+    /// Column names.
+    pub header: Vec<String>,
+    /// Rows, one value per column.
+    pub rows: Vec<Vec<f64>>,
 }
 
-impl MetricsWriter {
-    /// Opens (or creates) `path` for appending; the header is [`COLUMNS`] then `extra`.
-    pub fn open(path: &Path, extra: &[String]) -> Result<Self> {
-        let fresh = !path.exists() || std::fs::metadata(path)?.len() == 0;
-        let mut file = OpenOptions::new().create(true).append(true).open(path)?;
-        let header: Vec<&str> = COLUMNS.iter().copied().chain(extra.iter().map(String::as_str)).collect();
-        if fresh {
-            writeln!(file, "{}", header.join(","))?;
-        }
-        Ok(Self { file, width: header.len() })
+impl Table {
+    /// Reads `path` (an empty table when it does not exist).
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = match fs::read_to_string(path) {
+            Ok(t) => t,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
+            Err(e) => return Err(e).with_context(|| crate::checkpoint::io_context("read", path)),
+        };
+        let mut lines = text.lines();
+        let header: Vec<String> = lines.next().unwrap_or("").split(',').filter(|s| !s.is_empty()).map(str::to_owned).collect();
+        let rows = lines
+            .filter(|l| !l.is_empty())
+            .map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect::<Vec<f64>>())
+            .filter(|r| r.len() == header.len())
+            .collect();
+        Ok(Self { header, rows })
     }
 
-    /// Writes one row; `values` follow the header.
-    pub fn row(&mut self, values: &[f64]) -> Result<()> {
-        assert_eq!(values.len(), self.width, "one value per column");
-        let cells: Vec<String> = values.iter().map(|v| format!("{v}")).collect();
-        writeln!(self.file, "{}", cells.join(","))?;
-        self.file.flush()?;
+    /// The values of column `name`.
+    #[must_use]
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let i = self.header.iter().position(|h| h == name)?;
+        Some(self.rows.iter().map(|r| r[i]).collect())
+    }
+}
+
+fn csv_line(values: impl Iterator<Item = String>) -> String {
+    values.collect::<Vec<_>>().join(",")
+}
+
+/// Writes `table` to `path` atomically (temp file, fsync, rename).
+fn write_table(path: &Path, table: &Table) -> Result<()> {
+    let tmp = path.with_extension("csv.tmp");
+    let mut text = csv_line(table.header.iter().cloned()) + "\n";
+    for r in &table.rows {
+        text.push_str(&csv_line(r.iter().map(|v| format!("{v}"))));
+        text.push('\n');
+    }
+    let result = (|| -> Result<()> {
+        let mut f = File::create(&tmp).with_context(|| crate::checkpoint::io_context("create", &tmp))?;
+        f.write_all(text.as_bytes()).with_context(|| crate::checkpoint::io_context("write", &tmp))?;
+        f.sync_all().with_context(|| crate::checkpoint::io_context("fsync", &tmp))?;
+        fs::rename(&tmp, path).with_context(|| crate::checkpoint::io_context("rename onto", path))
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result
+}
+
+/// `metrics.csv` and the TensorBoard event file of a run.
+#[derive(Debug)]
+pub struct MetricsSink {
+    csv_path: PathBuf,
+    csv: Option<File>,
+    header: Option<Vec<String>>,
+    events: EventWriter,
+}
+
+impl MetricsSink {
+    /// Opens the run's metrics, keeping only the rows of iterations up to `resume_iteration`
+    /// (the checkpoint training goes on from; 0 for a fresh start): later rows are dropped from
+    /// `metrics.csv`, and the TensorBoard event files are replaced by one rebuilt from the kept
+    /// rows.
+    pub fn open(run_dir: &Path, resume_iteration: u64) -> Result<Self> {
+        let csv_path = run_dir.join("metrics.csv");
+        let tb_dir = run_dir.join("tensorboard");
+        let mut table = Table::read(&csv_path)?;
+        let before = table.rows.len();
+        if let Some(i) = table.header.iter().position(|h| h == INDEX_COLUMNS[0]) {
+            table.rows.retain(|r| r[i] <= resume_iteration as f64);
+        }
+        if table.rows.len() != before {
+            tracing::info!(dropped = before - table.rows.len(), resume_iteration, "metrics.csv cut back to the checkpoint");
+            write_table(&csv_path, &table)?;
+        }
+        if let Ok(entries) = fs::read_dir(&tb_dir) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with("events.out.tfevents.") {
+                    fs::remove_file(e.path()).with_context(|| format!("remove {}", e.path().display()))?;
+                }
+            }
+        }
+        let mut events = EventWriter::create(&tb_dir)?;
+        replay(&mut events, &table)?;
+        Ok(Self { csv_path, csv: None, header: None, events })
+    }
+
+    /// Appends one row; its names must be the header's (the first row of this process fixes
+    /// the header, rewriting an older file under it, matching columns by name).
+    pub fn record(&mut self, row: &[(String, f64)]) -> Result<()> {
+        let names: Vec<String> = row.iter().map(|(n, _)| n.clone()).collect();
+        if names.len() < INDEX_COLUMNS.len() || names[..3] != INDEX_COLUMNS {
+            bail!("a metrics row must start with {INDEX_COLUMNS:?}; got {:?}", &names[..names.len().min(3)]);
+        }
+        match &self.header {
+            Some(h) if *h != names => bail!("metrics row columns changed: {names:?} after {h:?}"),
+            Some(_) => {}
+            None => self.start_csv(&names)?,
+        }
+        let file = self.csv.as_mut().context("csv open")?;
+        writeln!(file, "{}", csv_line(row.iter().map(|(_, v)| format!("{v}"))))
+            .with_context(|| crate::checkpoint::io_context("write", &self.csv_path))?;
+        file.flush()?;
+        let step = row[1].1 as i64;
+        let unix = dribble_core::transport::unix_ns() as f64 / 1e9;
+        let tags: Vec<(&str, f64)> = row[3..].iter().map(|(n, v)| (n.as_str(), *v)).collect();
+        self.events.scalars(step, unix, &tags)
+    }
+
+    fn start_csv(&mut self, names: &[String]) -> Result<()> {
+        let old = Table::read(&self.csv_path)?;
+        if old.header != names {
+            // Keep the old rows under the new header: matched by name, NaN where a column is new.
+            let rows = old
+                .rows
+                .iter()
+                .map(|r| names.iter().map(|n| old.header.iter().position(|h| h == n).map_or(f64::NAN, |i| r[i])).collect())
+                .collect();
+            write_table(&self.csv_path, &Table { header: names.to_vec(), rows })?;
+        }
+        let file = OpenOptions::new()
+            .append(true)
+            .create(true)
+            .open(&self.csv_path)
+            .with_context(|| crate::checkpoint::io_context("open", &self.csv_path))?;
+        self.csv = Some(file);
+        self.header = Some(names.to_vec());
         Ok(())
     }
+}
+
+/// Writes the rows of `table` as TensorBoard scalars (step `env_steps`; wall times placed
+/// before now by the rows' `wall_time_s`).
+fn replay(events: &mut EventWriter, table: &Table) -> Result<()> {
+    let (Some(steps), Some(walls)) = (table.column(INDEX_COLUMNS[1]), table.column(INDEX_COLUMNS[2])) else { return Ok(()) };
+    let now = dribble_core::transport::unix_ns() as f64 / 1e9;
+    let last_wall = walls.last().copied().unwrap_or(0.0);
+    for (k, r) in table.rows.iter().enumerate() {
+        let tags: Vec<(&str, f64)> =
+            table.header.iter().zip(r).filter(|(n, _)| !INDEX_COLUMNS.contains(&n.as_str())).map(|(n, v)| (n.as_str(), *v)).collect();
+        events.scalars(steps[k] as i64, now - (last_wall - walls[k]), &tags)?;
+    }
+    Ok(())
 }

@@ -1,11 +1,13 @@
 //! PPO with an asymmetric actor-critic, in one file with the paper's names: GAE(λ) that
 //! bootstraps on time-outs, the clipped surrogate, the clipped value loss, the entropy bonus,
-//! grad-norm clipping, minibatches × epochs and the adaptive-KL learning-rate rule.
+//! grad-norm clipping, minibatches × epochs and the adaptive-KL learning-rate rule. Each piece
+//! of arithmetic is a free function, checked by hand in `learner/tests/ppo.rs`.
 
-use dribble_core::config::PpoConfig;
+use dribble_core::config::{PpoConfig, Schedule};
+use dribble_policy::Actor;
 use tch::{nn, nn::OptimizerConfig, Kind, Tensor};
 
-use crate::model::{gaussian_entropy, gaussian_log_prob, Actor, Critic, ModelSpec};
+use crate::model::{Critic, ModelSpec};
 
 /// One PPO batch, `[T, N]` over time and envs (all workers' envs side by side).
 #[derive(Debug)]
@@ -45,6 +47,87 @@ pub struct UpdateStats {
     pub explained_variance: f64,
     /// Learning rate after the update.
     pub learning_rate: f64,
+    /// Mean standard deviation of the action distribution after the update.
+    pub action_std: f64,
+}
+
+/// Bounds of the adaptive learning rate (rsl_rl).
+pub const LR_MIN: f64 = 1e-5;
+/// See [`LR_MIN`].
+pub const LR_MAX: f64 = 1e-2;
+
+/// GAE(λ) advantages and returns `[T, N]` from rewards, values `V(s_t)` and `V(s'_t)` (the
+/// state each step reached, before any reset):
+///
+/// δ_t = r_t + γ·(1 − term_t)·V(s'_t) − V(s_t) — a termination cuts the bootstrap, a time-out
+/// bootstraps from the true last state; A_t = δ_t + γλ·(1 − done_t)·A_{t+1} with done =
+/// terminated or truncated (no advantage flows across an episode boundary); returns = A + V.
+pub fn gae(
+    rewards: &Tensor,
+    values: &Tensor,
+    next_values: &Tensor,
+    terminated: &Tensor,
+    truncated: &Tensor,
+    gamma: f64,
+    lambda: f64,
+) -> (Tensor, Tensor) {
+    tch::no_grad(|| {
+        let t_len = rewards.size()[0];
+        let not_term = -terminated + 1.0;
+        let not_done = (-(terminated + truncated) + 1.0).clamp(0.0, 1.0);
+        let delta = rewards + next_values * &not_term * gamma - values;
+        let adv = Tensor::zeros_like(rewards);
+        let mut last = Tensor::zeros_like(&rewards.get(0));
+        for t in (0..t_len).rev() {
+            last = delta.get(t) + not_done.get(t) * &last * (gamma * lambda);
+            adv.get(t).copy_(&last);
+        }
+        let returns = &adv + values;
+        (adv, returns)
+    })
+}
+
+/// The clipped surrogate loss: mean of max(−A·r, −A·clip(r, 1 − ε, 1 + ε)).
+pub fn clipped_surrogate(advantages: &Tensor, ratio: &Tensor, eps: f64) -> Tensor {
+    let unclipped = -advantages * ratio;
+    let clipped = -advantages * ratio.clamp(1.0 - eps, 1.0 + eps);
+    unclipped.max_other(&clipped).mean(Kind::Float)
+}
+
+/// The value loss: ½·mean((V − R)²), or with `clip` ½·mean(max((V − R)², (V_clip − R)²)) where
+/// V_clip = V_old + clip(V − V_old, −ε, ε).
+pub fn value_loss(values: &Tensor, old_values: &Tensor, returns: &Tensor, eps: f64, clip: bool) -> Tensor {
+    let unclipped = (values - returns).square();
+    if clip {
+        let v_clipped = old_values + (values - old_values).clamp(-eps, eps);
+        unclipped.max_other(&(v_clipped - returns).square()).mean(Kind::Float) * 0.5
+    } else {
+        unclipped.mean(Kind::Float) * 0.5
+    }
+}
+
+/// rsl_rl's adaptive rule: ÷1.5 when `kl` > 2·`desired`, ×1.5 when 0 < `kl` < `desired`/2,
+/// within [[`LR_MIN`], [`LR_MAX`]].
+#[must_use]
+pub fn adapt_learning_rate(lr: f64, kl: f64, desired: f64) -> f64 {
+    if kl > 2.0 * desired {
+        (lr / 1.5).max(LR_MIN)
+    } else if kl > 0.0 && kl < desired / 2.0 {
+        (lr * 1.5).min(LR_MAX)
+    } else {
+        lr
+    }
+}
+
+/// The approximate KL `mean((r − 1) − log r)` and the clip fraction `mean(|r − 1| > ε)`.
+#[must_use]
+pub fn kl_and_clipfrac(log_ratio: &Tensor, eps: f64) -> (f64, f64) {
+    tch::no_grad(|| {
+        let ratio = log_ratio.exp();
+        let kl = ((&ratio - 1.0) - log_ratio).mean(Kind::Float).double_value(&[]);
+        let cf = (&ratio - 1.0).abs().gt(eps).to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
+        (kl, cf)
+    })
 }
 
 /// The learner's model and optimiser.
@@ -68,15 +151,11 @@ impl std::fmt::Debug for Ppo {
     }
 }
 
-/// Bounds of the adaptive learning rate (rsl_rl).
-const LR_MIN: f64 = 1e-5;
-const LR_MAX: f64 = 1e-2;
-
 impl Ppo {
     /// A fresh model for `spec`.
     pub fn new(spec: &ModelSpec, cfg: &PpoConfig) -> Result<Self, tch::TchError> {
         let vs = nn::VarStore::new(tch::Device::Cpu);
-        let actor = Actor::new(vs.root() / "actor", spec);
+        let actor = Actor::new(vs.root() / "actor", &spec.actor());
         let critic = Critic::new(vs.root() / "critic", spec);
         let opt = nn::Adam::default().build(&vs, cfg.learning_rate)?;
         Ok(Self { vs, actor, critic, opt, cfg: cfg.clone(), learning_rate: cfg.learning_rate })
@@ -88,49 +167,41 @@ impl Ppo {
         self.opt.set_lr(lr);
     }
 
-    /// GAE(λ) advantages and returns `[T, N]`, with values `[T, N]`.
-    ///
-    /// δ_t = r_t + γ·(1 − term_t)·V(s'_t) − V(s_t), where s'_t is the state the step reached
-    /// (so a time-out bootstraps from the true last state); A_t = δ_t + γλ·(1 − done_t)·A_{t+1}
-    /// with done = terminated or truncated.
-    pub fn compute_returns(&self, b: &Batch) -> (Tensor, Tensor, Tensor) {
-        tch::no_grad(|| {
-            let (t_len, n) = (b.rewards.size()[0], b.rewards.size()[1]);
-            let flat = |x: &Tensor| x.view([t_len * n, -1]);
-            let values = self.critic.value(&flat(&b.critic_obs)).view([t_len, n]);
-            let next_values = self.critic.value(&flat(&b.next_critic_obs)).view([t_len, n]);
-            let (g, lam) = (self.cfg.gamma, self.cfg.gae_lambda);
-            let not_term = -&b.terminated + 1.0;
-            let done: Tensor = &b.terminated + &b.truncated;
-            let not_done = (-done + 1.0).clamp(0.0, 1.0);
-            let delta = &b.rewards + &next_values * &not_term * g - &values;
-            let adv = Tensor::zeros([t_len, n], (Kind::Float, tch::Device::Cpu));
-            let mut last = Tensor::zeros([n], (Kind::Float, tch::Device::Cpu));
-            for t in (0..t_len).rev() {
-                last = delta.get(t) + not_done.get(t) * &last * (g * lam);
-                adv.get(t).copy_(&last);
-            }
-            let returns = &adv + &values;
-            (adv, returns, values)
-        })
+    /// Applies the linear schedule for `iteration` of `max_iterations` (no-op for the others).
+    pub fn schedule_learning_rate(&mut self, iteration: u64, max_iterations: u64) {
+        if self.cfg.schedule == Schedule::Linear && max_iterations > 0 {
+            self.set_learning_rate(self.cfg.learning_rate * (1.0 - iteration as f64 / max_iterations as f64).max(0.0));
+        }
     }
 
-    /// One PPO update over `b`: `epochs` passes of `minibatches` shuffled minibatches.
-    pub fn update(&mut self, b: &Batch) -> UpdateStats {
+    /// GAE(λ) advantages, returns and values `[T, N]` of `b` under the current critic.
+    pub fn compute_returns(&self, b: &Batch) -> (Tensor, Tensor, Tensor) {
+        let (t_len, n) = (b.rewards.size()[0], b.rewards.size()[1]);
+        let flat = |x: &Tensor| x.view([t_len * n, -1]);
+        let (values, next_values) = tch::no_grad(|| {
+            (self.critic.value(&flat(&b.critic_obs)).view([t_len, n]), self.critic.value(&flat(&b.next_critic_obs)).view([t_len, n]))
+        });
+        let (adv, returns) = gae(&b.rewards, &values, &next_values, &b.terminated, &b.truncated, self.cfg.gamma, self.cfg.gae_lambda);
+        (adv, returns, values)
+    }
+
+    /// One PPO update over `b`: `epochs` passes of `minibatches` shuffled minibatches. Calls
+    /// `between_minibatches` after each one (the learner's heartbeat: an update of any length
+    /// is seen to make progress).
+    pub fn update(&mut self, b: &Batch, mut between_minibatches: impl FnMut()) -> UpdateStats {
         let (adv, returns, values) = self.compute_returns(b);
         let (t_len, n) = (b.rewards.size()[0], b.rewards.size()[1]);
         let total = t_len * n;
         let flat = |x: &Tensor| x.view([total, -1]);
-        let obs = flat(&b.obs);
-        let cobs = flat(&b.critic_obs);
-        let act = flat(&b.actions);
-        let old_lp = b.log_probs.view([total]);
-        let adv = adv.view([total]);
-        let returns = returns.view([total]);
-        let old_v = values.view([total]);
+        let (obs, cobs, act) = (flat(&b.obs), flat(&b.critic_obs), flat(&b.actions));
+        let (old_lp, adv, returns, old_v) = (b.log_probs.view([total]), adv.view([total]), returns.view([total]), values.view([total]));
         let explained_variance = {
             let var_y = returns.var(false).double_value(&[]);
-            if var_y > 0.0 { 1.0 - (&returns - &old_v).var(false).double_value(&[]) / var_y } else { f64::NAN }
+            if var_y > 0.0 {
+                1.0 - (&returns - &old_v).var(false).double_value(&[]) / var_y
+            } else {
+                f64::NAN
+            }
         };
 
         let mb = (total / self.cfg.minibatches as i64).max(1);
@@ -142,55 +213,33 @@ impl Ppo {
             for k in 0..self.cfg.minibatches as i64 {
                 let idx = perm.narrow(0, k * mb, mb.min(total - k * mb));
                 let mb_adv = adv.index_select(0, &idx);
-                let mb_adv = if self.cfg.norm_adv {
-                    (&mb_adv - mb_adv.mean(Kind::Float)) / (mb_adv.std(true) + 1e-8)
-                } else {
-                    mb_adv
-                };
-                let mean = self.actor.mean(&obs.index_select(0, &idx));
-                let lp = gaussian_log_prob(&mean, &self.actor.log_std, &act.index_select(0, &idx));
+                let mb_adv =
+                    if self.cfg.norm_adv { (&mb_adv - mb_adv.mean(Kind::Float)) / (mb_adv.std(true) + 1e-8) } else { mb_adv };
+                let (lp, entropy) = self.actor.evaluate(&obs.index_select(0, &idx), &act.index_select(0, &idx));
                 let log_ratio = &lp - old_lp.index_select(0, &idx);
-                let ratio = log_ratio.exp();
-                let pg1 = -&mb_adv * &ratio;
-                let pg2 = -&mb_adv * ratio.clamp(1.0 - eps, 1.0 + eps);
-                let policy_loss = pg1.max_other(&pg2).mean(Kind::Float);
-
+                let policy_loss = clipped_surrogate(&mb_adv, &log_ratio.exp(), eps);
                 let v = self.critic.value(&cobs.index_select(0, &idx));
-                let mb_ret = returns.index_select(0, &idx);
-                let value_loss = if self.cfg.clip_vloss {
-                    let mb_old_v = old_v.index_select(0, &idx);
-                    let v_clipped = &mb_old_v + (&v - &mb_old_v).clamp(-eps, eps);
-                    (&v - &mb_ret).square().max_other(&(&v_clipped - &mb_ret).square()).mean(Kind::Float) * 0.5
-                } else {
-                    (&v - &mb_ret).square().mean(Kind::Float) * 0.5
-                };
-                let entropy = gaussian_entropy(&self.actor.log_std);
-                let loss = &policy_loss - &entropy * self.cfg.ent_coef + &value_loss * self.cfg.vf_coef;
+                let v_loss =
+                    value_loss(&v, &old_v.index_select(0, &idx), &returns.index_select(0, &idx), eps, self.cfg.clip_vloss);
+                let entropy = entropy.mean(Kind::Float);
+                let loss = &policy_loss - &entropy * self.cfg.ent_coef + &v_loss * self.cfg.vf_coef;
 
                 self.opt.zero_grad();
                 loss.backward();
                 self.opt.clip_grad_norm(self.cfg.max_grad_norm);
                 self.opt.step();
 
-                let (kl, clipfrac) = tch::no_grad(|| {
-                    let kl = ((&ratio - 1.0) - &log_ratio).mean(Kind::Float).double_value(&[]);
-                    let cf = (&ratio - 1.0).abs().gt(eps).to_kind(Kind::Float).mean(Kind::Float).double_value(&[]);
-                    (kl, cf)
-                });
-                if self.cfg.schedule == "adaptive" {
-                    let target = self.cfg.desired_kl;
-                    if kl > 2.0 * target {
-                        self.set_learning_rate((self.learning_rate / 1.5).max(LR_MIN));
-                    } else if kl < target / 2.0 && kl > 0.0 {
-                        self.set_learning_rate((self.learning_rate * 1.5).min(LR_MAX));
-                    }
+                let (kl, clipfrac) = kl_and_clipfrac(&log_ratio, eps);
+                if self.cfg.schedule == Schedule::Adaptive {
+                    self.set_learning_rate(adapt_learning_rate(self.learning_rate, kl, self.cfg.desired_kl));
                 }
                 s.policy_loss += policy_loss.double_value(&[]);
-                s.value_loss += value_loss.double_value(&[]);
+                s.value_loss += v_loss.double_value(&[]);
                 s.entropy += entropy.double_value(&[]);
                 s.approx_kl += kl;
                 s.clipfrac += clipfrac;
                 count += 1.0;
+                between_minibatches();
             }
         }
         for x in [&mut s.policy_loss, &mut s.value_loss, &mut s.entropy, &mut s.approx_kl, &mut s.clipfrac] {
@@ -201,6 +250,7 @@ impl Ppo {
         self.actor.obs_norm.update(&obs);
         self.critic.obs_norm.update(&cobs);
         s.learning_rate = self.learning_rate;
+        s.action_std = tch::no_grad(|| self.actor.log_std.exp().mean(Kind::Float).double_value(&[]));
         s
     }
 }

@@ -5,7 +5,7 @@ use std::fs::File;
 use std::io::Write;
 use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 
 /// CRC-32C (Castagnoli), bitwise table-free form: event files are small.
 fn crc32c(data: &[u8]) -> u32 {
@@ -46,15 +46,17 @@ fn bytes_field(field: u32, data: &[u8], out: &mut Vec<u8>) {
 #[derive(Debug)]
 pub struct EventWriter {
     file: File,
+    path: std::path::PathBuf,
 }
 
 impl EventWriter {
     /// Creates a new event file in `dir`.
     pub fn create(dir: &Path) -> Result<Self> {
-        std::fs::create_dir_all(dir)?;
+        std::fs::create_dir_all(dir).with_context(|| crate::checkpoint::io_context("create", dir))?;
         let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-        let file = File::create(dir.join(format!("events.out.tfevents.{secs}.dribble")))?;
-        let mut w = Self { file };
+        let path = dir.join(format!("events.out.tfevents.{secs}.dribble"));
+        let file = File::create(&path).with_context(|| crate::checkpoint::io_context("create", &path))?;
+        let mut w = Self { file, path };
         let mut ev = Vec::new();
         key(1, 1, &mut ev);
         ev.extend_from_slice(&(secs as f64).to_le_bytes());
@@ -65,11 +67,12 @@ impl EventWriter {
 
     fn record(&mut self, data: &[u8]) -> Result<()> {
         let len = (data.len() as u64).to_le_bytes();
-        self.file.write_all(&len)?;
-        self.file.write_all(&masked_crc(&len).to_le_bytes())?;
-        self.file.write_all(data)?;
-        self.file.write_all(&masked_crc(data).to_le_bytes())?;
-        Ok(())
+        let mut framed = Vec::with_capacity(data.len() + 16);
+        framed.extend_from_slice(&len);
+        framed.extend_from_slice(&masked_crc(&len).to_le_bytes());
+        framed.extend_from_slice(data);
+        framed.extend_from_slice(&masked_crc(data).to_le_bytes());
+        self.file.write_all(&framed).with_context(|| crate::checkpoint::io_context("write", &self.path))
     }
 
     /// Writes one event with a scalar per `(tag, value)` at `step`; NaNs are skipped.
@@ -92,8 +95,7 @@ impl EventWriter {
         varint(step as u64, &mut ev);
         bytes_field(5, &summary, &mut ev);
         self.record(&ev)?;
-        self.file.flush()?;
-        Ok(())
+        self.file.flush().with_context(|| crate::checkpoint::io_context("write", &self.path))
     }
 }
 

@@ -1,10 +1,13 @@
-//! The learner process: `collect → learn → publish → log → checkpoint`, each timed.
+//! The learner process, as a [`Runner`] whose loop reads `collect → learn → publish → log →
+//! checkpoint` (like rsl_rl's `OnPolicyRunner.learn`).
 //!
 //! Collect takes one chunk per worker slot from shared memory and copies each field once, straight
 //! from the sample into the batch tensor (`Tensor::from_blob` over the sample; no intermediate
 //! `Vec`, no deserialisation). Chunks older than `current − max_policy_lag` are dropped and
 //! counted; chunks within the lag are used as they are, corrected by the PPO ratio against the
-//! behaviour log-prob they carry.
+//! behaviour log-prob they carry. The main loop beats its heartbeat while it waits, between
+//! minibatches and while handing work to the disk writer (`writer.rs`), which does all file
+//! I/O; so no amount of work, nor a slow disk, reads as a hang.
 
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -12,14 +15,18 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use dribble_core::config::TrainConfig;
+use dribble_core::every::Every;
+use dribble_core::heartbeat::Heartbeat;
 use dribble_core::rollout::{Field, RolloutLayout};
 use dribble_core::{RunId, Transport};
+use dribble_policy::{actor_variables, flatten_into, weights_spec};
 use tch::{Device, Kind, Tensor};
 
-use crate::checkpoint::{self, CheckpointMeta};
-use crate::metrics::MetricsWriter;
-use crate::model::{actor_variables, flatten_into, weights_spec, ModelSpec};
-use crate::ppo::{Batch, Ppo};
+use crate::checkpoint::{self, Checkpoint, CheckpointMeta};
+use crate::metrics::{reward_column, Row};
+use crate::model::ModelSpec;
+use crate::ppo::{Batch, Ppo, UpdateStats};
+use crate::writer::DiskWriter;
 
 /// Exit code for refused input (bad config, mismatched checkpoint).
 pub const EXIT_BAD_INPUT: i32 = 2;
@@ -38,7 +45,6 @@ pub struct LearnerArgs {
     pub run_id: String,
 }
 
-
 fn field_view(chunk: &Tensor, l: &RolloutLayout, f: Field) -> Tensor {
     let n = (l.n_steps * l.n_envs * l.width(f)) as i64;
     chunk.narrow(0, l.offset(f) as i64, n).view([l.n_steps as i64, l.n_envs as i64, l.width(f) as i64])
@@ -53,13 +59,8 @@ impl BatchBuffers {
     /// Zeroed buffers for `workers` chunks of layout `l`.
     #[must_use]
     pub fn new(l: &RolloutLayout, workers: usize) -> Self {
-        let fields = Field::ALL
-            .iter()
-            .map(|&f| {
-                (f, Tensor::zeros([l.n_steps as i64, (l.n_envs * workers) as i64, l.width(f) as i64], (Kind::Float, Device::Cpu)))
-            })
-            .collect();
-        Self { fields }
+        let shape = |f| [l.n_steps as i64, (l.n_envs * workers) as i64, l.width(f) as i64];
+        Self { fields: Field::ALL.iter().map(|&f| (f, Tensor::zeros(shape(f), (Kind::Float, Device::Cpu)))).collect() }
     }
 
     /// The buffer of field `f`.
@@ -71,16 +72,16 @@ impl BatchBuffers {
     pub fn fill_slot(&self, l: &RolloutLayout, slot: usize, payload: &[f32]) {
         // SAFETY: `payload` outlives `chunk`, which is only read here and dropped at the end of
         // this function; the length matches the layout (checked by the transport).
-        let chunk = unsafe {
-            Tensor::from_blob(payload.as_ptr().cast::<u8>(), &[payload.len() as i64], &[], Kind::Float, Device::Cpu)
-        };
+        let chunk =
+            unsafe { Tensor::from_blob(payload.as_ptr().cast::<u8>(), &[payload.len() as i64], &[], Kind::Float, Device::Cpu) };
         for (f, dst) in &self.fields {
-            let src = field_view(&chunk, l, *f);
-            dst.narrow(1, (slot * l.n_envs) as i64, l.n_envs as i64).copy_(&src);
+            dst.narrow(1, (slot * l.n_envs) as i64, l.n_envs as i64).copy_(&field_view(&chunk, l, *f));
         }
     }
 
-    fn batch(&self) -> Batch {
+    /// The fields PPO learns from.
+    #[must_use]
+    pub fn batch(&self) -> Batch {
         let sq = |f| self.get(f).squeeze_dim(-1);
         Batch {
             obs: self.get(Field::Obs).shallow_clone(),
@@ -100,97 +101,191 @@ pub fn load_config(run_dir: &Path) -> Result<TrainConfig> {
     let path = run_dir.join("config.toml");
     let text = std::fs::read_to_string(&path).map_err(|e| BadInput(format!("cannot read {}: {e}", path.display())))?;
     let cfg = TrainConfig::from_toml(&text).map_err(|e| BadInput(e.to_string()))?;
-    let errors = cfg.validate();
-    if let Some(e) = errors.first() {
+    if let Some(e) = cfg.validate().first() {
         return Err(BadInput(e.to_string()).into());
     }
     Ok(cfg)
 }
 
-/// Runs the learner until the configured end or SIGINT/SIGTERM; resumes from the newest
-/// checkpoint in the run directory if there is one.
-pub fn run(args: &LearnerArgs) -> Result<()> {
-    let cfg = load_config(&args.run_dir)?;
-    tch::set_num_threads(cfg.run.learner_threads as i32);
-    tch::manual_seed(cfg.run.seed as i64);
-    let spec = ModelSpec::for_config(&cfg);
-    let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
-    let ckpt_dir = args.run_dir.join("checkpoints");
+/// Where training stands: what a checkpoint records and a resume restores.
+#[derive(Debug, Clone, Copy)]
+struct Progress {
+    iteration: u64,
+    policy_version: u64,
+    env_steps: u64,
+    /// Training seconds before this process started (from the checkpoint).
+    wall_before_s: f64,
+    best_return: f64,
+}
 
-    let (mut iteration, mut policy_version, mut env_steps, mut wall0, mut best) = (0u64, 0u64, 0u64, 0f64, f64::NEG_INFINITY);
-    if let Some((weights, meta)) = checkpoint::latest(&ckpt_dir)? {
-        if meta.model != spec {
-            return Err(BadInput(format!(
-                "checkpoint {} has networks {:?} but the config asks for {:?} (obs_dim, critic_obs_dim, act_dim and widths must match)",
-                weights.display(), meta.model, spec
-            ))
-            .into());
+/// The last 20 finished episodes, for the mean return and length.
+#[derive(Debug, Default)]
+struct EpisodeWindow {
+    recent: VecDeque<(f64, f64)>,
+    total: u64,
+}
+
+impl EpisodeWindow {
+    const LEN: usize = 20;
+
+    /// Takes the episodes that ended in the batch (length > 0 marks an end).
+    fn add_ended(&mut self, buffers: &BatchBuffers) -> Result<()> {
+        let lens = buffers.get(Field::EpisodeLength).view([-1]);
+        let rets = buffers.get(Field::EpisodeReturn).view([-1]);
+        let ended = lens.gt(0.0).nonzero().view([-1]);
+        let ended_lens = Vec::<f32>::try_from(lens.index_select(0, &ended))?;
+        let ended_rets = Vec::<f32>::try_from(rets.index_select(0, &ended))?;
+        for (r, l) in ended_rets.iter().zip(&ended_lens) {
+            self.recent.push_back((f64::from(*r), f64::from(*l)));
+            if self.recent.len() > Self::LEN {
+                self.recent.pop_front();
+            }
         }
-        ppo.vs.load(&weights).with_context(|| format!("load {}", weights.display()))?;
-        ppo.set_learning_rate(meta.learning_rate);
-        iteration = meta.iteration;
-        policy_version = meta.policy_version;
-        env_steps = meta.env_steps;
-        wall0 = meta.wall_time_s;
-        best = meta.best_return;
-        tracing::info!(iteration, policy_version, env_steps, "resumed from {}", weights.display());
-        println!("resumed iteration={iteration} policy_version={policy_version}");
+        self.total += ended_lens.len() as u64;
+        Ok(())
     }
 
-    let run = RunId::new(&args.run_id)?;
-    let transport = Transport::open(&run, "learner")?;
-    let layout = cfg.rollout_layout();
-    let mut rollouts = transport.rollout_subscriber(&cfg.rollout_spec())?;
-    let vars = actor_variables(&ppo.vs, "actor.");
-    let mut weights = transport.weights_publisher(&weights_spec(&vars, &cfg))?;
-    weights.publish(policy_version, |dst| flatten_into(&vars, dst))?;
+    /// Mean return and length (NaN before the first episode).
+    fn means(&self) -> (f64, f64) {
+        if self.recent.is_empty() {
+            return (f64::NAN, f64::NAN);
+        }
+        let n = self.recent.len() as f64;
+        (self.recent.iter().map(|e| e.0).sum::<f64>() / n, self.recent.iter().map(|e| e.1).sum::<f64>() / n)
+    }
+}
 
-    let term_names = cfg.env.dims().map_or(&[][..], |d| d.reward_terms);
-    let term_columns = crate::metrics::reward_columns(term_names);
-    let mut metrics = MetricsWriter::open(&args.run_dir.join("metrics.csv"), &term_columns)?;
-    let mut events = crate::tensorboard::EventWriter::create(&args.run_dir.join("tensorboard"))?;
-    let buffers = BatchBuffers::new(&layout, cfg.run.workers);
-    let mut episodes: VecDeque<(f64, f64)> = VecDeque::new();
-    let (mut stale, mut episodes_total) = (0u64, 0u64);
-    let started = Instant::now();
-    let lr0 = cfg.ppo.learning_rate;
-    println!("learner ready: batch {} steps, {} floats per chunk", cfg.batch_steps(), layout.len());
+/// What one collect brought in.
+#[derive(Debug, Clone, Copy)]
+struct Collected {
+    seconds: f64,
+    /// Mean policy lag of the chunks used.
+    lag: f64,
+}
 
-    // What a checkpoint records besides the weights, as of now.
-    let config_toml = cfg.to_toml();
-    let meta_now = |iteration, policy_version, env_steps, learning_rate, mean_return, best_return, wall_time_s| CheckpointMeta {
-        iteration,
-        policy_version,
-        env_steps,
-        learning_rate,
-        mean_return,
-        best_return,
-        wall_time_s,
-        model: spec.clone(),
-        config_toml: config_toml.clone(),
-        optimizer_state_saved: false,
-    };
+/// What one learn did.
+#[derive(Debug, Clone, Copy)]
+struct Learned {
+    stats: UpdateStats,
+    seconds: f64,
+}
 
-    let mut heartbeat = dribble_core::heartbeat::Heartbeat::new(&args.run_dir, "learner");
-    let mut stop = false;
-    while !stop {
-        // collect
-        heartbeat.beat();
-        let t_collect = Instant::now();
-        let mut filled = 0usize;
-        let mut lag_sum = 0u64;
-        while filled < cfg.run.workers {
-            if transport.termination_requested() {
-                stop = true;
-                break;
+/// The learner: model, transport, batch and bookkeeping of one run.
+pub struct Runner {
+    cfg: TrainConfig,
+    spec: ModelSpec,
+    ppo: Ppo,
+    transport: Transport,
+    rollouts: dribble_core::RolloutSubscriber,
+    weights: dribble_core::WeightsPublisher,
+    actor_vars: Vec<(String, Tensor)>,
+    layout: RolloutLayout,
+    buffers: BatchBuffers,
+    writer: DiskWriter,
+    heartbeat: Heartbeat,
+    progress: Progress,
+    episodes: EpisodeWindow,
+    stale_chunks: u64,
+    started: Instant,
+}
+
+impl Runner {
+    /// Loads the run's config, resumes from the newest checkpoint if there is one, joins the
+    /// run's transport and publishes the starting weights.
+    pub fn new(args: &LearnerArgs) -> Result<Self> {
+        let cfg = load_config(&args.run_dir)?;
+        tch::set_num_threads(cfg.run.learner_threads as i32);
+        tch::manual_seed(cfg.run.seed as i64);
+        let spec = ModelSpec::for_config(&cfg);
+        let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
+        let mut progress =
+            Progress { iteration: 0, policy_version: 0, env_steps: 0, wall_before_s: 0.0, best_return: f64::NEG_INFINITY };
+        if let Some((weights, meta)) = checkpoint::latest(&args.run_dir.join("checkpoints"))? {
+            if meta.model != spec {
+                return Err(BadInput(format!(
+                    "checkpoint {} has networks {:?} but the config asks for {:?} (obs_dim, critic_obs_dim, act_dim and widths must match)",
+                    weights.display(),
+                    meta.model,
+                    spec
+                ))
+                .into());
             }
-            heartbeat.beat();
-            weights.update_connections()?;
-            let sample = match rollouts.receive_timeout(Duration::from_millis(100)) {
+            ppo.vs.load(&weights).with_context(|| format!("load {}", weights.display()))?;
+            ppo.set_learning_rate(meta.learning_rate);
+            progress = Progress {
+                iteration: meta.iteration,
+                policy_version: meta.policy_version,
+                env_steps: meta.env_steps,
+                wall_before_s: meta.wall_time_s,
+                best_return: meta.best_return,
+            };
+            tracing::info!(meta.iteration, meta.policy_version, meta.env_steps, "resumed from {}", weights.display());
+            println!("resumed iteration={} policy_version={}", meta.iteration, meta.policy_version);
+        }
+
+        let run = RunId::new(&args.run_id)?;
+        let transport = Transport::open(&run, "learner")?;
+        let layout = cfg.rollout_layout();
+        let rollouts = transport.rollout_subscriber(&cfg.rollout_spec())?;
+        let actor_vars = actor_variables(&ppo.vs, "actor.");
+        let mut weights = transport.weights_publisher(&weights_spec(&actor_vars, &cfg))?;
+        weights.publish(progress.policy_version, |dst| flatten_into(&actor_vars, dst))?;
+        let buffers = BatchBuffers::new(&layout, cfg.run.workers);
+        let writer = DiskWriter::start(&args.run_dir, progress.iteration);
+        let heartbeat = Heartbeat::new(&run, "learner");
+        println!("learner ready: batch {} steps, {} floats per chunk", cfg.batch_steps(), layout.len());
+        Ok(Self {
+            cfg,
+            spec,
+            ppo,
+            transport,
+            rollouts,
+            weights,
+            actor_vars,
+            layout,
+            buffers,
+            writer,
+            heartbeat,
+            progress,
+            episodes: EpisodeWindow::default(),
+            stale_chunks: 0,
+            started: Instant::now(),
+        })
+    }
+
+    /// Trains until the configured end or SIGINT/SIGTERM.
+    pub fn learn(mut self) -> Result<()> {
+        while !self.done() {
+            let Some(collected) = self.collect()? else { break };
+            let learned = self.update();
+            self.publish()?;
+            let mean_return = self.log(collected, learned)?;
+            self.checkpoint(mean_return)?;
+        }
+        self.stop()
+    }
+
+    fn done(&self) -> bool {
+        let (r, p) = (&self.cfg.run, &self.progress);
+        (r.max_iterations > 0 && p.iteration >= r.max_iterations) || (r.max_env_steps > 0 && p.env_steps >= r.max_env_steps)
+    }
+
+    /// One chunk per worker slot into the batch; `None` when a stop was requested.
+    fn collect(&mut self) -> Result<Option<Collected>> {
+        let t0 = Instant::now();
+        let (mut filled, mut lag_sum) = (0usize, 0u64);
+        let mut report = Every::after(Duration::from_secs(10));
+        while filled < self.cfg.run.workers {
+            self.heartbeat.beat();
+            if self.transport.termination_requested() {
+                return Ok(None);
+            }
+            self.weights.update_connections()?;
+            let sample = match self.rollouts.receive_timeout(Duration::from_millis(100)) {
                 Ok(Some(s)) => s,
                 Ok(None) => {
-                    if t_collect.elapsed() > Duration::from_secs(10) && t_collect.elapsed().as_millis() % 10_000 < 100 {
-                        tracing::warn!(filled, stale, refused = rollouts.refused(), gaps = rollouts.gaps(), "waiting for rollouts for {:?}", t_collect.elapsed());
+                    if report.due() {
+                        tracing::warn!(filled, stale = self.stale_chunks, refused = self.rollouts.refused(), gaps = self.rollouts.gaps(), "waiting for rollouts for {:?}", t0.elapsed());
                     }
                     continue;
                 }
@@ -200,102 +295,139 @@ pub fn run(args: &LearnerArgs) -> Result<()> {
                 }
             };
             let v = sample.header().policy_version;
-            if v + cfg.ppo.max_policy_lag < policy_version {
-                stale += 1;
+            if v + self.cfg.ppo.max_policy_lag < self.progress.policy_version {
+                self.stale_chunks += 1;
                 continue;
             }
-            lag_sum += policy_version.saturating_sub(v);
-            buffers.fill_slot(&layout, filled, sample.payload());
+            lag_sum += self.progress.policy_version.saturating_sub(v);
+            self.buffers.fill_slot(&self.layout, filled, sample.payload());
             filled += 1;
         }
-        if stop {
-            break;
-        }
-        let collect_s = t_collect.elapsed().as_secs_f64();
+        Ok(Some(Collected { seconds: t0.elapsed().as_secs_f64(), lag: lag_sum as f64 / self.cfg.run.workers as f64 }))
+    }
 
-        // learn
-        let t_learn = Instant::now();
-        if cfg.ppo.schedule == "linear" && cfg.run.max_iterations > 0 {
-            ppo.set_learning_rate(lr0 * (1.0 - iteration as f64 / cfg.run.max_iterations as f64).max(0.0));
-        }
-        let batch = buffers.batch();
-        let stats = ppo.update(&batch);
-        let learn_s = t_learn.elapsed().as_secs_f64();
+    /// The PPO update on the collected batch, beating between minibatches.
+    fn update(&mut self) -> Learned {
+        let t0 = Instant::now();
+        self.ppo.schedule_learning_rate(self.progress.iteration, self.cfg.run.max_iterations);
+        let heartbeat = &mut self.heartbeat;
+        let stats = self.ppo.update(&self.buffers.batch(), || heartbeat.beat());
+        Learned { stats, seconds: t0.elapsed().as_secs_f64() }
+    }
 
-        // publish
-        policy_version += 1;
-        weights.publish(policy_version, |dst| flatten_into(&vars, dst))?;
-        iteration += 1;
-        env_steps += cfg.batch_steps() as u64;
+    /// The new weights to every worker.
+    fn publish(&mut self) -> Result<()> {
+        self.progress.policy_version += 1;
+        self.progress.iteration += 1;
+        self.progress.env_steps += self.cfg.batch_steps() as u64;
+        let vars = &self.actor_vars;
+        self.weights.publish(self.progress.policy_version, |dst| flatten_into(vars, dst))?;
+        Ok(())
+    }
 
-        // log
-        let lens = buffers.get(Field::EpisodeLength).view([-1]);
-        let rets = buffers.get(Field::EpisodeReturn).view([-1]);
-        let ended = lens.gt(0.0).nonzero().view([-1]);
-        let ended_lens = Vec::<f32>::try_from(lens.index_select(0, &ended))?;
-        let ended_rets = Vec::<f32>::try_from(rets.index_select(0, &ended))?;
-        for (r, l) in ended_rets.iter().zip(&ended_lens) {
-            episodes.push_back((f64::from(*r), f64::from(*l)));
-            if episodes.len() > 20 {
-                episodes.pop_front();
-            }
-        }
-        episodes_total += ended_lens.len() as u64;
-        let (mean_ret, mean_len) = if episodes.is_empty() {
-            (f64::NAN, f64::NAN)
-        } else {
-            let n = episodes.len() as f64;
-            (episodes.iter().map(|e| e.0).sum::<f64>() / n, episodes.iter().map(|e| e.1).sum::<f64>() / n)
-        };
-        let wall = wall0 + started.elapsed().as_secs_f64();
-        let sps = cfg.batch_steps() as f64 / (collect_s + learn_s);
-        let lag = lag_sum as f64 / cfg.run.workers as f64;
-        let mut row = vec![
-            iteration as f64, env_steps as f64, wall, sps, mean_ret, mean_len, episodes_total as f64,
-            stats.learning_rate, policy_version as f64, lag, stale as f64, rollouts.refused() as f64,
-            stats.policy_loss, stats.value_loss, stats.entropy, stats.approx_kl, stats.clipfrac,
-            stats.explained_variance, collect_s, learn_s,
-        ];
-        if !term_names.is_empty() {
+    fn wall_time_s(&self) -> f64 {
+        self.progress.wall_before_s + self.started.elapsed().as_secs_f64()
+    }
+
+    /// One metrics row (CSV and TensorBoard, by the writer) and the progress line; returns the
+    /// mean return of the recent episodes.
+    fn log(&mut self, c: Collected, l: Learned) -> Result<f64> {
+        self.episodes.add_ended(&self.buffers)?;
+        let (mean_return, mean_length) = self.episodes.means();
+        let s = l.stats;
+        let p = self.progress;
+        let sps = self.cfg.batch_steps() as f64 / (c.seconds + l.seconds);
+        let mut row: Row = [
+            ("iteration", p.iteration as f64),
+            ("env_steps", p.env_steps as f64),
+            ("wall_time_s", self.wall_time_s()),
+            ("charts/SPS", sps),
+            ("charts/episodic_return", mean_return),
+            ("charts/episodic_length", mean_length),
+            ("charts/episodes", self.episodes.total as f64),
+            ("charts/learning_rate", s.learning_rate),
+            ("charts/action_std", s.action_std),
+            ("charts/policy_version", p.policy_version as f64),
+            ("charts/policy_lag", c.lag),
+            ("charts/stale_chunks_dropped", self.stale_chunks as f64),
+            ("charts/refused_chunks", self.rollouts.refused() as f64),
+            ("losses/policy_loss", s.policy_loss),
+            ("losses/value_loss", s.value_loss),
+            ("losses/entropy", s.entropy),
+            ("losses/approx_kl", s.approx_kl),
+            ("losses/clipfrac", s.clipfrac),
+            ("losses/explained_variance", s.explained_variance),
+            ("time/collect_s", c.seconds),
+            ("time/learn_s", l.seconds),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_owned(), v))
+        .collect();
+        let terms = self.cfg.env.kind.spec().reward_terms;
+        if !terms.is_empty() {
             // [T, W·E, n_terms] → the mean of each term per env step.
-            let means = buffers.get(Field::RewardTerms).mean_dim(&[0i64, 1][..], false, Kind::Double);
-            row.extend(Vec::<f64>::try_from(means)?);
+            let means = Vec::<f64>::try_from(self.buffers.get(Field::RewardTerms).mean_dim(&[0i64, 1][..], false, Kind::Double))?;
+            row.extend(terms.iter().zip(means).map(|(t, m)| (reward_column(t), m)));
         }
-        metrics.row(&row)?;
-        let unix = dribble_core::transport::unix_ns() as f64 / 1e9;
-        let names = crate::metrics::COLUMNS.iter().copied().chain(term_columns.iter().map(String::as_str));
-        let tagged: Vec<(&str, f64)> = names.zip(row.iter().copied()).skip(3).collect();
-        events.scalars(env_steps as i64, unix, &tagged)?;
         eprintln!(
-            "it {iteration:>5} | steps {env_steps:>9} | sps {sps:>7.0} | return {mean_ret:>8.1} | len {mean_len:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | ent {:.2} | vloss {:.3} | lr {:.1e} | lag {lag:.2} | collect {collect_s:.2}s learn {learn_s:.2}s",
-            stats.approx_kl, stats.clipfrac, stats.explained_variance, stats.entropy, stats.value_loss, stats.learning_rate
+            "it {:>5} | steps {:>9} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s",
+            p.iteration, p.env_steps, s.approx_kl, s.clipfrac, s.explained_variance, s.action_std, s.value_loss, s.learning_rate, c.lag, c.seconds, l.seconds
         );
-        println!("iteration={iteration} env_steps={env_steps} policy_version={policy_version} mean_return={mean_ret:.3}");
+        println!("iteration={} env_steps={} policy_version={} mean_return={mean_return:.3}", p.iteration, p.env_steps, p.policy_version);
+        self.writer.metrics(row, &mut self.heartbeat)?;
+        Ok(mean_return)
+    }
 
-        let done = (cfg.run.max_iterations > 0 && iteration >= cfg.run.max_iterations)
-            || (cfg.run.max_env_steps > 0 && env_steps >= cfg.run.max_env_steps);
-        let is_best = mean_ret.is_finite() && mean_ret > best;
+    fn meta(&self, mean_return: f64) -> CheckpointMeta {
+        CheckpointMeta {
+            iteration: self.progress.iteration,
+            policy_version: self.progress.policy_version,
+            env_steps: self.progress.env_steps,
+            learning_rate: self.ppo.learning_rate,
+            mean_return,
+            best_return: self.progress.best_return,
+            wall_time_s: self.wall_time_s(),
+            model: self.spec.clone(),
+            config_toml: self.cfg.to_toml(),
+            optimizer_state_saved: false,
+        }
+    }
+
+    /// Every `checkpoint_every` iterations and at the end: a checkpoint to the writer (and to
+    /// `best` when the mean return is the best so far).
+    fn checkpoint(&mut self, mean_return: f64) -> Result<()> {
+        let is_best = mean_return.is_finite() && mean_return > self.progress.best_return;
         if is_best {
-            best = mean_ret;
+            self.progress.best_return = mean_return;
         }
-        if iteration % cfg.run.checkpoint_every == 0 || done {
-            let meta = meta_now(iteration, policy_version, env_steps, ppo.learning_rate, mean_ret, best, wall);
-            let path = checkpoint::save(&ckpt_dir, &ppo.vs, &meta, cfg.run.keep_checkpoints, is_best)?;
-            println!("checkpoint iteration={iteration} path={}", path.display());
+        if self.progress.iteration.is_multiple_of(self.cfg.run.checkpoint_every) || self.done() {
+            let ckpt = Checkpoint::of(&self.ppo.vs, self.meta(mean_return))?;
+            self.writer.checkpoint(ckpt, self.cfg.run.keep_checkpoints, is_best, &mut self.heartbeat)?;
         }
-        stop = done;
+        Ok(())
     }
-    if transport.termination_requested() && iteration > 0 {
-        // A last checkpoint on stop, so Ctrl-C loses no finished iteration.
-        if checkpoint::list(&ckpt_dir)?.into_iter().max() != Some(iteration) {
-            let wall = wall0 + started.elapsed().as_secs_f64();
-            let meta = meta_now(iteration, policy_version, env_steps, ppo.learning_rate, f64::NAN, best, wall);
-            checkpoint::save(&ckpt_dir, &ppo.vs, &meta, cfg.run.keep_checkpoints, false)?;
+
+    /// On a stop request a last checkpoint (so Ctrl-C loses no finished iteration); then every
+    /// queued write is finished.
+    fn stop(mut self) -> Result<()> {
+        let stopped = self.transport.termination_requested();
+        let it = self.progress.iteration;
+        let saved = it.is_multiple_of(self.cfg.run.checkpoint_every) || self.done();
+        if stopped && it > 0 && !saved {
+            let ckpt = Checkpoint::of(&self.ppo.vs, self.meta(f64::NAN))?;
+            self.writer.checkpoint(ckpt, self.cfg.run.keep_checkpoints, false, &mut self.heartbeat)?;
         }
+        self.writer.finish(&mut self.heartbeat)?;
+        if it == 0 && !stopped {
+            bail!("learner stopped before the first iteration");
+        }
+        println!("learner finished iteration={it} env_steps={}", self.progress.env_steps);
+        Ok(())
     }
-    if iteration == 0 && !transport.termination_requested() {
-        bail!("learner stopped before the first iteration");
-    }
-    println!("learner finished iteration={iteration} env_steps={env_steps}");
-    Ok(())
+}
+
+/// Runs the learner until the configured end or SIGINT/SIGTERM; resumes from the newest
+/// checkpoint in the run directory if there is one.
+pub fn run(args: &LearnerArgs) -> Result<()> {
+    Runner::new(args)?.learn()
 }

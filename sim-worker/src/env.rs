@@ -1,93 +1,101 @@
-//! The vectorised environment interface every task implements.
+//! The vectorised environment interface every task implements, and the episode bookkeeping
+//! they share. A step's buffers are `dribble_core::rollout::StepSlices`: in a worker they are
+//! the loaned shared-memory chunk itself; elsewhere a `StepBuffers` owns them.
 
-/// What one vectorised step writes, one entry (or row) per env.
-#[derive(Debug)]
-pub struct StepOut<'a> {
-    /// Reward of the step.
-    pub reward: &'a mut [f32],
-    /// 1.0 where the episode terminated (no bootstrapping).
-    pub terminated: &'a mut [f32],
-    /// 1.0 where the episode was cut by the time limit (bootstrap).
-    pub truncated: &'a mut [f32],
-    /// Critic observation reached by the step, before auto-reset, `[n_envs, critic_obs_dim]`.
-    pub next_critic_obs: &'a mut [f32],
-    /// Return of the episode that ended on this step (else 0).
-    pub episode_return: &'a mut [f32],
-    /// Length of the episode that ended on this step (else 0).
-    pub episode_length: &'a mut [f32],
-    /// The reward split into the task's terms, `[n_envs, n_terms]` (they sum to `reward`).
-    pub reward_terms: &'a mut [f32],
-}
-
-/// Owned buffers for one vectorised step, for callers outside a rollout chunk (tests,
-/// playback); the worker writes straight into the chunk instead.
-#[derive(Debug, Clone)]
-pub struct StepBuffers {
-    /// See [`StepOut::reward`].
-    pub reward: Vec<f32>,
-    /// See [`StepOut::terminated`].
-    pub terminated: Vec<f32>,
-    /// See [`StepOut::truncated`].
-    pub truncated: Vec<f32>,
-    /// See [`StepOut::next_critic_obs`].
-    pub next_critic_obs: Vec<f32>,
-    /// See [`StepOut::episode_return`].
-    pub episode_return: Vec<f32>,
-    /// See [`StepOut::episode_length`].
-    pub episode_length: Vec<f32>,
-    /// See [`StepOut::reward_terms`].
-    pub reward_terms: Vec<f32>,
-}
-
-impl StepBuffers {
-    /// Zeroed buffers for `n_envs` envs, critic observations `critic_obs_dim` wide and
-    /// `n_terms` reward terms.
-    #[must_use]
-    pub fn new(n_envs: usize, critic_obs_dim: usize, n_terms: usize) -> Self {
-        let v = || vec![0.0; n_envs];
-        Self {
-            reward: v(),
-            terminated: v(),
-            truncated: v(),
-            next_critic_obs: vec![0.0; n_envs * critic_obs_dim],
-            episode_return: v(),
-            episode_length: v(),
-            reward_terms: vec![0.0; n_envs * n_terms],
-        }
-    }
-
-    /// The buffers as a step's output.
-    pub fn out(&mut self) -> StepOut<'_> {
-        StepOut {
-            reward: &mut self.reward,
-            terminated: &mut self.terminated,
-            truncated: &mut self.truncated,
-            next_critic_obs: &mut self.next_critic_obs,
-            episode_return: &mut self.episode_return,
-            episode_length: &mut self.episode_length,
-            reward_terms: &mut self.reward_terms,
-        }
-    }
-}
+pub use dribble_core::rollout::{StepBuffers, StepSlices};
+use dribble_core::TaskSpec;
 
 /// M environments stepped together. Envs whose episode ends are reset automatically inside
 /// `step`, so `observe` after `step` always describes the next state to act in.
 pub trait VecEnv {
+    /// The task's sizes and reward terms (its entry in `dribble_core::task`).
+    fn spec(&self) -> TaskSpec;
     /// Number of envs.
     fn num_envs(&self) -> usize;
-    /// Actor observation width.
-    fn obs_dim(&self) -> usize;
-    /// Critic observation width.
-    fn critic_obs_dim(&self) -> usize;
-    /// Action width.
-    fn act_dim(&self) -> usize;
-    /// Names of the reward terms written to [`StepOut::reward_terms`].
-    fn reward_term_names(&self) -> &'static [&'static str];
     /// Resets every env from `seed`.
     fn reset_all(&mut self, seed: u64);
-    /// Writes the current observations: `obs` `[n_envs, obs_dim]`, `critic_obs`
-    /// `[n_envs, critic_obs_dim]`.
-    fn observe(&self, obs: &mut [f32], critic_obs: &mut [f32]);
-    /// Applies `actions` `[n_envs, act_dim]`, advances one step and fills `out`.
-    fn step(&mut self, actions: &[f32], out: StepOut<'_>);
+    /// Writes the current observations into `s.obs` `[n_envs, obs]` and `s.critic_obs`
+    /// `[n_envs, critic_obs]`.
+    fn observe(&self, s: &mut StepSlices<'_>);
+    /// Applies `s.action` `[n_envs, act]`, advances one step and writes `reward`,
+    /// `terminated`, `truncated`, `next_critic_obs`, `episode_return`, `episode_length` and
+    /// `reward_terms` (see `dribble_core::rollout`).
+    fn step(&mut self, s: &mut StepSlices<'_>);
+}
+
+/// Per-env episode length and return, and the end-of-episode fields of a step.
+#[derive(Debug, Clone)]
+pub struct Episodes {
+    steps: Vec<u32>,
+    returns: Vec<f32>,
+    time_limit: u32,
+}
+
+impl Episodes {
+    /// `n` envs whose episodes are truncated after `time_limit` steps.
+    #[must_use]
+    pub fn new(n: usize, time_limit: u32) -> Self {
+        Self { steps: vec![0; n], returns: vec![0.0; n], time_limit }
+    }
+
+    /// Forgets every episode in progress.
+    pub fn reset_all(&mut self) {
+        self.steps.fill(0);
+        self.returns.fill(0.0);
+    }
+
+    /// Steps env `i` has taken in its episode.
+    #[must_use]
+    pub fn steps(&self, i: usize) -> u32 {
+        self.steps[i]
+    }
+
+    /// Records env `i`'s step with `reward`, `terminated` or not, and writes `reward`,
+    /// `terminated`, `truncated` (the time limit, unless terminated), `episode_return` and
+    /// `episode_length` (both 0 unless the episode ended). True when the episode ended: the
+    /// caller resets the env.
+    pub fn record(&mut self, i: usize, reward: f32, terminated: bool, s: &mut StepSlices<'_>) -> bool {
+        self.steps[i] += 1;
+        self.returns[i] += reward;
+        let truncated = !terminated && self.steps[i] >= self.time_limit;
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        s.reward[i] = reward;
+        s.terminated[i] = flag(terminated);
+        s.truncated[i] = flag(truncated);
+        let ended = terminated || truncated;
+        s.episode_return[i] = if ended { self.returns[i] } else { 0.0 };
+        s.episode_length[i] = if ended { self.steps[i] as f32 } else { 0.0 };
+        if ended {
+            self.steps[i] = 0;
+            self.returns[i] = 0.0;
+        }
+        ended
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_episode_reports_its_return_and_length_once_when_it_ends() {
+        let layout = dribble_core::task::PENDULUM.layout(1, 2);
+        let mut b = StepBuffers::new(&layout);
+        let mut e = Episodes::new(2, 3);
+        for k in 1..=3 {
+            let mut s = b.slices();
+            let end0 = e.record(0, 1.0, false, &mut s);
+            let end1 = e.record(1, 2.0, k == 2, &mut s);
+            assert_eq!(end0, k == 3, "env 0 is truncated at the limit");
+            assert_eq!(end1, k == 2, "env 1 terminates at step 2");
+            if k == 2 {
+                assert_eq!((b.episode_return[1], b.episode_length[1], b.terminated[1], b.truncated[1]), (4.0, 2.0, 1.0, 0.0));
+            }
+            if k == 3 {
+                assert_eq!((b.episode_return[0], b.episode_length[0], b.truncated[0]), (3.0, 3.0, 1.0));
+                assert_eq!((b.episode_return[1], b.episode_length[1]), (0.0, 0.0), "env 1's new episode runs on");
+            }
+        }
+        assert_eq!((e.steps(0), e.steps(1)), (0, 1));
+    }
 }

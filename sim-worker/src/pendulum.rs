@@ -5,7 +5,10 @@
 //! episodes are truncated after 200 steps (never terminated); reset θ ~ U(−π, π), θ̇ ~ U(−1, 1);
 //! observation (cos θ, sin θ, θ̇). The critic sees the same observation.
 
-use crate::env::{StepOut, VecEnv};
+use dribble_core::task::PENDULUM;
+use dribble_core::TaskSpec;
+
+use crate::env::{Episodes, StepSlices, VecEnv};
 
 const MAX_SPEED: f32 = 8.0;
 const MAX_TORQUE: f32 = 2.0;
@@ -16,9 +19,9 @@ const L: f32 = 1.0;
 /// gymnasium's TimeLimit for Pendulum-v1.
 pub const MAX_EPISODE_STEPS: u32 = 200;
 
-/// Reward terms of the pendulum.
-/// Reward terms (cost parts, negated), in the order of `StepOut::reward_terms`.
-pub const TERMS: &[&str] = &["angle", "velocity", "torque"];
+/// Reward terms (cost parts, negated), in the order of `reward_terms`: `PENDULUM.reward_terms`.
+const N_TERMS: usize = 3;
+const _: () = assert!(PENDULUM.reward_terms.len() == N_TERMS && PENDULUM.obs == 3 && PENDULUM.critic_obs == 3 && PENDULUM.act == 1);
 
 /// A small deterministic PRNG (SplitMix64), so a seed fixes every reset.
 #[derive(Debug, Clone)]
@@ -59,8 +62,7 @@ pub fn angle_normalize(x: f32) -> f32 {
 pub struct Pendulum {
     th: Vec<f32>,
     thdot: Vec<f32>,
-    steps: Vec<u32>,
-    ret: Vec<f32>,
+    episodes: Episodes,
     rng: SplitMix,
 }
 
@@ -71,8 +73,7 @@ impl Pendulum {
         let mut p = Self {
             th: vec![0.0; n],
             thdot: vec![0.0; n],
-            steps: vec![0; n],
-            ret: vec![0.0; n],
+            episodes: Episodes::new(n, MAX_EPISODE_STEPS),
             rng: SplitMix::new(seed),
         };
         p.reset_all(seed);
@@ -82,8 +83,6 @@ impl Pendulum {
     fn reset_one(&mut self, i: usize) {
         self.th[i] = self.rng.uniform(-std::f32::consts::PI, std::f32::consts::PI);
         self.thdot[i] = self.rng.uniform(-1.0, 1.0);
-        self.steps[i] = 0;
-        self.ret[i] = 0.0;
     }
 
     fn write_obs(&self, i: usize, dst: &mut [f32]) {
@@ -94,63 +93,42 @@ impl Pendulum {
 }
 
 impl VecEnv for Pendulum {
+    fn spec(&self) -> TaskSpec {
+        PENDULUM
+    }
     fn num_envs(&self) -> usize {
         self.th.len()
-    }
-    fn obs_dim(&self) -> usize {
-        3
-    }
-    fn critic_obs_dim(&self) -> usize {
-        3
-    }
-    fn act_dim(&self) -> usize {
-        1
-    }
-    fn reward_term_names(&self) -> &'static [&'static str] {
-        TERMS
     }
 
     fn reset_all(&mut self, seed: u64) {
         self.rng = SplitMix::new(seed);
+        self.episodes.reset_all();
         for i in 0..self.num_envs() {
             self.reset_one(i);
         }
     }
 
-    fn observe(&self, obs: &mut [f32], critic_obs: &mut [f32]) {
+    fn observe(&self, s: &mut StepSlices<'_>) {
         for i in 0..self.num_envs() {
-            self.write_obs(i, &mut obs[i * 3..i * 3 + 3]);
-            self.write_obs(i, &mut critic_obs[i * 3..i * 3 + 3]);
+            self.write_obs(i, &mut s.obs[i * 3..i * 3 + 3]);
+            self.write_obs(i, &mut s.critic_obs[i * 3..i * 3 + 3]);
         }
     }
 
-    fn step(&mut self, actions: &[f32], out: StepOut<'_>) {
-        for (i, action) in actions.iter().enumerate().take(self.num_envs()) {
-            let u = action.clamp(-MAX_TORQUE, MAX_TORQUE);
+    fn step(&mut self, s: &mut StepSlices<'_>) {
+        for i in 0..self.num_envs() {
+            let u = s.action[i].clamp(-MAX_TORQUE, MAX_TORQUE);
             let (th, thdot) = (self.th[i], self.thdot[i]);
             let a = angle_normalize(th).powi(2);
             let v = 0.1 * thdot * thdot;
             let t = 0.001 * u * u;
-            let cost = a + v + t;
-            out.reward_terms[i * 3..i * 3 + 3].copy_from_slice(&[-a, -v, -t]);
-            let newthdot = (thdot + (3.0 * G / (2.0 * L) * th.sin() + 3.0 / (M * L * L) * u) * DT)
-                .clamp(-MAX_SPEED, MAX_SPEED);
+            s.reward_terms[i * N_TERMS..(i + 1) * N_TERMS].copy_from_slice(&[-a, -v, -t]);
+            let newthdot = (thdot + (3.0 * G / (2.0 * L) * th.sin() + 3.0 / (M * L * L) * u) * DT).clamp(-MAX_SPEED, MAX_SPEED);
             self.th[i] = th + newthdot * DT;
             self.thdot[i] = newthdot;
-            self.steps[i] += 1;
-            self.ret[i] -= cost;
-            out.reward[i] = -cost;
-            out.terminated[i] = 0.0;
-            self.write_obs(i, &mut out.next_critic_obs[i * 3..i * 3 + 3]);
-            if self.steps[i] >= MAX_EPISODE_STEPS {
-                out.truncated[i] = 1.0;
-                out.episode_return[i] = self.ret[i];
-                out.episode_length[i] = self.steps[i] as f32;
+            self.write_obs(i, &mut s.next_critic_obs[i * 3..i * 3 + 3]);
+            if self.episodes.record(i, -(a + v + t), false, s) {
                 self.reset_one(i);
-            } else {
-                out.truncated[i] = 0.0;
-                out.episode_return[i] = 0.0;
-                out.episode_length[i] = 0.0;
             }
         }
     }
@@ -161,8 +139,9 @@ mod tests {
     use super::*;
 
     fn step1(p: &mut Pendulum, u: f32) -> (f32, f32) {
-        let mut b = crate::env::StepBuffers::new(1, 3, 3);
-        p.step(&[u], b.out());
+        let mut b = crate::env::StepBuffers::new(&PENDULUM.layout(1, 1));
+        b.action[0] = u;
+        p.step(&mut b.slices());
         (b.reward[0], b.truncated[0])
     }
 
@@ -186,15 +165,7 @@ mod tests {
             let (_, tr) = step1(&mut p, 0.0);
             assert_eq!(tr == 1.0, k == 200, "step {k}");
         }
-        assert_eq!(p.steps[0], 0);
-    }
-
-    #[test]
-    fn the_config_dims_are_the_env_dims() {
-        let cfg = dribble_core::config::EnvConfig::default();
-        let d = cfg.dims().expect("pendulum is a known kind");
-        let p = Pendulum::new(1, 0);
-        assert_eq!((d.obs, d.critic_obs, d.act, d.reward_terms), (p.obs_dim(), p.critic_obs_dim(), p.act_dim(), TERMS));
+        assert_eq!(p.episodes.steps(0), 0);
     }
 
     #[test]

@@ -10,23 +10,26 @@
 //! (asymmetric, 56): base linear velocity in the base frame (3), base height (1), foot contact
 //! flags (2), foot normal forces over the robot's weight (2).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{bail, Result};
+use dribble_core::task::T1_STAND;
+use dribble_core::TaskSpec;
 
-use crate::env::{StepOut, VecEnv};
+use crate::env::{Episodes, StepSlices, VecEnv};
 use crate::randomization::Randomization;
 use crate::robot::{Fidelity, Terrain};
 use crate::t1::{RobotScenes, SceneState, ScenesOptions};
 
 /// Joints of the T1 (the action size).
-pub const ACT_DIM: usize = 14;
+pub const ACT_DIM: usize = T1_STAND.act;
 /// Actor observation width.
-pub const OBS_DIM: usize = 6 + 3 * ACT_DIM;
+pub const OBS_DIM: usize = T1_STAND.obs;
 /// Critic observation width.
-pub const CRITIC_OBS_DIM: usize = OBS_DIM + 8;
-/// Reward terms, in the order of `StepOut::reward_terms`.
-pub const TERMS: &[&str] = &["alive", "upright", "height", "joint_velocity", "action_rate", "torque"];
+pub const CRITIC_OBS_DIM: usize = T1_STAND.critic_obs;
+/// Reward terms, in the order of `reward_terms` (`T1_STAND.reward_terms`).
+const N_TERMS: usize = 6;
+const _: () = assert!(OBS_DIM == 6 + 3 * ACT_DIM && CRITIC_OBS_DIM == OBS_DIM + 8 && T1_STAND.reward_terms.len() == N_TERMS);
 /// Episodes end after this many policy steps (10 s at 50 Hz).
 pub const MAX_EPISODE_STEPS: u32 = 500;
 /// The base height the reward asks for: where the stiff-ankled T1 settles at the default pose.
@@ -34,18 +37,11 @@ pub const TARGET_HEIGHT: f32 = 0.66;
 /// Below this base height the episode terminates (booster_gym `terminate_height`).
 pub const FALL_HEIGHT: f32 = 0.45;
 
-/// The T1 robot config shipped with the repo.
-#[must_use]
-pub fn t1_config_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml")
-}
-
 /// M T1 scenes as a [`VecEnv`].
 pub struct T1Stand {
     scenes: RobotScenes,
     last_action: Vec<f32>,
-    steps: Vec<u32>,
-    ret: Vec<f32>,
+    episodes: Episodes,
     weight: f32,
 }
 
@@ -68,9 +64,9 @@ fn rotate_inv(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
 }
 
 impl T1Stand {
-    /// `n` envs of the shipped T1, seeded with `seed`, drawing from `randomization` (`None`:
-    /// no randomization at all).
-    pub fn new(n: usize, seed: u64, randomization: Option<&Randomization>) -> Result<Self> {
+    /// `n` envs of the T1 of `robot` (its `robot.toml`), seeded with `seed`, drawing from
+    /// `randomization` (`None`: no randomization at all).
+    pub fn new(robot: &Path, n: usize, seed: u64, randomization: Option<&Randomization>) -> Result<Self> {
         let opts = ScenesOptions {
             // One solver iteration: the fastest setting that stands (docs/BENCHMARKS.md).
             fidelity: Fidelity { dt: 0.002, solver_iterations: 1 },
@@ -78,16 +74,15 @@ impl T1Stand {
             seed,
             ..ScenesOptions::default()
         };
-        let scenes = RobotScenes::new(&t1_config_path(), n, &Terrain::Flat, opts)?;
+        let scenes = RobotScenes::new(robot, n, &Terrain::Flat, opts)?;
         if scenes.n_joints() != ACT_DIM {
-            bail!("t1-stand needs a robot with {ACT_DIM} joints; {} has {}", t1_config_path().display(), scenes.n_joints());
+            bail!("t1-stand needs a robot with {ACT_DIM} joints; {} has {}", robot.display(), scenes.n_joints());
         }
         let weight = scenes.scene(0).total_mass() * 9.81;
         Ok(Self {
             scenes,
             last_action: vec![0.0; n * ACT_DIM],
-            steps: vec![0; n],
-            ret: vec![0.0; n],
+            episodes: Episodes::new(n, MAX_EPISODE_STEPS),
             weight,
         })
     }
@@ -126,8 +121,8 @@ impl T1Stand {
         }
     }
 
-    /// The reward of scene `i` after a step, term by term (see [`TERMS`]).
-    fn reward_terms_of(&self, i: usize, s: &SceneState, action: &[f32]) -> [f32; 6] {
+    /// The reward of scene `i` after a step, term by term (`T1_STAND.reward_terms`).
+    fn reward_terms_of(&self, i: usize, s: &SceneState, action: &[f32]) -> [f32; N_TERMS] {
         let g = rotate_inv(s.base_orientation, [0.0, 0.0, -1.0]);
         let dh = s.base_position[2] - TARGET_HEIGHT;
         let qd2: f32 = s.qd.iter().map(|v| v * v).sum();
@@ -139,69 +134,46 @@ impl T1Stand {
 }
 
 impl VecEnv for T1Stand {
+    fn spec(&self) -> TaskSpec {
+        T1_STAND
+    }
     fn num_envs(&self) -> usize {
-        self.steps.len()
-    }
-    fn obs_dim(&self) -> usize {
-        OBS_DIM
-    }
-    fn critic_obs_dim(&self) -> usize {
-        CRITIC_OBS_DIM
-    }
-    fn act_dim(&self) -> usize {
-        ACT_DIM
-    }
-    fn reward_term_names(&self) -> &'static [&'static str] {
-        TERMS
+        self.last_action.len() / ACT_DIM
     }
 
     fn reset_all(&mut self, seed: u64) {
         self.scenes.reseed(seed);
         self.last_action.fill(0.0);
-        self.steps.fill(0);
-        self.ret.fill(0.0);
+        self.episodes.reset_all();
     }
 
-    fn observe(&self, obs: &mut [f32], critic_obs: &mut [f32]) {
+    fn observe(&self, out: &mut StepSlices<'_>) {
         for i in 0..self.num_envs() {
             let s = self.scenes.state(i);
-            let (o, c) = (&mut obs[i * OBS_DIM..(i + 1) * OBS_DIM], &mut critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM]);
+            let o = &mut out.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
+            let c = &mut out.critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
             self.write_obs(i, &s, o, c);
         }
     }
 
-    fn step(&mut self, actions: &[f32], out: StepOut<'_>) {
-        let broken = self.scenes.step(actions);
+    fn step(&mut self, out: &mut StepSlices<'_>) {
+        let broken = self.scenes.step(out.action);
         let mut scratch = [0.0; OBS_DIM];
         for i in 0..self.num_envs() {
             let s = self.scenes.state(i);
-            let action = &actions[i * ACT_DIM..(i + 1) * ACT_DIM];
+            let action = &out.action[i * ACT_DIM..(i + 1) * ACT_DIM];
             let terms = self.reward_terms_of(i, &s, action);
-            out.reward_terms[i * TERMS.len()..(i + 1) * TERMS.len()].copy_from_slice(&terms);
-            let reward: f32 = terms.iter().sum();
+            out.reward_terms[i * N_TERMS..(i + 1) * N_TERMS].copy_from_slice(&terms);
             self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].copy_from_slice(action);
-            self.steps[i] += 1;
-            self.ret[i] += reward;
-            out.reward[i] = reward;
             let c = &mut out.next_critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
             self.write_obs(i, &s, &mut scratch, c);
             // A broken scene was already reset by the scenes (and counted there).
             let fell = broken.contains(&i) || s.base_position[2] < FALL_HEIGHT;
-            let timeout = self.steps[i] >= MAX_EPISODE_STEPS;
-            out.terminated[i] = if fell { 1.0 } else { 0.0 };
-            out.truncated[i] = if timeout && !fell { 1.0 } else { 0.0 };
-            if fell || timeout {
-                out.episode_return[i] = self.ret[i];
-                out.episode_length[i] = self.steps[i] as f32;
+            if self.episodes.record(i, terms.iter().sum(), fell, out) {
                 if !broken.contains(&i) {
                     self.scenes.reset(i);
                 }
-                self.steps[i] = 0;
-                self.ret[i] = 0.0;
                 self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].fill(0.0);
-            } else {
-                out.episode_return[i] = 0.0;
-                out.episode_length[i] = 0.0;
             }
         }
     }
@@ -211,11 +183,8 @@ impl VecEnv for T1Stand {
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_config_dims_are_the_env_dims() {
-        let cfg = dribble_core::config::EnvConfig { kind: "t1-stand".into(), ..Default::default() };
-        let d = cfg.dims().expect("t1-stand is a known kind");
-        assert_eq!((d.obs, d.critic_obs, d.act, d.reward_terms), (OBS_DIM, CRITIC_OBS_DIM, ACT_DIM, TERMS));
+    fn t1() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml")
     }
 
     #[test]
@@ -229,9 +198,10 @@ mod tests {
 
     #[test]
     fn at_the_start_the_observation_is_the_upright_default_pose() {
-        let env = T1Stand::new(2, 1, None).expect("env");
-        let (mut obs, mut critic) = (vec![0.0; 2 * OBS_DIM], vec![0.0; 2 * CRITIC_OBS_DIM]);
-        env.observe(&mut obs, &mut critic);
+        let env = T1Stand::new(&t1(), 2, 1, None).expect("env");
+        let mut b = crate::env::StepBuffers::new(&T1_STAND.layout(1, 2));
+        env.observe(&mut b.slices());
+        let (obs, critic) = (&b.obs, &b.critic_obs);
         assert!((obs[2] + 1.0).abs() < 1e-6, "gravity straight down: {:?}", &obs[..3]);
         assert!(obs[6..OBS_DIM].iter().all(|x| x.abs() < 1e-4), "joints at the default pose, at rest");
         assert_eq!(&critic[..OBS_DIM], &obs[..OBS_DIM]);
@@ -240,12 +210,11 @@ mod tests {
 
     #[test]
     fn with_zero_action_the_t1_falls_terminates_and_restarts() {
-        let mut env = T1Stand::new(1, 2, None).expect("env");
-        let mut b = crate::env::StepBuffers::new(1, CRITIC_OBS_DIM, TERMS.len());
-        let zero = vec![0.0; ACT_DIM];
+        let mut env = T1Stand::new(&t1(), 1, 2, None).expect("env");
+        let mut b = crate::env::StepBuffers::new(&T1_STAND.layout(1, 1));
         let mut ended = None;
         for k in 1..=200 {
-            env.step(&zero, b.out());
+            env.step(&mut b.slices());
             assert!(b.reward[0].is_finite());
             if b.terminated[0] == 1.0 {
                 ended = Some((k, b.episode_length[0], b.episode_return[0]));
@@ -257,9 +226,8 @@ mod tests {
         assert!(ret > 0.0 && ret < k as f32, "alive bonus minus penalties: {ret} over {k} steps");
         // The critic's next observation is the fallen state; the env itself restarted.
         assert!(b.next_critic_obs[OBS_DIM + 3] < FALL_HEIGHT, "fallen base height {}", b.next_critic_obs[OBS_DIM + 3]);
-        let (mut obs, mut critic) = (vec![0.0; OBS_DIM], vec![0.0; CRITIC_OBS_DIM]);
-        env.observe(&mut obs, &mut critic);
-        assert!((critic[OBS_DIM + 3] - 0.72).abs() < 0.05, "restarted at {}", critic[OBS_DIM + 3]);
+        env.observe(&mut b.slices());
+        assert!((b.critic_obs[OBS_DIM + 3] - 0.72).abs() < 0.05, "restarted at {}", b.critic_obs[OBS_DIM + 3]);
         let sum: f32 = b.reward_terms.iter().sum();
         assert!((sum - b.reward[0]).abs() < 1e-4, "terms add up to the reward");
         assert_eq!(b.reward_terms[0], 1.0, "alive");

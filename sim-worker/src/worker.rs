@@ -10,12 +10,13 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use dribble_core::config::TrainConfig;
-use dribble_core::rollout::{disjoint_mut, Field, RolloutLayout};
-use dribble_core::{Backpressure, RunId, Transport, TransportError};
-use dribble_learner::model::{actor_variables, unflatten_from, weights_spec, Actor, ModelSpec};
+use dribble_core::every::Every;
+use dribble_core::rollout::{RolloutLayout, StepSlices};
+use dribble_core::{Backpressure, RunId, TaskKind, Transport, TransportError};
+use dribble_policy::{actor_variables, unflatten_from, weights_spec, Actor, ActorSpec};
 use tch::{nn, Device, Kind, Tensor};
 
-use crate::env::{StepOut, VecEnv};
+use crate::env::VecEnv;
 use crate::pendulum::Pendulum;
 
 /// What a worker process needs to start.
@@ -29,26 +30,25 @@ pub struct WorkerArgs {
     pub worker_id: u32,
 }
 
-/// Builds the configured vectorised env, checked against the sizes the config promises the
-/// learner (`EnvConfig::dims`, which lays out the rollout chunks).
+/// Builds the configured vectorised env (one arm per task of `dribble_core::task`), checked
+/// against the sizes its task-table entry promises the learner.
 pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
-    let env: Box<dyn VecEnv> = match cfg.env.kind.as_str() {
-        "pendulum" => Box::new(Pendulum::new(cfg.env.envs_per_worker, seed)),
-        "t1-stand" => {
-            let r = cfg.env.randomize.then_some(&cfg.env.randomization);
-            Box::new(crate::t1_stand::T1Stand::new(cfg.env.envs_per_worker, seed, r)?)
-        }
-        other => bail!("env.kind = {other:?} is not allowed: {}", dribble_core::config::EnvConfig::KINDS_ALLOWED),
+    let randomization = cfg.env.randomize.then_some(&cfg.env.randomization);
+    let env: Box<dyn VecEnv> = match cfg.env.kind {
+        TaskKind::Pendulum => Box::new(Pendulum::new(cfg.env.envs_per_worker, seed)),
+        TaskKind::T1Stand => Box::new(crate::t1_stand::T1Stand::new(&cfg.env.robot, cfg.env.envs_per_worker, seed, randomization)?),
     };
-    let d = cfg.env.dims().context("env.kind has no sizes")?;
-    let (got, want) = (
-        (env.obs_dim(), env.critic_obs_dim(), env.act_dim(), env.reward_term_names()),
-        (d.obs, d.critic_obs, d.act, d.reward_terms),
-    );
-    if got != want {
-        bail!("env {:?}: (obs, critic obs, action, reward terms) = {got:?} but the config lays out {want:?}", cfg.env.kind);
+    if env.spec() != cfg.env.kind.spec() {
+        bail!("env {}: built {:?} but the task table lays out {:?}", cfg.env.kind, env.spec(), cfg.env.kind.spec());
     }
     Ok(env)
+}
+
+/// The actor of a run of `cfg`, freshly initialised (the worker then loads broadcast weights).
+#[must_use]
+pub fn actor_spec(cfg: &TrainConfig) -> ActorSpec {
+    let t = cfg.env.kind.spec();
+    ActorSpec { obs_dim: t.obs as i64, act_dim: t.act as i64, hidden: cfg.model.actor_hidden.clone(), init_log_std: cfg.model.init_log_std }
 }
 
 /// Timing and counters of a worker, printed on exit.
@@ -77,29 +77,14 @@ pub fn collect_chunk(
 ) {
     let (e, od, ad) = (layout.n_envs, layout.obs_dim, layout.act_dim);
     for t in 0..layout.n_steps {
-        let [obs, cobs, ncobs, act, logp, rew, term, trunc, eret, elen, terms] =
-            disjoint_mut(payload, Field::ALL.map(|f| layout.step_range(f, t)));
-        env.observe(obs, cobs);
+        let mut s = StepSlices::of_step(payload, layout, t);
+        env.observe(&mut s);
         let t0 = Instant::now();
-        tch::no_grad(|| {
-            let o = Tensor::from_slice(obs).view([e as i64, od as i64]);
-            let mean = actor.mean(&o);
-            let std = actor.log_std.exp();
-            let a = &mean + Tensor::randn_like(&mean) * &std;
-            let lp = dribble_learner::model::gaussian_log_prob(&mean, &actor.log_std, &a);
-            a.to_kind(Kind::Float).copy_data(act, e * ad);
-            lp.to_kind(Kind::Float).copy_data(logp, e);
-        });
+        let (action, log_prob) = actor.act(&Tensor::from_slice(s.obs).view([e as i64, od as i64]));
+        action.to_kind(Kind::Float).copy_data(s.action, e * ad);
+        log_prob.to_kind(Kind::Float).copy_data(s.log_prob, e);
         let t1 = Instant::now();
-        env.step(act, StepOut {
-            reward: rew,
-            terminated: term,
-            truncated: trunc,
-            next_critic_obs: ncobs,
-            episode_return: eret,
-            episode_length: elen,
-            reward_terms: terms,
-        });
+        env.step(&mut s);
         stats.infer_s += (t1 - t0).as_secs_f64();
         stats.sim_s += t1.elapsed().as_secs_f64();
     }
@@ -114,7 +99,7 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
     tch::manual_seed(i64::from(worker_id));
     let layout = cfg.rollout_layout();
     let vs = nn::VarStore::new(Device::Cpu);
-    let actor = Actor::new(vs.root() / "actor", &ModelSpec::for_config(cfg));
+    let actor = Actor::new(vs.root() / "actor", &actor_spec(cfg));
     let mut env = make_env(cfg, u64::from(worker_id))?;
     let mut payload = vec![0f32; layout.len()];
     let mut stats = WorkerStats::default();
@@ -140,7 +125,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let mut publisher = transport.rollout_publisher(&cfg.rollout_spec(), args.worker_id, Backpressure::Block)?;
 
     let vs = nn::VarStore::new(Device::Cpu);
-    let actor = Actor::new(vs.root() / "actor", &ModelSpec::for_config(&cfg));
+    let actor = Actor::new(vs.root() / "actor", &actor_spec(&cfg));
     let vars = actor_variables(&vs, "actor.");
     let mut weights = transport.weights_subscriber(&weights_spec(&vars, &cfg))?;
 
@@ -152,12 +137,11 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let mut stats = WorkerStats::default();
     println!("worker {} ready: {e} envs × {} steps per chunk", args.worker_id, layout.n_steps);
 
-    // The run directory holds the resolved config.
-    let run_dir = args.config.parent().unwrap_or(std::path::Path::new("."));
-    let mut heartbeat = dribble_core::heartbeat::Heartbeat::new(run_dir, &format!("worker-{}", args.worker_id));
+    let mut heartbeat = dribble_core::heartbeat::Heartbeat::new(&run, &format!("worker-{}", args.worker_id));
     'chunks: loop {
         // Fresh weights: take newer ones if there are any; wait if this version is used up.
         let wait_start = Instant::now();
+        let mut report = Every::after(Duration::from_secs(10));
         loop {
             heartbeat.beat();
             if transport.termination_requested() {
@@ -182,7 +166,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
             if version.is_some() && chunks_on_version <= cfg.ppo.max_policy_lag {
                 break;
             }
-            if wait_start.elapsed() > Duration::from_secs(10) && wait_start.elapsed().as_millis() % 10_000 < 100 {
+            if report.due() {
                 tracing::warn!(?version, chunks_on_version, "waiting for newer weights for {:?}", wait_start.elapsed());
             }
         }

@@ -86,7 +86,7 @@ fn main() -> anyhow::Result<()> {
         critic_hidden: vec![768, 256, 128],
         init_log_std: 0.0,
     };
-    let cfg = PpoConfig { epochs: a.epochs, minibatches: a.minibatches, schedule: "fixed".into(), ..PpoConfig::default() };
+    let cfg = PpoConfig { epochs: a.epochs, minibatches: a.minibatches, schedule: dribble_core::config::Schedule::Fixed, ..PpoConfig::default() };
     let mut ppo = Ppo::new(&spec, &cfg)?;
     let opts = (Kind::Float, Device::Cpu);
     let (t, n) = (a.steps, a.envs);
@@ -100,11 +100,11 @@ fn main() -> anyhow::Result<()> {
         terminated: Tensor::zeros([t, n], opts),
         truncated: Tensor::zeros([t, n], opts),
     };
-    ppo.update(&batch);
+    ppo.update(&batch, || {});
     let mut times = Vec::new();
     for _ in 0..a.repeats {
         let start = std::time::Instant::now();
-        ppo.update(&batch);
+        ppo.update(&batch, || {});
         times.push(start.elapsed().as_secs_f64());
     }
     times.sort_by(f64::total_cmp);

@@ -10,12 +10,13 @@ use std::path::PathBuf;
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use dribble_core::config::TrainConfig;
-use dribble_learner::checkpoint;
-use dribble_learner::model::{Actor, ModelSpec};
+use dribble_core::task::T1_STAND;
+use dribble_core::TaskKind;
+use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
 use dribble_sim_worker::env::{StepBuffers, VecEnv};
-use dribble_sim_worker::t1_stand::{T1Stand, CRITIC_OBS_DIM, OBS_DIM, TERMS};
-use tch::{nn, Device, Tensor};
 use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
+use dribble_sim_worker::t1_stand::{T1Stand, OBS_DIM};
+use tch::Tensor;
 use dribble_sim_worker::randomization::Randomization;
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
@@ -36,7 +37,7 @@ struct Args {
     /// Frames per simulated second.
     #[arg(long, default_value_t = 25, value_parser = clap::value_parser!(u32).range(1..=100))]
     fps: u32,
-    /// Override the ankle kp (the facts' 50 does not stand passively).
+    /// Override the ankle kp (the T1's 50 does not stand passively; see docs/ARCHITECTURE.md).
     #[arg(long)]
     ankle_kp: Option<f32>,
     /// Sideways push on the trunk at t = 1 s, N·s (0 = none).
@@ -56,11 +57,8 @@ struct Args {
 /// A trained actor and the env it was trained on.
 struct Player {
     env: T1Stand,
-    actor: Actor,
-    _vs: nn::VarStore,
-    obs: Vec<f32>,
-    critic: Vec<f32>,
-    out: StepBuffers,
+    policy: LoadedActor,
+    step: StepBuffers,
     ret: f32,
     len: u32,
     fell: bool,
@@ -70,37 +68,34 @@ impl Player {
     fn load(run: &std::path::Path, seed: u64) -> Result<Self> {
         let cfg_path = run.join("config.toml");
         let text = std::fs::read_to_string(&cfg_path).with_context(|| format!("read {}", cfg_path.display()))?;
-        let cfg = TrainConfig::from_toml(&text)?;
-        if cfg.env.kind != "t1-stand" {
-            bail!("{}: env.kind = {:?}; --run plays t1-stand runs only", cfg_path.display(), cfg.env.kind);
+        let mut cfg = TrainConfig::from_toml(&text)?;
+        if cfg.env.kind != TaskKind::T1Stand {
+            bail!("{}: env.kind = {:?}; --run plays t1-stand runs only", cfg_path.display(), cfg.env.kind.to_string());
         }
-        let dir = run.join("checkpoints");
-        let best = dir.join("best.safetensors");
-        let weights = if best.exists() {
-            best
-        } else {
-            checkpoint::latest(&dir)?.map(|(w, _)| w).with_context(|| format!("no checkpoint in {}", dir.display()))?
-        };
-        let mut vs = nn::VarStore::new(Device::Cpu);
-        let actor = Actor::new(vs.root() / "actor", &ModelSpec::for_config(&cfg));
-        vs.load_partial(&weights).with_context(|| format!("load {}", weights.display()))?;
+        cfg.resolve_robot_path(Some(run), dribble_core::config::repo_root().as_deref())?;
+        let weights = find_checkpoint(run)?;
+        let policy = load_actor(&weights)?;
+        if policy.spec.obs_dim != OBS_DIM as i64 {
+            bail!("{}: the actor takes {} observations; t1-stand has {OBS_DIM}", weights.display(), policy.spec.obs_dim);
+        }
         println!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
-        let env = T1Stand::new(1, seed, r)?;
-        Ok(Self { env, actor, _vs: vs, obs: vec![0.0; OBS_DIM], critic: vec![0.0; CRITIC_OBS_DIM], out: StepBuffers::new(1, CRITIC_OBS_DIM, TERMS.len()), ret: 0.0, len: 0, fell: false })
+        let env = T1Stand::new(&cfg.env.robot, 1, seed, r)?;
+        Ok(Self { env, policy, step: StepBuffers::new(&T1_STAND.layout(1, 1)), ret: 0.0, len: 0, fell: false })
     }
 
     /// One policy step with the mean action.
     fn step(&mut self) -> Result<()> {
-        self.env.observe(&mut self.obs, &mut self.critic);
-        let obs = Tensor::from_slice(&self.obs).view([1, OBS_DIM as i64]);
-        let mean = tch::no_grad(|| self.actor.mean(&obs));
-        let action: Vec<f32> = Vec::<f32>::try_from(mean.view([-1]))?;
-        self.env.step(&action, self.out.out());
+        let mut s = self.step.slices();
+        self.env.observe(&mut s);
+        let obs = Tensor::from_slice(s.obs).view([1, OBS_DIM as i64]);
+        let mean = tch::no_grad(|| self.policy.actor.mean_action(&obs));
+        mean.view([-1]).copy_data(s.action, s.action.len());
+        self.env.step(&mut s);
         if !self.fell {
-            self.ret += self.out.reward[0];
+            self.ret += self.step.reward[0];
             self.len += 1;
-            self.fell = self.out.terminated[0] == 1.0;
+            self.fell = self.step.terminated[0] == 1.0;
         }
         Ok(())
     }

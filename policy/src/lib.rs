@@ -1,0 +1,331 @@
+//! The policy, the one definition used by the sim workers (sampling), the learner (PPO's
+//! log-probabilities and entropy) and deploy (the mean action): an observation normaliser, an
+//! ELU MLP and a state-independent log-std, owning its Gaussian distribution.
+//!
+//! It depends on neither PPO, checkpoints' metadata nor TensorBoard, so a deployment binary
+//! links only what it runs. [`load_actor`] reads the actor out of a checkpoint's weights file
+//! (safetensors, variables under `actor.`) and infers the networks' sizes from it.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use tch::nn::{self, Module};
+use tch::{Device, Kind, Tensor};
+
+/// Sizes of the actor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ActorSpec {
+    /// Observation width.
+    pub obs_dim: i64,
+    /// Action width.
+    pub act_dim: i64,
+    /// Hidden layer widths (paper: 512, 256, 128).
+    pub hidden: Vec<i64>,
+    /// Initial log standard deviation of the action distribution.
+    pub init_log_std: f64,
+}
+
+/// An ELU MLP with orthogonal initialisation (gain √2 inside, `out_gain` at the output) and
+/// zero biases; layers are named `l0`, `l1`, …, `out` under `p`.
+pub fn mlp(p: nn::Path<'_>, input: i64, hidden: &[i64], output: i64, out_gain: f64) -> nn::Sequential {
+    let layer = |gain| nn::LinearConfig { ws_init: nn::Init::Orthogonal { gain }, bs_init: Some(nn::Init::Const(0.0)), bias: true };
+    let mut seq = nn::seq();
+    let mut d = input;
+    for (i, &h) in hidden.iter().enumerate() {
+        seq = seq.add(nn::linear(&p / format!("l{i}"), d, h, layer(2f64.sqrt()))).add_fn(Tensor::elu);
+        d = h;
+    }
+    seq.add(nn::linear(&p / "out", d, output, layer(out_gain)))
+}
+
+/// Running mean and variance of observations (merged batch by batch, Chan et al.), applied
+/// inside the model so that exported policies carry it.
+#[derive(Debug)]
+pub struct Normalizer {
+    /// Running mean.
+    pub mean: Tensor,
+    /// Running (population) variance.
+    pub var: Tensor,
+    /// Number of samples seen (a 1-element tensor so it is saved with the weights).
+    pub count: Tensor,
+}
+
+impl Normalizer {
+    /// A normaliser for `dim` features under `p` (variables `mean`, `var`, `count`).
+    pub fn new(p: nn::Path<'_>, dim: i64) -> Self {
+        Self { mean: p.zeros_no_train("mean", &[dim]), var: p.ones_no_train("var", &[dim]), count: p.zeros_no_train("count", &[1]) }
+    }
+
+    /// Normalises `x` and clips to ±5 standard deviations.
+    pub fn apply(&self, x: &Tensor) -> Tensor {
+        ((x - &self.mean) / (&self.var + 1e-8).sqrt()).clamp(-5.0, 5.0)
+    }
+
+    /// Folds a batch `[n, dim]` into the running statistics.
+    pub fn update(&mut self, batch: &Tensor) {
+        tch::no_grad(|| {
+            let n = batch.size()[0] as f64;
+            if n < 1.0 {
+                return;
+            }
+            let b_mean = batch.mean_dim(0, false, Kind::Float);
+            let b_var = batch.var_dim(0, false, false);
+            let count = self.count.double_value(&[0]);
+            let total = count + n;
+            let delta = &b_mean - &self.mean;
+            let new_mean = &self.mean + &delta * (n / total);
+            let m2 = &self.var * count + b_var * n + delta.square() * (count * n / total);
+            self.mean.copy_(&new_mean);
+            self.var.copy_(&(m2 / total));
+            let _ = self.count.fill_(total);
+        });
+    }
+}
+
+/// Log-density of `actions` under N(mean, exp(log_std)), summed over action dims: `[n]`.
+pub fn gaussian_log_prob(mean: &Tensor, log_std: &Tensor, actions: &Tensor) -> Tensor {
+    let var = (log_std * 2.0).exp();
+    let lp = -((actions - mean).square() / (&var * 2.0)) - log_std - 0.5 * (2.0 * std::f64::consts::PI).ln();
+    lp.sum_dim_intlist(-1, false, Kind::Float)
+}
+
+/// Entropy of N(·, exp(log_std)) summed over action dims (a scalar).
+pub fn gaussian_entropy(log_std: &Tensor) -> Tensor {
+    (log_std + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln())).sum(Kind::Float)
+}
+
+/// The actor: normaliser → MLP → action mean, with a learned state-independent log-std.
+#[derive(Debug)]
+pub struct Actor {
+    /// Observation normaliser.
+    pub obs_norm: Normalizer,
+    net: nn::Sequential,
+    /// Log standard deviation, one per action.
+    pub log_std: Tensor,
+}
+
+impl Actor {
+    /// Builds the actor under `p` (variable names `obs_norm.*`, `net.*`, `log_std`).
+    pub fn new(p: nn::Path<'_>, spec: &ActorSpec) -> Self {
+        let obs_norm = Normalizer::new(&p / "obs_norm", spec.obs_dim);
+        let net = mlp(&p / "net", spec.obs_dim, &spec.hidden, spec.act_dim, 0.01);
+        let log_std = p.var("log_std", &[spec.act_dim], nn::Init::Const(spec.init_log_std));
+        Self { obs_norm, net, log_std }
+    }
+
+    /// The mean action for raw (unnormalised) observations `[n, obs_dim]`: what deploy runs.
+    pub fn mean_action(&self, obs: &Tensor) -> Tensor {
+        self.net.forward(&self.obs_norm.apply(obs))
+    }
+
+    /// A sampled action and its log-probability, `([n, act_dim], [n])`, without gradients.
+    pub fn act(&self, obs: &Tensor) -> (Tensor, Tensor) {
+        tch::no_grad(|| {
+            let mean = self.mean_action(obs);
+            let action = &mean + Tensor::randn_like(&mean) * self.log_std.exp();
+            let log_prob = gaussian_log_prob(&mean, &self.log_std, &action);
+            (action, log_prob)
+        })
+    }
+
+    /// Log-probabilities `[n]` of `actions` and the entropy `[n]` of the distribution at `obs`,
+    /// with gradients (PPO's ratio and entropy bonus).
+    pub fn evaluate(&self, obs: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
+        let mean = self.mean_action(obs);
+        let log_prob = gaussian_log_prob(&mean, &self.log_std, actions);
+        let entropy = gaussian_entropy(&self.log_std).expand([obs.size()[0]], false);
+        (log_prob, entropy)
+    }
+}
+
+/// The actor's variables in the fixed broadcast order (sorted by name, `prefix` stripped).
+#[must_use]
+pub fn actor_variables(vs: &nn::VarStore, prefix: &str) -> Vec<(String, Tensor)> {
+    let mut vars: Vec<(String, Tensor)> =
+        vs.variables().into_iter().filter_map(|(k, v)| k.strip_prefix(prefix).map(|k| (k.to_owned(), v))).collect();
+    vars.sort_by(|a, b| a.0.cmp(&b.0));
+    vars
+}
+
+/// Total number of floats in a variable list.
+#[must_use]
+pub fn flat_len(vars: &[(String, Tensor)]) -> usize {
+    vars.iter().map(|(_, v)| v.numel()).sum()
+}
+
+/// Layout hash of a flattened variable list (names and sizes in order).
+#[must_use]
+pub fn variables_layout_hash(vars: &[(String, Tensor)]) -> u64 {
+    let fields: Vec<(&str, usize)> = vars.iter().map(|(k, v)| (k.as_str(), v.numel())).collect();
+    dribble_core::wire::layout_hash(&fields)
+}
+
+/// The weights service settings for broadcasting `vars` in a run of `cfg` (learner and
+/// workers must agree, so both take them from here).
+#[must_use]
+pub fn weights_spec(vars: &[(String, Tensor)], cfg: &dribble_core::config::TrainConfig) -> dribble_core::WeightsSpec {
+    dribble_core::WeightsSpec { len: flat_len(vars), layout_hash: variables_layout_hash(vars), max_subscribers: cfg.weights_subscribers() }
+}
+
+/// Copies the variables, in order, into `dst` (e.g. a loaned shared-memory sample).
+pub fn flatten_into(vars: &[(String, Tensor)], dst: &mut [f32]) {
+    let mut off = 0;
+    for (_, v) in vars {
+        let n = v.numel();
+        let flat = v.detach().to_kind(Kind::Float).contiguous().view([-1]);
+        flat.copy_data(&mut dst[off..off + n], n);
+        off += n;
+    }
+}
+
+/// Loads the variables, in order, from `src` (e.g. a received shared-memory sample).
+pub fn unflatten_from(vars: &[(String, Tensor)], src: &[f32]) {
+    let mut off = 0;
+    tch::no_grad(|| {
+        for (_, v) in vars {
+            let n = v.numel();
+            let t = Tensor::from_slice(&src[off..off + n]).view(v.size().as_slice());
+            let mut v = v.shallow_clone();
+            v.copy_(&t);
+            off += n;
+        }
+    });
+}
+
+/// An actor with the variable store that owns its tensors.
+#[derive(Debug)]
+pub struct LoadedActor {
+    /// The variables (under `actor.`).
+    pub vs: nn::VarStore,
+    /// The actor.
+    pub actor: Actor,
+    /// Its sizes, as read from the file.
+    pub spec: ActorSpec,
+}
+
+/// The weights file a run's policy is played from: `checkpoints/best.safetensors`, else the
+/// newest complete `checkpoints/ckpt-<iteration>.safetensors` (the names the learner's
+/// `learner/src/checkpoint.rs` writes; a checkpoint is complete once its `.msgpack` exists).
+pub fn find_checkpoint(run_dir: &Path) -> Result<std::path::PathBuf> {
+    let dir = run_dir.join("checkpoints");
+    let best = dir.join("best.safetensors");
+    if best.is_file() {
+        return Ok(best);
+    }
+    let newest = std::fs::read_dir(&dir)
+        .with_context(|| format!("no checkpoints in {}", dir.display()))?
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let stem = name.strip_suffix(".safetensors")?.to_owned();
+            let it: u64 = stem.strip_prefix("ckpt-")?.parse().ok()?;
+            dir.join(format!("{stem}.msgpack")).is_file().then(|| (it, e.path()))
+        })
+        .max_by_key(|(it, _)| *it);
+    newest.map(|(_, p)| p).with_context(|| format!("no complete checkpoint in {}", dir.display()))
+}
+
+/// Reads the actor out of a checkpoint's weights file (safetensors with the actor under
+/// `actor.`, as the learner writes them): the sizes come from the tensors' shapes, the values
+/// from the file, the normaliser included.
+pub fn load_actor(weights: &Path) -> Result<LoadedActor> {
+    let tensors = Tensor::read_safetensors(weights).with_context(|| format!("read {}", weights.display()))?;
+    let get = |name: &str| tensors.iter().find(|(k, _)| k == name).map(|(_, t)| t);
+    let shape = |name: &str| -> Result<Vec<i64>> {
+        get(name).map(Tensor::size).with_context(|| format!("{}: no tensor {name:?}; not a dribble checkpoint", weights.display()))
+    };
+    let obs_dim = shape("actor.obs_norm.mean")?[0];
+    let act_dim = shape("actor.log_std")?[0];
+    let mut hidden = Vec::new();
+    while let Some(w) = get(&format!("actor.net.l{}.weight", hidden.len())) {
+        hidden.push(w.size()[0]);
+    }
+    let spec = ActorSpec { obs_dim, act_dim, hidden, init_log_std: 0.0 };
+    let vs = nn::VarStore::new(Device::Cpu);
+    let actor = Actor::new(vs.root() / "actor", &spec);
+    tch::no_grad(|| -> Result<()> {
+        for (name, mut var) in vs.variables() {
+            let src = get(&name).with_context(|| format!("{}: no tensor {name:?}", weights.display()))?;
+            if src.size() != var.size() {
+                bail!("{}: {name} has shape {:?}, the actor it describes needs {:?}", weights.display(), src.size(), var.size());
+            }
+            var.copy_(src);
+        }
+        Ok(())
+    })?;
+    Ok(LoadedActor { vs, actor, spec })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> ActorSpec {
+        ActorSpec { obs_dim: 3, act_dim: 2, hidden: vec![8, 4], init_log_std: -0.5 }
+    }
+
+    #[test]
+    fn the_log_prob_of_act_is_the_one_evaluate_gives() {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let actor = Actor::new(vs.root() / "actor", &spec());
+        let obs = Tensor::randn([5, 3], (Kind::Float, Device::Cpu));
+        let (a, lp) = actor.act(&obs);
+        let (lp2, ent) = actor.evaluate(&obs, &a);
+        assert!(f64::try_from((&lp - &lp2).abs().max()).expect("scalar") < 1e-5);
+        // Entropy of a diagonal Gaussian: Σ (log σ + ½ log 2πe), the same for every sample.
+        let want = 2.0 * (-0.5 + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln()));
+        assert!((ent.double_value(&[4]) - want).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_log_prob_is_the_normal_density_by_hand() {
+        let mean = Tensor::from_slice(&[0.0f32, 1.0]).view([1, 2]);
+        let log_std = Tensor::from_slice(&[0.0f32, 2f32.ln()]);
+        let a = Tensor::from_slice(&[1.0f32, 1.0]).view([1, 2]);
+        // N(1; 0, 1) · N(1; 1, 2): −½ − ½ln2π  +  −ln2 − ½ln2π
+        let want = -0.5 - (2.0 * std::f64::consts::PI).ln() - 2f64.ln();
+        assert!((gaussian_log_prob(&mean, &log_std, &a).double_value(&[0]) - want).abs() < 1e-5);
+    }
+
+    #[test]
+    fn weights_flatten_and_unflatten_round_trip_in_name_order() {
+        tch::manual_seed(1);
+        let (a, b) = (nn::VarStore::new(Device::Cpu), nn::VarStore::new(Device::Cpu));
+        let _ = Actor::new(a.root() / "actor", &spec());
+        let _ = Actor::new(b.root() / "actor", &spec());
+        let (va, vb) = (actor_variables(&a, "actor."), actor_variables(&b, "actor."));
+        let names: Vec<&str> = va.iter().map(|(k, _)| k.as_str()).collect();
+        let mut sorted = names.clone();
+        sorted.sort_unstable();
+        assert_eq!(names, sorted);
+        assert_eq!(flat_len(&va), 3 + 3 + 1 + (3 * 8 + 8) + (8 * 4 + 4) + (4 * 2 + 2) + 2);
+        let mut flat = vec![0f32; flat_len(&va)];
+        flatten_into(&va, &mut flat);
+        unflatten_from(&vb, &flat);
+        for ((k, x), (_, y)) in va.iter().zip(&vb) {
+            assert!(x.equal(y), "{k} differs after the round trip");
+        }
+        assert_eq!(variables_layout_hash(&va), variables_layout_hash(&vb));
+    }
+
+    #[test]
+    fn an_actor_loads_from_a_weights_file_with_its_sizes() {
+        tch::manual_seed(2);
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = dir.path().join("w.safetensors");
+        let vs = nn::VarStore::new(Device::Cpu);
+        let actor = Actor::new(vs.root() / "actor", &spec());
+        let _critic = mlp(vs.root() / "critic" / "net", 3, &[5], 1, 1.0);
+        let _ = actor.obs_norm.mean.shallow_clone().fill_(0.25);
+        vs.save(&path).expect("save");
+        let loaded = load_actor(&path).expect("load");
+        assert_eq!((loaded.spec.obs_dim, loaded.spec.act_dim, loaded.spec.hidden.clone()), (3, 2, vec![8, 4]));
+        let obs = Tensor::randn([4, 3], (Kind::Float, Device::Cpu));
+        let (x, y) = tch::no_grad(|| (actor.mean_action(&obs), loaded.actor.mean_action(&obs)));
+        assert!(x.equal(&y), "the loaded actor computes the same mean action");
+        std::fs::write(&path, b"not safetensors").expect("write");
+        let e = load_actor(&path).expect_err("garbage");
+        assert!(format!("{e:#}").contains("w.safetensors"), "{e:#}");
+    }
+}
