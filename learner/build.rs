@@ -1,4 +1,4 @@
-//! Links libtorch so the binary runs without LD_LIBRARY_PATH (tech notes C1): an rpath to the
+//! Links libtorch so the binary runs without LD_LIBRARY_PATH an rpath to the
 //! venv's torch/lib and `--no-as-needed -ltorch` so libtorch_cuda loads where there is a GPU.
 fn main() {
     if let Some(p) = std::env::var_os("DEP_TCH_LIBTORCH_LIB") {

@@ -2,7 +2,7 @@
 # Physics speed of the T1 scene: rapier (target/release/sim-bench, 1/2/4 solver iterations)
 # against MuJoCo stepping the same MJCF with the same dt and PD law (computed in a Python loop, and
 # inside MuJoCo's actuators stepped in C), in one run, single core each.
-#   scripts/bench_physics.sh [ankle kp, default 400: the facts' 50 does not stand in either engine]
+#   scripts/bench_physics.sh [ankle kp, default 400: the nominal 50 does not stand in either engine]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"

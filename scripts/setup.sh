@@ -17,9 +17,10 @@ if ! .venv/bin/python -c "import torch, sys; sys.exit(0 if torch.__version__.spl
   echo "setup: installing torch==$TORCH_VERSION (about 4.7 GB, a few minutes)"
   .venv/bin/pip install --quiet --disable-pip-version-check "torch==$TORCH_VERSION" numpy
 fi
-# numpy silences a torch warning; mujoco is the peer of the physics benchmark (scripts/mujoco_stand.py).
-if ! .venv/bin/python -c "import numpy, mujoco" 2>/dev/null; then
-  .venv/bin/pip install --quiet --disable-pip-version-check numpy mujoco
+# numpy silences a torch warning; mujoco is the peer of the physics benchmark (scripts/mujoco_stand.py);
+# tensorboard is the real reader the tests check our event files with (learner/tests/).
+if ! .venv/bin/python -c "import numpy, mujoco, tensorboard" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check numpy mujoco tensorboard
 fi
 
 echo "setup: building the release binaries"

@@ -60,12 +60,11 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
     let mut config_dir = None;
     let mut cfg = if let Some(dir) = &args.resume {
         let path = dir.join("config.toml");
-        let text = fs::read_to_string(&path)
-            .map_err(|e| BadInput(format!("--resume {}: cannot read {}: {e}", dir.display(), path.display())))?;
+        let text =
+            fs::read_to_string(&path).map_err(|e| BadInput(format!("--resume {}: cannot read {}: {e}", dir.display(), path.display())))?;
         TrainConfig::from_toml(&text).map_err(|e| BadInput(e.to_string()))?
     } else if let Some(path) = &args.config {
-        let text = fs::read_to_string(path)
-            .map_err(|e| BadInput(format!("--config {}: cannot read the file: {e}", path.display())))?;
+        let text = fs::read_to_string(path).map_err(|e| BadInput(format!("--config {}: cannot read the file: {e}", path.display())))?;
         config_dir = path.parent().map(Path::to_path_buf);
         TrainConfig::from_toml(&text).map_err(|e| BadInput(format!("--config {}: {e}", path.display())))?
     } else {
@@ -122,10 +121,11 @@ struct Supervised {
     same_exits: Option<(String, Instant, u32)>,
 }
 
-/// A running child and the thread that copies its stderr, if any.
+/// A running child and the thread that copies its stderr, if any (the thread returns the last
+/// error line it saw: the log may be on a full disk).
 struct Spawned {
     child: Child,
-    tee: Option<std::thread::JoinHandle<()>>,
+    tee: Option<std::thread::JoinHandle<Option<String>>>,
 }
 
 impl Supervised {
@@ -159,8 +159,8 @@ impl Supervised {
 
     /// Counts an exit for the crash-loop rule; the message that stops the run once `limit`
     /// exits in a row looked alike within `window`.
-    fn note_exit(&mut self, status: &str, limit: u32, window: Duration) -> Option<String> {
-        let error = last_error_line(&self.log).unwrap_or_default();
+    fn note_exit(&mut self, status: &str, error: Option<String>, limit: u32, window: Duration) -> Option<String> {
+        let error = error.or_else(|| last_error_line(&self.log)).unwrap_or_default();
         let key = format!("{status}: {error}");
         let now = Instant::now();
         let (count, first) = match &self.same_exits {
@@ -180,6 +180,10 @@ impl Supervised {
 }
 
 /// The last line of `log` that reports an error (`error:` or a panic), from its last 16 KiB.
+fn is_error_line(line: &str) -> bool {
+    line.starts_with("error") || line.contains("panicked at") || line.contains(" ERROR ")
+}
+
 fn last_error_line(log: &Path) -> Option<String> {
     use std::io::{Read, Seek, SeekFrom};
     let mut f = File::open(log).ok()?;
@@ -188,7 +192,7 @@ fn last_error_line(log: &Path) -> Option<String> {
     let mut tail = Vec::new();
     f.read_to_end(&mut tail).ok()?;
     let text = String::from_utf8_lossy(&tail);
-    text.lines().rev().find(|l| l.starts_with("error") || l.contains("panicked at") || l.contains(" ERROR ")).map(|l| l.trim().to_owned())
+    text.lines().rev().find(|l| is_error_line(l)).map(|l| l.trim().to_owned())
 }
 
 fn sibling_binary(name: &str) -> Result<PathBuf> {
@@ -272,10 +276,15 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
                 let err = child.stderr.take().context("learner stderr")?;
                 let mut log = log_file(&logs, "learner.log")?;
                 let tee = std::thread::spawn(move || {
+                    let mut last_error = None;
                     for line in BufReader::new(err).lines().map_while(Result::ok) {
                         let _ = writeln!(log, "{line}");
                         eprintln!("{line}");
+                        if is_error_line(&line) {
+                            last_error = Some(line.trim().to_owned());
+                        }
                     }
+                    last_error
                 });
                 Ok(Spawned { child, tee: Some(tee) })
             }),
@@ -291,7 +300,14 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
             Box::new(move || {
                 let log = log_file(&logs, &format!("worker-{w}.log"))?;
                 let child = die_with_parent(&mut Command::new(&bin))
-                    .args(["--config".as_ref(), cfgp.as_os_str(), "--run-id".as_ref(), id.as_ref(), "--worker-id".as_ref(), w.to_string().as_ref()])
+                    .args([
+                        "--config".as_ref(),
+                        cfgp.as_os_str(),
+                        "--run-id".as_ref(),
+                        id.as_ref(),
+                        "--worker-id".as_ref(),
+                        w.to_string().as_ref(),
+                    ])
                     .stdout(log.try_clone()?)
                     .stderr(log)
                     .spawn()?;
@@ -379,23 +395,19 @@ fn supervise(children: &mut [Supervised], rules: &Rules) -> Result<Outcome> {
             }
             let Some(spawned) = c.child.as_mut() else { continue };
             let Some(status) = spawned.child.try_wait()? else { continue };
-            if let Some(tee) = c.child.take().and_then(|s| s.tee) {
-                // The child is gone, so its stderr is at EOF: the log now holds its last line.
-                let _ = tee.join();
-            }
+            // The child is gone, so its stderr is at EOF and the tee thread ends.
+            let error = c.child.take().and_then(|s| s.tee).and_then(|t| t.join().ok().flatten());
             if stop_requested() {
                 return Ok(Outcome::Interrupted);
             }
             if c.label == "learner" {
                 match status.code() {
                     Some(0) => return Ok(Outcome::Finished),
-                    Some(LEARNER_BAD_INPUT) => {
-                        return Err(BadInput("the learner refused its input; see logs/learner.log".into()).into())
-                    }
+                    Some(LEARNER_BAD_INPUT) => return Err(BadInput("the learner refused its input; see logs/learner.log".into()).into()),
                     _ => {}
                 }
             }
-            if let Some(msg) = c.note_exit(&describe(status), rules.crash_loop_exits, rules.crash_loop_window) {
+            if let Some(msg) = c.note_exit(&describe(status), error, rules.crash_loop_exits, rules.crash_loop_window) {
                 println!("event=crash_loop child={}", c.label);
                 anyhow::bail!(msg);
             }

@@ -35,13 +35,21 @@ enum Cmd {
         #[arg(long, default_value = "runs")]
         runs_dir: std::path::PathBuf,
     },
-    /// Render a run's learning curves (metrics.csv) to a PNG.
+    /// Render runs' learning curves (metrics.csv) to a PNG; several runs are overlaid.
     Plot {
-        /// The run directory.
-        run_dir: std::path::PathBuf,
-        /// Output file (default <run-dir>/curves.png).
+        /// Run directories.
+        #[arg(required = true)]
+        runs: Vec<std::path::PathBuf>,
+        /// Output file (default <first run>/curves.png).
         #[arg(long)]
         out: Option<std::path::PathBuf>,
+        /// Columns to draw, comma-separated (default: return, length, SPS, value loss, KL,
+        /// clip fraction, entropy, learning rate).
+        #[arg(long, value_delimiter = ',')]
+        columns: Vec<String>,
+        /// Legend label of each run, in order (repeatable).
+        #[arg(long = "label")]
+        labels: Vec<String>,
     },
 }
 
@@ -52,7 +60,9 @@ fn main() {
         Cmd::Train { config, name, workers, seed, set, resume, runs_dir } => {
             dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, runs_dir })
         }
-        Cmd::Plot { run_dir, out } => dribble_broker::plot::plot(&run_dir, out),
+        Cmd::Plot { runs, out, columns, labels } => {
+            dribble_broker::plot::plot(&dribble_broker::plot::PlotArgs { runs, out, columns, labels })
+        }
     };
     match result {
         Ok(dir) => println!("event=done path={}", dir.display()),

@@ -1,20 +1,12 @@
-//! `broker plot`: renders a run's `metrics.csv` to a PNG of learning curves (return, length,
-//! losses, KL, SPS against env steps).
+//! `broker plot`: renders runs' `metrics.csv` to a PNG of learning curves against env steps
+//! (return, length, SPS, losses, KL, clip fraction, entropy, learning rate, or the columns
+//! asked for), several runs overlaid for comparison.
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use plotters::prelude::*;
 use plotters::style::FontStyle;
-
-const PANELS: &[(&str, &str)] = &[
-    ("charts/episodic_return", "mean episodic return (last 20)"),
-    ("charts/episodic_length", "episode length"),
-    ("charts/SPS", "env steps / s"),
-    ("losses/value_loss", "value loss"),
-    ("losses/approx_kl", "approx KL"),
-    ("losses/entropy", "entropy"),
-];
 
 const FONT_PATHS: &[&str] = &[
     "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
@@ -49,45 +41,123 @@ pub fn read_metrics(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
     Ok((header, cols))
 }
 
-/// Plots the run in `run_dir` into `out` (default `<run_dir>/curves.png`); returns the path.
-pub fn plot(run_dir: &Path, out: Option<PathBuf>) -> Result<PathBuf> {
-    let (header, cols) = read_metrics(&run_dir.join("metrics.csv"))?;
-    let col = |name: &str| header.iter().position(|h| h == name).map(|i| &cols[i]);
-    let steps = col("env_steps").context("metrics.csv has no env_steps column")?;
-    if steps.is_empty() {
-        bail!("metrics.csv of {} has no rows yet", run_dir.display());
+/// One run's curves to draw.
+struct Series {
+    label: String,
+    header: Vec<String>,
+    cols: Vec<Vec<f64>>,
+}
+
+impl Series {
+    fn col(&self, name: &str) -> Option<&Vec<f64>> {
+        self.header.iter().position(|h| h == name).map(|i| &self.cols[i])
+    }
+}
+
+/// What `broker plot` draws.
+#[derive(Debug, Clone, Default)]
+pub struct PlotArgs {
+    /// Run directories; several are overlaid, one colour each.
+    pub runs: Vec<PathBuf>,
+    /// Output file (default `<first run>/curves.png`).
+    pub out: Option<PathBuf>,
+    /// Metric columns to draw, one panel each (default: return, length, SPS, value loss, KL,
+    /// clip fraction, entropy, learning rate).
+    pub columns: Vec<String>,
+    /// Legend labels, one per run (default: the run directories' names).
+    pub labels: Vec<String>,
+}
+
+const DEFAULT_PANELS: &[&str] = &[
+    "charts/episodic_return",
+    "charts/episodic_length",
+    "charts/SPS",
+    "losses/value_loss",
+    "losses/approx_kl",
+    "losses/clipfrac",
+    "losses/entropy",
+    "charts/learning_rate",
+];
+
+/// Plots the runs' learning curves against env steps; returns the PNG's path.
+pub fn plot(args: &PlotArgs) -> Result<PathBuf> {
+    let first = args.runs.first().context("no run directory given")?;
+    if !args.labels.is_empty() && args.labels.len() != args.runs.len() {
+        bail!("--label is given {} times for {} runs; give one per run or none", args.labels.len(), args.runs.len());
+    }
+    let mut series = Vec::new();
+    for (k, run) in args.runs.iter().enumerate() {
+        let (header, cols) = read_metrics(&run.join("metrics.csv"))?;
+        let s = Series {
+            label: args
+                .labels
+                .get(k)
+                .cloned()
+                .unwrap_or_else(|| run.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
+            header,
+            cols,
+        };
+        if s.col("env_steps").is_none_or(Vec::is_empty) {
+            bail!("metrics.csv of {} has no env_steps rows yet", run.display());
+        }
+        series.push(s);
+    }
+    let columns: Vec<String> =
+        if args.columns.is_empty() { DEFAULT_PANELS.iter().map(|c| (*c).to_owned()).collect() } else { args.columns.clone() };
+    for c in &columns {
+        if series.iter().all(|s| s.col(c).is_none()) {
+            bail!("--columns: no run has a column {c:?} (see the header of metrics.csv)");
+        }
     }
     register_font()?;
-    let out = out.unwrap_or_else(|| run_dir.join("curves.png"));
-    draw(&out, steps, &col)?;
+    let out = args.out.clone().unwrap_or_else(|| first.join("curves.png"));
+    draw(&out, &series, &columns)?;
     Ok(out)
 }
 
-fn draw<'a>(out: &Path, steps: &[f64], col: &dyn Fn(&str) -> Option<&'a Vec<f64>>) -> Result<()> {
-    let root = BitMapBackend::new(out, (1500, 900)).into_drawing_area();
+const COLOURS: [RGBColor; 6] = [BLUE, RED, RGBColor(0, 140, 0), MAGENTA, RGBColor(230, 140, 0), CYAN];
+
+fn draw(out: &Path, series: &[Series], columns: &[String]) -> Result<()> {
+    let ncols = columns.len().clamp(1, 4);
+    let nrows = columns.len().div_ceil(ncols);
+    let root = BitMapBackend::new(out, (400 * ncols as u32 + 100, 320 * nrows as u32 + 40)).into_drawing_area();
     root.fill(&WHITE)?;
-    let areas = root.split_evenly((2, 3));
-    for ((name, title), area) in PANELS.iter().zip(areas.iter()) {
-        let Some(ys) = col(name) else { continue };
-        let pts: Vec<(f64, f64)> = steps.iter().zip(ys).filter(|(_, y)| y.is_finite()).map(|(x, y)| (*x, *y)).collect();
-        if pts.is_empty() {
-            continue;
-        }
-        let (x0, x1) = (pts[0].0.min(0.0), pts.iter().map(|p| p.0).fold(f64::MIN, f64::max).max(1.0));
-        let (mut y0, mut y1) = pts.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+    let areas = root.split_evenly((nrows, ncols));
+    for (name, area) in columns.iter().zip(areas.iter()) {
+        let curves: Vec<(usize, Vec<(f64, f64)>)> = series
+            .iter()
+            .enumerate()
+            .filter_map(|(k, s)| {
+                let (xs, ys) = (s.col("env_steps")?, s.col(name)?);
+                Some((k, xs.iter().zip(ys).filter(|(_, y)| y.is_finite()).map(|(x, y)| (*x, *y)).collect::<Vec<_>>()))
+            })
+            .filter(|(_, pts)| !pts.is_empty())
+            .collect();
+        let all = || curves.iter().flat_map(|(_, p)| p.iter());
+        let Some(x1) = all().map(|p| p.0).reduce(f64::max) else { continue };
+        let (mut y0, mut y1) = all().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
         if (y1 - y0).abs() < 1e-12 {
             y0 -= 1.0;
             y1 += 1.0;
         }
         let pad = (y1 - y0) * 0.05;
         let mut chart = ChartBuilder::on(area)
-            .caption(*title, ("sans-serif", 20))
+            .caption(name.as_str(), ("sans-serif", 18))
             .margin(10)
             .x_label_area_size(35)
             .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, (y0 - pad)..(y1 + pad))?;
+            .build_cartesian_2d(0f64..x1.max(1.0), (y0 - pad)..(y1 + pad))?;
         chart.configure_mesh().x_desc("env steps").label_style(("sans-serif", 12)).draw()?;
-        chart.draw_series(LineSeries::new(pts, &BLUE))?;
+        for (k, pts) in curves {
+            let colour = COLOURS[k % COLOURS.len()];
+            let line = chart.draw_series(LineSeries::new(pts, colour.stroke_width(2)))?;
+            if series.len() > 1 {
+                line.label(series[k].label.clone()).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour.stroke_width(2)));
+            }
+        }
+        if series.len() > 1 {
+            chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw()?;
+        }
     }
     root.present()?;
     Ok(())

@@ -167,8 +167,8 @@ impl Default for PpoConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Schedule {
-    /// rsl_rl's rule after every minibatch: ÷1.5 when the KL exceeds 2 × `desired_kl`, ×1.5
-    /// when it is below half of it (bounded to [1e-5, 1e-2]).
+    /// rsl_rl's rule, once per update on the KL the update reached: ÷1.5 when it exceeds 2 ×
+    /// `desired_kl`, ×1.5 when it is below half of it (bounded to [1e-5, 1e-2]).
     Adaptive,
     /// `learning_rate` throughout.
     Fixed,
@@ -231,7 +231,10 @@ impl TrainConfig {
 #[must_use]
 pub fn repo_root() -> Option<PathBuf> {
     let exe = std::env::current_exe().ok()?;
-    exe.ancestors().find(|d| d.join("Cargo.toml").is_file() && d.join("assets").is_dir()).map(Path::to_path_buf).or_else(|| std::env::current_dir().ok())
+    exe.ancestors()
+        .find(|d| d.join("Cargo.toml").is_file() && d.join("assets").is_dir())
+        .map(Path::to_path_buf)
+        .or_else(|| std::env::current_dir().ok())
 }
 
 /// A config value that is not allowed.
@@ -319,8 +322,7 @@ impl TrainConfig {
             return Err(err("--set", assignment, "section.key=value"));
         };
         let (key, value) = (key.trim(), value.trim());
-        let mut doc: toml::Table = toml::from_str(&self.to_toml())
-            .map_err(|e| err("config", e.message(), "valid TOML"))?;
+        let mut doc: toml::Table = toml::from_str(&self.to_toml()).map_err(|e| err("config", e.message(), "valid TOML"))?;
         let path: Vec<&str> = key.split('.').collect();
         if path.len() < 2 {
             return Err(err("--set", key, "a dotted key such as ppo.learning_rate"));

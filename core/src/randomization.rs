@@ -106,7 +106,11 @@ impl Randomization {
         let field = |name: &str| format!("env.randomization.{name}");
         let mut range = |name: &str, r: [f32; 2], lo: f32, hi: f32| {
             if !(r[0].is_finite() && r[1].is_finite() && lo <= r[0] && r[0] <= r[1] && r[1] <= hi) {
-                out.push(ConfigError { field: field(name), value: format!("{r:?}"), allowed: format!("[low, high] with {lo} <= low <= high <= {hi}") });
+                out.push(ConfigError {
+                    field: field(name),
+                    value: format!("{r:?}"),
+                    allowed: format!("[low, high] with {lo} <= low <= high <= {hi}"),
+                });
             }
         };
         range("action_scale", self.action_scale, 0.0, 10.0);

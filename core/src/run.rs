@@ -46,15 +46,9 @@ impl RunId {
     /// A fresh run id that no other process on this machine uses: `<stem>-<pid>-<nanos>`.
     #[must_use]
     pub fn unique(stem: &str) -> Self {
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos() % 1_000_000_000_000)
-            .unwrap_or(0);
-        let stem: String = stem
-            .chars()
-            .filter(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == '-')
-            .take(24)
-            .collect();
+        let nanos =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() % 1_000_000_000_000).unwrap_or(0);
+        let stem: String = stem.chars().filter(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == '-').take(24).collect();
         let stem = if stem.is_empty() { "run".to_owned() } else { stem };
         Self(format!("{stem}-{}-{nanos}", std::process::id()))
     }
@@ -74,10 +68,7 @@ impl RunId {
     /// Name of one of the run's services: `dribble/<run-id>/<service>`.
     pub fn service_name(&self, service: &str) -> Result<ServiceName, crate::TransportError> {
         let name = format!("dribble/{}/{}", self.0, service);
-        ServiceName::new(&name).map_err(|e| crate::TransportError::Name {
-            name,
-            reason: format!("{e:?}"),
-        })
+        ServiceName::new(&name).map_err(|e| crate::TransportError::Name { name, reason: format!("{e:?}") })
     }
 
     /// The iceoryx2 configuration of this run: the global config with the run's prefix.
@@ -85,9 +76,8 @@ impl RunId {
         quiet_iceoryx_logs();
         let mut cfg = Config::global_config().clone();
         let prefix = self.prefix();
-        cfg.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| {
-            crate::TransportError::Name { name: prefix.clone(), reason: format!("{e:?}") }
-        })?;
+        cfg.global.prefix =
+            FileName::new(prefix.as_bytes()).map_err(|e| crate::TransportError::Name { name: prefix.clone(), reason: format!("{e:?}") })?;
         Ok(cfg)
     }
 

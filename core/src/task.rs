@@ -38,14 +38,8 @@ pub struct TaskSpec {
 }
 
 /// Pendulum-v1: observation (cos θ, sin θ, θ̇), the same for the critic, one torque.
-pub const PENDULUM: TaskSpec = TaskSpec {
-    name: "pendulum",
-    obs: 3,
-    critic_obs: 3,
-    act: 1,
-    reward_terms: &["angle", "velocity", "torque"],
-    uses_robot: false,
-};
+pub const PENDULUM: TaskSpec =
+    TaskSpec { name: "pendulum", obs: 3, critic_obs: 3, act: 1, reward_terms: &["angle", "velocity", "torque"], uses_robot: false };
 
 /// Joints of the T1 the stand task drives: 12 leg + 2 head.
 const T1_JOINTS: usize = 14;

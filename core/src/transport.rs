@@ -20,9 +20,7 @@ use iceoryx2::sample_mut::SampleMut;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
 use crate::run::RunId;
-use crate::wire::{
-    payload_checksum, RolloutHeader, WeightsHeader, ROLLOUT_FLAG_ACK_REQUEST, WIRE_VERSION,
-};
+use crate::wire::{payload_checksum, RolloutHeader, WeightsHeader, ROLLOUT_FLAG_ACK_REQUEST, WIRE_VERSION};
 
 /// Name of the rollout service inside a run.
 pub const ROLLOUTS: &str = "rollouts";
@@ -104,9 +102,7 @@ impl RolloutSpec {
     }
 
     fn validate(&self) -> Result<(), TransportError> {
-        let bad = |field, value: usize, allowed| {
-            Err(TransportError::Spec { field, value: value.to_string(), allowed })
-        };
+        let bad = |field, value: usize, allowed| Err(TransportError::Spec { field, value: value.to_string(), allowed });
         if self.chunk_len == 0 {
             return bad("rollout.chunk_len", self.chunk_len, "at least 1 float");
         }
@@ -144,11 +140,7 @@ impl WeightsSpec {
 
     fn validate(&self) -> Result<(), TransportError> {
         if self.len == 0 {
-            return Err(TransportError::Spec {
-                field: "weights.len",
-                value: self.len.to_string(),
-                allowed: "at least 1 float",
-            });
+            return Err(TransportError::Spec { field: "weights.len", value: self.len.to_string(), allowed: "at least 1 float" });
         }
         if !(1..=1024).contains(&self.max_subscribers) {
             return Err(TransportError::Spec {
@@ -199,15 +191,8 @@ impl Transport {
     /// SIGTERM are caught by the node and reported by [`Transport::termination_requested`].
     pub fn open(run: &RunId, node_name: &str) -> Result<Self, TransportError> {
         let config = run.iceoryx_config()?;
-        let name = NodeName::new(node_name).map_err(|e| TransportError::Name {
-            name: node_name.to_owned(),
-            reason: format!("{e:?}"),
-        })?;
-        let node = NodeBuilder::new()
-            .name(&name)
-            .config(&config)
-            .create::<ipc::Service>()
-            .map_err(ice("create node"))?;
+        let name = NodeName::new(node_name).map_err(|e| TransportError::Name { name: node_name.to_owned(), reason: format!("{e:?}") })?;
+        let node = NodeBuilder::new().name(&name).config(&config).create::<ipc::Service>().map_err(ice("create node"))?;
         let cleaned = node.try_cleanup_dead_nodes();
         if cleaned.cleanups > 0 || cleaned.failed_cleanups > 0 {
             tracing::info!(
@@ -244,21 +229,14 @@ impl Transport {
 
     /// Creates a port; if that fails, removes dead nodes (a killed predecessor may still hold the
     /// slot) and tries once more.
-    fn create_reclaiming<T, E: std::fmt::Debug>(
-        &self,
-        op: &'static str,
-        create: impl Fn() -> Result<T, E>,
-    ) -> Result<T, TransportError> {
+    fn create_reclaiming<T, E: std::fmt::Debug>(&self, op: &'static str, create: impl Fn() -> Result<T, E>) -> Result<T, TransportError> {
         create().or_else(|_| {
             self.node.blocking_cleanup_dead_nodes(Duration::from_secs(1));
             create().map_err(ice(op))
         })
     }
 
-    fn rollout_service(
-        &self,
-        spec: &RolloutSpec,
-    ) -> Result<PubSubFactory<ipc::Service, [f32], RolloutHeader>, TransportError> {
+    fn rollout_service(&self, spec: &RolloutSpec) -> Result<PubSubFactory<ipc::Service, [f32], RolloutHeader>, TransportError> {
         spec.validate()?;
         self.node
             .service_builder(&self.run.service_name(ROLLOUTS)?)
@@ -280,8 +258,7 @@ impl Transport {
         service: &str,
         max_notifiers: usize,
         max_listeners: usize,
-    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, TransportError>
-    {
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, TransportError> {
         self.node
             .service_builder(&self.run.service_name(service)?)
             .event()
@@ -301,11 +278,7 @@ impl Transport {
         backpressure: Backpressure,
     ) -> Result<RolloutPublisher, TransportError> {
         if worker_id as usize > MAX_EVENT_ID {
-            return Err(TransportError::Spec {
-                field: "worker_id",
-                value: worker_id.to_string(),
-                allowed: "0 to 1023",
-            });
+            return Err(TransportError::Spec { field: "worker_id", value: worker_id.to_string(), allowed: "0 to 1023" });
         }
         let service = self.rollout_service(spec)?;
         let strategy = match backpressure {
@@ -331,11 +304,8 @@ impl Transport {
                 .create()
         };
         let publisher = self.create_reclaiming("create a rollout publisher", create)?;
-        let notifier = self
-            .event_service(ROLLOUTS, spec.max_publishers, 1)?
-            .notifier_builder()
-            .create()
-            .map_err(ice("create a rollout notifier"))?;
+        let notifier =
+            self.event_service(ROLLOUTS, spec.max_publishers, 1)?.notifier_builder().create().map_err(ice("create a rollout notifier"))?;
         let acks = self
             .event_service(ROLLOUT_ACKS, 1, spec.max_publishers)?
             .listener_builder()
@@ -382,10 +352,7 @@ impl Transport {
         })
     }
 
-    fn weights_service(
-        &self,
-        spec: &WeightsSpec,
-    ) -> Result<PubSubFactory<ipc::Service, [f32], WeightsHeader>, TransportError> {
+    fn weights_service(&self, spec: &WeightsSpec) -> Result<PubSubFactory<ipc::Service, [f32], WeightsHeader>, TransportError> {
         spec.validate()?;
         self.node
             .service_builder(&self.run.service_name(WEIGHTS)?)
@@ -426,17 +393,10 @@ impl Transport {
     /// A weights subscriber; it receives the newest weights at once if any were published.
     pub fn weights_subscriber(&self, spec: &WeightsSpec) -> Result<WeightsSubscriber, TransportError> {
         let service = self.weights_service(spec)?;
-        let subscriber = service
-            .subscriber_builder()
-            .buffer_size(1)
-            .history_request(1)
-            .create()
-            .map_err(ice("create a weights subscriber"))?;
-        let listener = self
-            .event_service(WEIGHTS, 1, spec.max_subscribers)?
-            .listener_builder()
-            .create()
-            .map_err(ice("create a weights listener"))?;
+        let subscriber =
+            service.subscriber_builder().buffer_size(1).history_request(1).create().map_err(ice("create a weights subscriber"))?;
+        let listener =
+            self.event_service(WEIGHTS, 1, spec.max_subscribers)?.listener_builder().create().map_err(ice("create a weights listener"))?;
         Ok(WeightsSubscriber { subscriber, listener, spec: spec.clone(), refused: 0 })
     }
 }
@@ -491,10 +451,7 @@ impl RolloutPublisher {
 
     /// Loans one chunk of `spec.chunk_len` floats in shared memory.
     pub fn loan(&mut self) -> Result<RolloutLoan<'_>, TransportError> {
-        let uninit = self
-            .publisher
-            .loan_slice_uninit(self.spec.chunk_len)
-            .map_err(ice("loan a rollout chunk"))?;
+        let uninit = self.publisher.loan_slice_uninit(self.spec.chunk_len).map_err(ice("loan a rollout chunk"))?;
         // SAFETY: `f32` has no invalid bit patterns and the loaned memory is a mapped shared-memory
         // segment whose every byte was initialised by the kernel (zero-fill) or by an earlier
         // sample; skipping a zero-fill saves one full write pass over the chunk. Writers overwrite
@@ -552,10 +509,7 @@ impl RolloutLoan<'_> {
                     return Err(TransportError::Terminated);
                 }
                 if start.elapsed() > owner.subscriber_wait {
-                    return Err(TransportError::NoSubscriber {
-                        service: ROLLOUTS,
-                        waited: start.elapsed(),
-                    });
+                    return Err(TransportError::NoSubscriber { service: ROLLOUTS, waited: start.elapsed() });
                 }
                 std::thread::sleep(Duration::from_millis(2));
             }
@@ -670,32 +624,18 @@ impl RolloutSubscriber {
         // The handshake is about the connection, not the content: acknowledge it even when the
         // chunk itself is refused below, so the sender learns the learner is listening.
         if h.flags & ROLLOUT_FLAG_ACK_REQUEST != 0 && (h.worker_id as usize) <= MAX_EVENT_ID {
-            self.acks
-                .notify_with_custom_event_id(EventId::new(h.worker_id as usize))
-                .map_err(ice("acknowledge a handshake chunk"))?;
+            self.acks.notify_with_custom_event_id(EventId::new(h.worker_id as usize)).map_err(ice("acknowledge a handshake chunk"))?;
         }
         let check = || {
             if h.wire_version != WIRE_VERSION {
-                return Err(TransportError::WireVersion {
-                    service: ROLLOUTS,
-                    expected: WIRE_VERSION,
-                    got: h.wire_version,
-                });
+                return Err(TransportError::WireVersion { service: ROLLOUTS, expected: WIRE_VERSION, got: h.wire_version });
             }
             if h.layout_hash != self.spec.layout_hash {
-                return Err(TransportError::LayoutHash {
-                    service: ROLLOUTS,
-                    expected: self.spec.layout_hash,
-                    got: h.layout_hash,
-                });
+                return Err(TransportError::LayoutHash { service: ROLLOUTS, expected: self.spec.layout_hash, got: h.layout_hash });
             }
             let n = sample.payload().len();
             if n != self.spec.chunk_len || h.payload_len != n as u64 {
-                return Err(TransportError::Length {
-                    service: ROLLOUTS,
-                    expected: self.spec.chunk_len,
-                    got: n,
-                });
+                return Err(TransportError::Length { service: ROLLOUTS, expected: self.spec.chunk_len, got: n });
             }
             if h.checksum != 0 {
                 let c = payload_checksum(sample.payload());
@@ -762,15 +702,8 @@ impl WeightsPublisher {
 
     /// Publishes weights of version `policy_version`, written in place by `fill` into the
     /// shared-memory sample. Returns the number of subscribers reached.
-    pub fn publish(
-        &mut self,
-        policy_version: u64,
-        fill: impl FnOnce(&mut [f32]),
-    ) -> Result<usize, TransportError> {
-        let uninit = self
-            .publisher
-            .loan_slice_uninit(self.spec.len)
-            .map_err(ice("loan a weights sample"))?;
+    pub fn publish(&mut self, policy_version: u64, fill: impl FnOnce(&mut [f32])) -> Result<usize, TransportError> {
+        let uninit = self.publisher.loan_slice_uninit(self.spec.len).map_err(ice("loan a weights sample"))?;
         // SAFETY: as in `RolloutPublisher::loan`: plain f32 over initialised shared memory.
         let mut sample = unsafe { uninit.assume_init() };
         fill(sample.payload_mut());
@@ -791,10 +724,7 @@ impl WeightsPublisher {
 /// Nanoseconds since the Unix epoch (0 if the clock is before it).
 #[must_use]
 pub fn unix_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_nanos() as u64).unwrap_or(0)
 }
 
 /// A validated weights sample, a view of shared memory.
@@ -846,19 +776,11 @@ impl WeightsSubscriber {
             let h = *sample.user_header();
             if h.wire_version != WIRE_VERSION {
                 self.refused += 1;
-                return Err(TransportError::WireVersion {
-                    service: WEIGHTS,
-                    expected: WIRE_VERSION,
-                    got: h.wire_version,
-                });
+                return Err(TransportError::WireVersion { service: WEIGHTS, expected: WIRE_VERSION, got: h.wire_version });
             }
             if h.layout_hash != self.spec.layout_hash {
                 self.refused += 1;
-                return Err(TransportError::LayoutHash {
-                    service: WEIGHTS,
-                    expected: self.spec.layout_hash,
-                    got: h.layout_hash,
-                });
+                return Err(TransportError::LayoutHash { service: WEIGHTS, expected: self.spec.layout_hash, got: h.layout_hash });
             }
             let n = sample.payload().len();
             if n != self.spec.len || h.payload_len != n as u64 {

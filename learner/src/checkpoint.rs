@@ -121,7 +121,7 @@ fn free_bytes(path: &Path) -> Option<u64> {
     // SAFETY: `c` is a NUL-terminated path and `s` is a properly sized out-parameter.
     let rc = unsafe { libc::statvfs(c.as_ptr(), s.as_mut_ptr()) };
     // SAFETY: statvfs returned 0, so it filled `s`.
-    (rc == 0).then(|| unsafe { s.assume_init() }).map(|s| s.f_bavail as u64 * s.f_frsize as u64)
+    (rc == 0).then(|| unsafe { s.assume_init() }).map(|s| s.f_bavail * s.f_frsize)
 }
 
 /// Context for an I/O failure on `path`: what was done, the file and its filesystem.

@@ -39,7 +39,8 @@ pub struct UpdateStats {
     pub value_loss: f64,
     /// Mean policy entropy.
     pub entropy: f64,
-    /// Approximate KL(old‖new), the `(r − 1) − log r` estimator.
+    /// Approximate KL(behaviour‖new) over the last epoch, the `(r − 1) − log r` estimator: how
+    /// far the whole update moved the policy (what the adaptive schedule holds at its target).
     pub approx_kl: f64,
     /// Fraction of samples whose ratio was clipped.
     pub clipfrac: f64,
@@ -49,6 +50,9 @@ pub struct UpdateStats {
     pub learning_rate: f64,
     /// Mean standard deviation of the action distribution after the update.
     pub action_std: f64,
+    /// Approximate KL between the behaviour policy (the log-probs the workers stored) and the
+    /// learner's policy before the update: 0 up to rounding when no chunk lags.
+    pub behaviour_kl: f64,
 }
 
 /// Bounds of the adaptive learning rate (rsl_rl).
@@ -204,23 +208,24 @@ impl Ppo {
             }
         };
 
+        let behaviour_kl = tch::no_grad(|| kl_and_clipfrac(&(self.actor.evaluate(&obs, &act).0 - &old_lp), self.cfg.clip_coef).0);
         let mb = (total / self.cfg.minibatches as i64).max(1);
         let eps = self.cfg.clip_coef;
-        let mut s = UpdateStats { explained_variance, ..UpdateStats::default() };
+        let mut s = UpdateStats { explained_variance, behaviour_kl, ..UpdateStats::default() };
         let mut count = 0.0;
+        let mut last_epoch_kl = 0.0;
         for _ in 0..self.cfg.epochs {
+            last_epoch_kl = 0.0;
             let perm = Tensor::randperm(total, (Kind::Int64, tch::Device::Cpu));
             for k in 0..self.cfg.minibatches as i64 {
                 let idx = perm.narrow(0, k * mb, mb.min(total - k * mb));
                 let mb_adv = adv.index_select(0, &idx);
-                let mb_adv =
-                    if self.cfg.norm_adv { (&mb_adv - mb_adv.mean(Kind::Float)) / (mb_adv.std(true) + 1e-8) } else { mb_adv };
+                let mb_adv = if self.cfg.norm_adv { (&mb_adv - mb_adv.mean(Kind::Float)) / (mb_adv.std(true) + 1e-8) } else { mb_adv };
                 let (lp, entropy) = self.actor.evaluate(&obs.index_select(0, &idx), &act.index_select(0, &idx));
                 let log_ratio = &lp - old_lp.index_select(0, &idx);
                 let policy_loss = clipped_surrogate(&mb_adv, &log_ratio.exp(), eps);
                 let v = self.critic.value(&cobs.index_select(0, &idx));
-                let v_loss =
-                    value_loss(&v, &old_v.index_select(0, &idx), &returns.index_select(0, &idx), eps, self.cfg.clip_vloss);
+                let v_loss = value_loss(&v, &old_v.index_select(0, &idx), &returns.index_select(0, &idx), eps, self.cfg.clip_vloss);
                 let entropy = entropy.mean(Kind::Float);
                 let loss = &policy_loss - &entropy * self.cfg.ent_coef + &v_loss * self.cfg.vf_coef;
 
@@ -230,20 +235,25 @@ impl Ppo {
                 self.opt.step();
 
                 let (kl, clipfrac) = kl_and_clipfrac(&log_ratio, eps);
-                if self.cfg.schedule == Schedule::Adaptive {
-                    self.set_learning_rate(adapt_learning_rate(self.learning_rate, kl, self.cfg.desired_kl));
-                }
                 s.policy_loss += policy_loss.double_value(&[]);
                 s.value_loss += v_loss.double_value(&[]);
                 s.entropy += entropy.double_value(&[]);
-                s.approx_kl += kl;
+                last_epoch_kl += kl / self.cfg.minibatches as f64;
                 s.clipfrac += clipfrac;
                 count += 1.0;
                 between_minibatches();
             }
         }
-        for x in [&mut s.policy_loss, &mut s.value_loss, &mut s.entropy, &mut s.approx_kl, &mut s.clipfrac] {
+        for x in [&mut s.policy_loss, &mut s.value_loss, &mut s.entropy, &mut s.clipfrac] {
             *x /= count;
+        }
+        s.approx_kl = last_epoch_kl;
+        // Once per update, on the KL the whole update reached. (Adapting after every minibatch,
+        // as rsl_rl does, multiplies the rate by 1.5 on each of the first minibatches — whose
+        // KL to the behaviour policy is still near 0 — and overshoots the target every update:
+        // on t1-stand the update's KL stayed at 2–3× the target with the rate pinned at 1e-5.)
+        if self.cfg.schedule == Schedule::Adaptive {
+            self.set_learning_rate(adapt_learning_rate(self.learning_rate, s.approx_kl, self.cfg.desired_kl));
         }
         // The normalisers follow the data after the update, so behaviour and learner agree
         // within an iteration; the new statistics ship with the next weights.

@@ -72,8 +72,7 @@ impl BatchBuffers {
     pub fn fill_slot(&self, l: &RolloutLayout, slot: usize, payload: &[f32]) {
         // SAFETY: `payload` outlives `chunk`, which is only read here and dropped at the end of
         // this function; the length matches the layout (checked by the transport).
-        let chunk =
-            unsafe { Tensor::from_blob(payload.as_ptr().cast::<u8>(), &[payload.len() as i64], &[], Kind::Float, Device::Cpu) };
+        let chunk = unsafe { Tensor::from_blob(payload.as_ptr().cast::<u8>(), &[payload.len() as i64], &[], Kind::Float, Device::Cpu) };
         for (f, dst) in &self.fields {
             dst.narrow(1, (slot * l.n_envs) as i64, l.n_envs as i64).copy_(&field_view(&chunk, l, *f));
         }
@@ -198,8 +197,7 @@ impl Runner {
         tch::manual_seed(cfg.run.seed as i64);
         let spec = ModelSpec::for_config(&cfg);
         let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
-        let mut progress =
-            Progress { iteration: 0, policy_version: 0, env_steps: 0, wall_before_s: 0.0, best_return: f64::NEG_INFINITY };
+        let mut progress = Progress { iteration: 0, policy_version: 0, env_steps: 0, wall_before_s: 0.0, best_return: f64::NEG_INFINITY };
         if let Some((weights, meta)) = checkpoint::latest(&args.run_dir.join("checkpoints"))? {
             if meta.model != spec {
                 return Err(BadInput(format!(
@@ -285,7 +283,14 @@ impl Runner {
                 Ok(Some(s)) => s,
                 Ok(None) => {
                     if report.due() {
-                        tracing::warn!(filled, stale = self.stale_chunks, refused = self.rollouts.refused(), gaps = self.rollouts.gaps(), "waiting for rollouts for {:?}", t0.elapsed());
+                        tracing::warn!(
+                            filled,
+                            stale = self.stale_chunks,
+                            refused = self.rollouts.refused(),
+                            gaps = self.rollouts.gaps(),
+                            "waiting for rollouts for {:?}",
+                            t0.elapsed()
+                        );
                     }
                     continue;
                 }
@@ -349,6 +354,7 @@ impl Runner {
             ("charts/action_std", s.action_std),
             ("charts/policy_version", p.policy_version as f64),
             ("charts/policy_lag", c.lag),
+            ("charts/behaviour_kl", s.behaviour_kl),
             ("charts/stale_chunks_dropped", self.stale_chunks as f64),
             ("charts/refused_chunks", self.rollouts.refused() as f64),
             ("losses/policy_loss", s.policy_loss),

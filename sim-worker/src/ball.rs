@@ -59,10 +59,11 @@ impl Ball {
     pub fn insert(world: &mut PhysicsWorld, params: BallParams, position: Vector) -> Self {
         let inertia = 2.0 / 3.0 * params.mass * params.radius * params.radius;
         let body = world.insert_body(
-            RigidBodyBuilder::dynamic()
-                .translation(position)
-                .can_sleep(false)
-                .additional_mass_properties(MassProperties::new(Vector::ZERO, params.mass, Vector::splat(inertia))),
+            RigidBodyBuilder::dynamic().translation(position).can_sleep(false).additional_mass_properties(MassProperties::new(
+                Vector::ZERO,
+                params.mass,
+                Vector::splat(inertia),
+            )),
         );
         let collider = world.insert_collider(
             ColliderBuilder::ball(params.radius).density(0.0).friction(params.friction).restitution(params.restitution),

@@ -70,12 +70,7 @@ impl Pendulum {
     /// `n` pendulums, reset from `seed`.
     #[must_use]
     pub fn new(n: usize, seed: u64) -> Self {
-        let mut p = Self {
-            th: vec![0.0; n],
-            thdot: vec![0.0; n],
-            episodes: Episodes::new(n, MAX_EPISODE_STEPS),
-            rng: SplitMix::new(seed),
-        };
+        let mut p = Self { th: vec![0.0; n], thdot: vec![0.0; n], episodes: Episodes::new(n, MAX_EPISODE_STEPS), rng: SplitMix::new(seed) };
         p.reset_all(seed);
         p
     }

@@ -44,7 +44,13 @@ fn hull(points: &mut Vec<(i32, i32)>) -> Vec<(i32, i32)> {
 }
 
 /// Draws one view of `world`, centred on `centre`; `axes` picks the two world axes shown.
-fn draw_view(area: &DrawingArea<BitMapBackend<'_>, Shift>, world: &PhysicsWorld, centre: Vector, axes: (usize, usize), title: &str) -> Result<()> {
+fn draw_view(
+    area: &DrawingArea<BitMapBackend<'_>, Shift>,
+    world: &PhysicsWorld,
+    centre: Vector,
+    axes: (usize, usize),
+    title: &str,
+) -> Result<()> {
     let (w, h) = area.dim_in_pixel();
     let scale = w as f32 / (2.0 * VIEW_HALF);
     let px = |p: Vector| -> (i32, i32) {
@@ -95,12 +101,15 @@ fn draw_view(area: &DrawingArea<BitMapBackend<'_>, Shift>, world: &PhysicsWorld,
                     .map(|v| (v[axes.0], v.z))
                     .collect();
                 profile.sort_by(|a, b| a.0.total_cmp(&b.0));
-                let line: Vec<(i32, i32)> = profile.iter().map(|&(a, z)| {
-                    let mut p = centre;
-                    p[axes.0] = a;
-                    p[axes.1] = z;
-                    px(p)
-                }).collect();
+                let line: Vec<(i32, i32)> = profile
+                    .iter()
+                    .map(|&(a, z)| {
+                        let mut p = centre;
+                        p[axes.0] = a;
+                        p[axes.1] = z;
+                        px(p)
+                    })
+                    .collect();
                 area.draw(&PathElement::new(line, colour.stroke_width(2)))?;
             }
         }

@@ -59,12 +59,9 @@ impl RobotConfig {
         let text = std::fs::read_to_string(path).with_context(|| format!("read {}", path.display()))?;
         let cfg: Self = toml::from_str(&text).with_context(|| format!("parse {}", path.display()))?;
         let n = cfg.joints.len();
-        for (field, len) in [
-            ("default_pose", cfg.default_pose.len()),
-            ("kp", cfg.kp.len()),
-            ("kd", cfg.kd.len()),
-            ("torque_limit", cfg.torque_limit.len()),
-        ] {
+        for (field, len) in
+            [("default_pose", cfg.default_pose.len()), ("kp", cfg.kp.len()), ("kd", cfg.kd.len()), ("torque_limit", cfg.torque_limit.len())]
+        {
             if len != n {
                 bail!("{}: {field} has {len} entries; allowed: one per joint ({n})", path.display());
             }
@@ -136,7 +133,8 @@ impl Terrain {
                 let mut indices = Vec::with_capacity(2 * (n - 1) * (n - 1));
                 for i in 0..n - 1 {
                     for j in 0..n - 1 {
-                        let (a, b, c, d) = ((i * n + j) as u32, (i * n + j + 1) as u32, ((i + 1) * n + j) as u32, ((i + 1) * n + j + 1) as u32);
+                        let (a, b, c, d) =
+                            ((i * n + j) as u32, (i * n + j + 1) as u32, ((i + 1) * n + j) as u32, ((i + 1) * n + j + 1) as u32);
                         indices.push([a, c, b]);
                         indices.push([b, c, d]);
                     }
@@ -204,8 +202,8 @@ impl RobotScene {
     pub fn with_terrain(config_path: &Path, fidelity: Fidelity, terrain: &Terrain, friction: f32) -> Result<Self> {
         let (cfg, model_path) = RobotConfig::load(config_path)?;
         let opts = MjcfLoaderOptions { skip_plane_geoms: true, ..MjcfLoaderOptions::default() };
-        let (robot, _model) = MjcfRobot::from_file(&model_path, opts)
-            .map_err(|e| anyhow::anyhow!("load {}: {e:?}", model_path.display()))?;
+        let (robot, _model) =
+            MjcfRobot::from_file(&model_path, opts).map_err(|e| anyhow::anyhow!("load {}: {e:?}", model_path.display()))?;
         let joint_names: Vec<Option<String>> = robot.joints.iter().map(|j| j.name.clone()).collect();
         let body_names: Vec<Option<String>> = robot.bodies.iter().map(|b| b.name.clone()).collect();
 
@@ -257,11 +255,8 @@ impl RobotScene {
             b.set_angular_damping(0.0);
             b.recompute_mass_properties_from_colliders(colliders);
         }
-        let bodies = body_names
-            .iter()
-            .zip(&handles.bodies)
-            .filter_map(|(n, h)| Some((n.clone().unwrap_or_default(), h.as_ref()?.body)))
-            .collect();
+        let bodies =
+            body_names.iter().zip(&handles.bodies).filter_map(|(n, h)| Some((n.clone().unwrap_or_default(), h.as_ref()?.body))).collect();
         let targets = cfg.default_pose.clone();
         let nominal_base_mprops = world.bodies.get(root_body).map(|b| b.mass_properties().local_mprops).unwrap_or_default();
         let nominal = cfg.clone();
@@ -433,7 +428,7 @@ impl RobotScene {
     pub fn step(&mut self) {
         self.world.step();
         if self.push_pending {
-            // Forces accumulate until reset (tech notes B0): a push lasts one step.
+            // rapier keeps user forces until they are reset: a push lasts one step.
             if let Some(b) = self.world.bodies.get_mut(self.root_body) {
                 b.reset_forces(false);
             }
@@ -505,9 +500,7 @@ impl RobotScene {
     #[must_use]
     pub fn ground_height(&self, x: f32, y: f32) -> Option<f32> {
         let ray = Ray::new(Vector::new(x, y, 10.0), Vector::new(0.0, 0.0, -1.0));
-        self.world
-            .cast_ray(&ray, 100.0, true, QueryFilter::exclude_dynamic())
-            .map(|(_, toi)| 10.0 - toi)
+        self.world.cast_ray(&ray, 100.0, true, QueryFilter::exclude_dynamic()).map(|(_, toi)| 10.0 - toi)
     }
 
     /// Mass (kg) and world centre of mass (m) of the robot bodies whose MJCF name passes `keep`.

@@ -12,7 +12,7 @@ use rapier3d::prelude::*;
 use crate::ball::{Ball, BallParams};
 use crate::pendulum::SplitMix;
 use crate::randomization::{Draw, Randomization, Sample};
-use crate::robot::{FootContact, Fidelity, RobotScene, Terrain};
+use crate::robot::{Fidelity, FootContact, RobotScene, Terrain};
 
 /// How actions become targets, and what each scene draws at reset.
 #[derive(Debug, Clone, PartialEq)]
@@ -400,12 +400,12 @@ mod tests {
     }
 
     #[test]
-    fn the_state_has_the_ball_ahead_and_the_camera_at_the_facts_height() {
+    fn the_state_has_the_ball_ahead_and_the_camera_at_the_expected_height() {
         let scenes = RobotScenes::new(&t1(), 1, &Terrain::Flat, plain()).expect("load");
         let s = scenes.state(0);
         assert!((s.ball_position[0] - 1.0).abs() < 1e-6 && s.ball_position[2] > 0.1);
         assert_eq!((s.q.len(), s.qd.len(), s.tau.len(), s.feet.len()), (14, 14, 14, 2));
-        // robot-facts §1.9: about 0.96 m at the default stance with the trunk origin at 0.671 m;
+        // Booster's camera calibration: about 0.96 m at the default stance with the trunk origin at 0.671 m;
         // here the trunk starts at 0.72 m.
         let expected = 0.96 + (0.72 - 0.671);
         assert!((s.camera_position[2] - expected).abs() < 0.02, "camera at {:?}", s.camera_position);
@@ -469,7 +469,12 @@ mod tests {
         assert_ne!(d, first, "a reset draws anew");
         for k in 0..14 {
             let kp = scenes.scene(0).cfg.kp[k];
-            assert!((kp - nominal.kp[k] * d.kp_scale[k]).abs() < 1e-3, "joint {k}: kp {kp} from nominal {} × {}", nominal.kp[k], d.kp_scale[k]);
+            assert!(
+                (kp - nominal.kp[k] * d.kp_scale[k]).abs() < 1e-3,
+                "joint {k}: kp {kp} from nominal {} × {}",
+                nominal.kp[k],
+                d.kp_scale[k]
+            );
         }
         assert!(delays.iter().any(|&x| x != delays[0]) || delays[0] > 0, "delays drawn: {delays:?}");
         let ball = scenes.balls[0];

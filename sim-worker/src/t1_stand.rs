@@ -1,5 +1,5 @@
 //! `t1-stand`: the first humanoid task on the training pipeline — keep the T1 upright at its
-//! default stance with the facts' gains, under the paper's domain randomization and pushes.
+//! default stance with the T1's nominal gains, under the paper's domain randomization and pushes.
 //! With ankle kp 50 the T1 falls in about 1.5 s at zero action (see "Standing" in
 //! `docs/ARCHITECTURE.md`), so the policy has to balance it. This checks the robot scenes end to
 //! end (real physics through the real transport and learner); it is not the paper's dribbling
@@ -56,11 +56,7 @@ fn rotate_inv(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
     let (x, y, z, w) = (-q[0], -q[1], -q[2], q[3]);
     // t = 2 · (q_vec × v); v' = v + w·t + q_vec × t
     let t = [2.0 * (y * v[2] - z * v[1]), 2.0 * (z * v[0] - x * v[2]), 2.0 * (x * v[1] - y * v[0])];
-    [
-        v[0] + w * t[0] + (y * t[2] - z * t[1]),
-        v[1] + w * t[1] + (z * t[0] - x * t[2]),
-        v[2] + w * t[2] + (x * t[1] - y * t[0]),
-    ]
+    [v[0] + w * t[0] + (y * t[2] - z * t[1]), v[1] + w * t[1] + (z * t[0] - x * t[2]), v[2] + w * t[2] + (x * t[1] - y * t[0])]
 }
 
 impl T1Stand {
@@ -79,12 +75,7 @@ impl T1Stand {
             bail!("t1-stand needs a robot with {ACT_DIM} joints; {} has {}", robot.display(), scenes.n_joints());
         }
         let weight = scenes.scene(0).total_mass() * 9.81;
-        Ok(Self {
-            scenes,
-            last_action: vec![0.0; n * ACT_DIM],
-            episodes: Episodes::new(n, MAX_EPISODE_STEPS),
-            weight,
-        })
+        Ok(Self { scenes, last_action: vec![0.0; n * ACT_DIM], episodes: Episodes::new(n, MAX_EPISODE_STEPS), weight })
     }
 
     /// The scenes underneath (counters, state).
@@ -221,7 +212,7 @@ mod tests {
                 break;
             }
         }
-        let (k, len, ret) = ended.expect("the facts' gains do not stand: the episode terminates");
+        let (k, len, ret) = ended.expect("the T1's nominal gains do not stand: the episode terminates");
         assert_eq!(len, k as f32);
         assert!(ret > 0.0 && ret < k as f32, "alive bonus minus penalties: {ret} over {k} steps");
         // The critic's next observation is the fallen state; the env itself restarted.

@@ -68,13 +68,7 @@ pub struct WorkerStats {
 
 /// Fills one chunk in place: `for t in 0..T { observe → act → step }`, writing every field of
 /// step `t` straight into `payload` (a loaned shared-memory sample or any buffer).
-pub fn collect_chunk(
-    env: &mut dyn VecEnv,
-    actor: &Actor,
-    layout: &RolloutLayout,
-    payload: &mut [f32],
-    stats: &mut WorkerStats,
-) {
+pub fn collect_chunk(env: &mut dyn VecEnv, actor: &Actor, layout: &RolloutLayout, payload: &mut [f32], stats: &mut WorkerStats) {
     let (e, od, ad) = (layout.n_envs, layout.obs_dim, layout.act_dim);
     for t in 0..layout.n_steps {
         let mut s = StepSlices::of_step(payload, layout, t);
@@ -112,8 +106,7 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
 
 /// Runs the worker until SIGINT/SIGTERM or until the learner goes away.
 pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
-    let text = std::fs::read_to_string(&args.config)
-        .with_context(|| format!("cannot read config {}", args.config.display()))?;
+    let text = std::fs::read_to_string(&args.config).with_context(|| format!("cannot read config {}", args.config.display()))?;
     let cfg = TrainConfig::from_toml(&text)?;
     tch::set_num_threads(1);
     let seed = cfg.run.seed.wrapping_mul(1_000_003).wrapping_add(u64::from(args.worker_id));
@@ -148,11 +141,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
                 break 'chunks;
             }
             let must_wait = version.is_none() || chunks_on_version > cfg.ppo.max_policy_lag;
-            let got = if must_wait {
-                weights.wait_latest(Duration::from_millis(100))?
-            } else {
-                weights.latest()?
-            };
+            let got = if must_wait { weights.wait_latest(Duration::from_millis(100))? } else { weights.latest()? };
             if let Some(w) = got {
                 let id = (w.header().publisher_epoch, w.header().policy_version);
                 // Any other weights are newer: a learner restarted from a checkpoint counts again

@@ -9,9 +9,9 @@ fn t1() -> PathBuf {
 }
 
 #[test]
-fn the_t1_model_loads_with_the_mass_of_the_facts() {
+fn the_t1_model_loads_with_the_makers_total_mass() {
     let scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
-    // robot-facts §1.1: 31.614 kg summed over the URDF links (BG).
+    // 31.614 kg summed over the links of Booster's URDF.
     let m = scene.total_mass();
     assert!((m - 31.614).abs() < 0.05, "total mass {m}");
     assert_eq!(scene.cfg.joints.len(), 14);
@@ -41,7 +41,7 @@ fn stand_for_10_s(scene: &mut RobotScene) -> (f32, f32, f32) {
     (start, scene.base_position().z, lowest)
 }
 
-/// With the facts' ankle gains (kp 50) the T1 is not passively stable at the default pose, in
+/// With the nominal ankle gains (kp 50) the T1 is not passively stable at the default pose, in
 /// rapier and in MuJoCo alike (`scripts/mujoco_stand.py --ankle-kp 50` falls, `--ankle-kp 400`
 /// stands). With stiff ankles it must stand: this checks the model, the contacts and the PD.
 #[test]
@@ -53,14 +53,14 @@ fn with_stiff_ankles_and_zero_action_the_t1_stands_for_10_seconds() {
     assert!((end - start).abs() < 0.05 && (lowest - start).abs() < 0.05, "trunk from {start} to {end}, lowest {lowest}");
 }
 
-/// Why the facts' gains (ankle kp 50) cannot hold the default pose without a policy. With the
+/// Why the T1's nominal gains (ankle kp 50) cannot hold the default pose without a policy. With the
 /// feet flat, the robot above the ankles is an inverted pendulum about the ankle-pitch axes: a
 /// lean θ costs gravity torque m·g·l·θ (m the mass above the ankles, l its COM height above the
 /// axis) and the two ankles give back 2·kp·θ. With 2·kp < m·g·l the pose is statically
 /// unstable in any simulator — MuJoCo falls the same way (`scripts/mujoco_stand.py --ankle-kp
 /// 50`). On the robot the policy balances; the standing test above uses stiff ankles.
 #[test]
-fn the_facts_ankle_gains_are_below_the_static_stability_bound_and_the_t1_falls_with_them() {
+fn the_nominal_ankle_gains_are_below_the_static_stability_bound_and_the_t1_falls_with_them() {
     let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
     let above = |n: &str| !n.starts_with("Ankle_Cross") && !n.ends_with("foot_link");
     let (m, com) = scene.mass_and_com(above);
@@ -251,7 +251,7 @@ fn a_second_robot_loads_from_its_own_files_with_no_code_change() {
     let mut scene = RobotScene::new(&path, Fidelity::default()).expect("load G1 legs");
     assert_eq!(scene.cfg.joints.len(), 12);
     let m = scene.total_mass();
-    assert!((m - 32.11).abs() < 0.01, "G1 legs mass {m} (facts: 32.11 kg)");
+    assert!((m - 32.11).abs() < 0.01, "G1 legs mass {m} (Unitree's URDF: 32.11 kg)");
     for (q, p) in scene.joint_positions().iter().zip(&scene.cfg.default_pose) {
         assert!((q - p).abs() < 1e-4);
     }

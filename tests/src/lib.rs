@@ -138,16 +138,10 @@ impl Drop for Proc {
 
 /// Parses the `key=value` words of a summary line.
 pub fn fields(line: &str) -> HashMap<String, String> {
-    line.split_whitespace()
-        .filter_map(|w| w.split_once('='))
-        .map(|(k, v)| (k.to_owned(), v.to_owned()))
-        .collect()
+    line.split_whitespace().filter_map(|w| w.split_once('=')).map(|(k, v)| (k.to_owned(), v.to_owned())).collect()
 }
 
 /// The integer field `key` of a summary line; panics with the line when absent.
 pub fn field_u64(line: &str, key: &str) -> u64 {
-    fields(line)
-        .get(key)
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("no integer field {key:?} in {line:?}"))
+    fields(line).get(key).and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("no integer field {key:?} in {line:?}"))
 }

@@ -184,7 +184,7 @@ critic_hidden = [16, 16]
     assert!(b.wait_exit(T).success(), "{}", b.report());
     assert_eq!(column(&run_dir, "charts/policy_version"), [1.0, 2.0, 3.0]);
     assert_eq!(column(&run_dir, "env_steps").last(), Some(&(3.0 * 2.0 * 2.0 * 40.0)));
-    // The facts' gains fall within about 1.5 s (75 steps): episodes end and are reported.
+    // The T1's nominal gains fall within about 1.5 s (75 steps): episodes end and are reported.
     let episodes = column(&run_dir, "charts/episodes");
     let lengths = column(&run_dir, "charts/episodic_length");
     assert!(episodes.iter().sum::<f64>() >= 1.0, "episodes {episodes:?}");
@@ -238,7 +238,9 @@ fn a_killed_worker_is_restarted_and_training_goes_on() {
 /// heartbeat gives it away, and the broker kills and restarts it.
 #[test]
 fn a_hung_worker_is_found_by_its_heartbeat_killed_and_restarted() {
-    let config = SMALL.replace("max_iterations = 12", "max_iterations = 0\nhang_timeout_s = 2.0");
+    // 4 s: a hung worker is found quickly, and a healthy learner beats far more often than that
+    // even on a loaded 2-core machine (between minibatches; its disk I/O is on its own thread).
+    let config = SMALL.replace("max_iterations = 12", "max_iterations = 0\nhang_timeout_s = 4.0");
     let fx = Fixture::new(&config);
     let mut b = fx.broker(&["--runs-dir", "runs"]);
     let (run_dir, _run_id) = run_of(&mut b, fx.path());
@@ -268,9 +270,8 @@ fn a_killed_learner_resumes_from_its_checkpoint() {
     let (run_dir, _run_id) = run_of(&mut b, fx.path());
     let learner = pid_of(&mut b, "learner");
     let has_checkpoint = || {
-        std::fs::read_dir(run_dir.join("checkpoints")).is_ok_and(|d| {
-            d.flatten().any(|e| e.file_name().to_string_lossy().ends_with(".msgpack"))
-        })
+        std::fs::read_dir(run_dir.join("checkpoints"))
+            .is_ok_and(|d| d.flatten().any(|e| e.file_name().to_string_lossy().ends_with(".msgpack")))
     };
     wait_for("a checkpoint", &run_dir, T, has_checkpoint);
     kill9(learner);
@@ -289,6 +290,61 @@ fn a_killed_learner_resumes_from_its_checkpoint() {
         .find_map(|l| l.strip_prefix("resumed iteration=").and_then(|r| r.split_whitespace().next()).and_then(|n| n.parse().ok()))
         .expect("resume line");
     assert!(resumed >= 3, "resumed from iteration {resumed}");
+    // The iterations between the checkpoint and the kill were trained again: each one appears
+    // once in metrics.csv, and TensorBoard has one event file, rebuilt on the resume.
+    let iters = column(&run_dir, "iteration");
+    let want: Vec<f64> = (1..=iters.len()).map(|i| i as f64).collect();
+    assert_eq!(iters, want, "every iteration once, in order");
+    let tb = std::fs::read_dir(run_dir.join("tensorboard")).expect("tb dir").count();
+    assert_eq!(tb, 1, "one TensorBoard event file after the resume");
+}
+
+/// The learner on a full disk (its run directory on a 120 KiB tmpfs, mounted in a mount
+/// namespace of the test's own): the error names the file and the filesystem, the broker stops
+/// after `run.crash_loop_exits` alike exits instead of restarting forever, and no temp file
+/// is left.
+#[test]
+fn a_full_disk_stops_the_run_with_the_file_and_device_named() {
+    let config = SMALL.replace("max_iterations = 12", "max_iterations = 0\ncrash_loop_exits = 3\ncrash_loop_window_s = 600.0");
+    let fx = Fixture::new(&config);
+    let (runs, copy) = (fx.path().join("runs"), fx.path().join("after"));
+    std::fs::create_dir_all(&runs).expect("runs dir");
+    // Inside the namespace: mount, train until the broker gives up, then copy the run out.
+    let script = r#"mount -t tmpfs -o size=120k tmpfs "$1" || exit 97
+"$2" train --config config.toml --runs-dir "$1"
+code=$?
+cp -a "$1" "$3"
+exit $code"#;
+    let mut cmd = Command::new("unshare");
+    cmd.current_dir(fx.path())
+        .args(["--mount", "--propagation", "private", "sh", "-c", script, "sh"])
+        .arg(&runs)
+        .arg(broker_bin())
+        .arg(&copy);
+    let mut b = Proc::spawn(cmd);
+    let status = b.wait_exit(Duration::from_secs(300));
+    assert_ne!(status.code(), Some(97), "mounting a tmpfs needs CAP_SYS_ADMIN (root, as in CI): {}", b.report());
+    assert_eq!(status.code(), Some(1), "{}", b.report());
+    let err = b.stderr_text();
+    assert!(err.contains("giving up") && err.contains("run.crash_loop_exits = 3"), "{err}");
+    assert!(err.contains("No space left on device"), "{err}");
+    assert!(err.contains("tmpfs") && err.contains("bytes free"), "the filesystem is named: {err}");
+    let files = ["metrics.csv", ".safetensors", ".msgpack", "tfevents"];
+    let named_file = err.lines().filter(|l| l.contains("No space left")).any(|l| files.iter().any(|f| l.contains(f)));
+    assert!(named_file, "the file is named: {err}");
+    let run_dir = std::fs::read_dir(&copy).expect("copied runs").flatten().next().expect("a run dir").path();
+    let mut temps = Vec::new();
+    for sub in ["", "checkpoints"] {
+        for e in std::fs::read_dir(run_dir.join(sub)).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with(".tmp") || name.ends_with(".tmp") {
+                temps.push(name);
+            }
+        }
+    }
+    assert!(temps.is_empty(), "temp files left: {temps:?}");
+    let restarts = err.matches("broker: restarting learner").count();
+    assert!(restarts <= 10, "{restarts} restarts");
 }
 
 #[test]

@@ -52,7 +52,13 @@ fn batch_copy(a: &Args) {
     let buffers = BatchBuffers::new(&l, 1);
     let time = |f: &dyn Fn()| {
         f();
-        let mut ts: Vec<f64> = (0..7).map(|_| { let s = std::time::Instant::now(); f(); s.elapsed().as_secs_f64() }).collect();
+        let mut ts: Vec<f64> = (0..7)
+            .map(|_| {
+                let s = std::time::Instant::now();
+                f();
+                s.elapsed().as_secs_f64()
+            })
+            .collect();
         ts.sort_by(f64::total_cmp);
         ts[3]
     };
@@ -86,7 +92,8 @@ fn main() -> anyhow::Result<()> {
         critic_hidden: vec![768, 256, 128],
         init_log_std: 0.0,
     };
-    let cfg = PpoConfig { epochs: a.epochs, minibatches: a.minibatches, schedule: dribble_core::config::Schedule::Fixed, ..PpoConfig::default() };
+    let cfg =
+        PpoConfig { epochs: a.epochs, minibatches: a.minibatches, schedule: dribble_core::config::Schedule::Fixed, ..PpoConfig::default() };
     let mut ppo = Ppo::new(&spec, &cfg)?;
     let opts = (Kind::Float, Device::Cpu);
     let (t, n) = (a.steps, a.envs);
@@ -110,6 +117,12 @@ fn main() -> anyhow::Result<()> {
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
     let samples = (t * n) as f64 * a.epochs as f64;
-    println!("tch update: {} samples x {} epochs, {} minibatches, median {median:.3} s -> {:.0} samples*epochs/s", t * n, a.epochs, a.minibatches, samples / median);
+    println!(
+        "tch update: {} samples x {} epochs, {} minibatches, median {median:.3} s -> {:.0} samples*epochs/s",
+        t * n,
+        a.epochs,
+        a.minibatches,
+        samples / median
+    );
     Ok(())
 }

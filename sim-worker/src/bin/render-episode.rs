@@ -14,13 +14,13 @@ use dribble_core::task::T1_STAND;
 use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
 use dribble_sim_worker::env::{StepBuffers, VecEnv};
-use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
-use dribble_sim_worker::t1_stand::{T1Stand, OBS_DIM};
-use tch::Tensor;
 use dribble_sim_worker::randomization::Randomization;
+use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
+use dribble_sim_worker::t1_stand::{T1Stand, OBS_DIM};
 use plotters::prelude::*;
+use tch::Tensor;
 
 /// Render a robot episode to images.
 #[derive(Parser, Debug)]
@@ -137,7 +137,11 @@ fn main() -> Result<()> {
         println!("policy: {verdict}, return {:.1} over {} steps", p.ret, p.len);
     } else {
         let terrain = if a.rough > 0.0 { Terrain::Rough { amplitude: a.rough, cell: 0.25, size: 10.0, seed: 1 } } else { Terrain::Flat };
-        let opts = ScenesOptions { decimation: (((1.0 / a.fps as f32) / 0.002).round() as u32).max(1), randomization: Randomization::none(), ..ScenesOptions::default() };
+        let opts = ScenesOptions {
+            decimation: (((1.0 / a.fps as f32) / 0.002).round() as u32).max(1),
+            randomization: Randomization::none(),
+            ..ScenesOptions::default()
+        };
         let mut scenes = RobotScenes::new(&a.robot, 1, &terrain, opts)?;
         if let Some(k) = a.ankle_kp {
             scenes.scene_mut(0).override_kp("Ankle", k);

@@ -27,7 +27,7 @@ struct Args {
     /// Solver iterations to measure.
     #[arg(long, value_delimiter = ',', default_values_t = [1usize, 2, 4])]
     iterations: Vec<usize>,
-    /// Override the ankle kp (N·m/rad); the facts' 50 does not stand passively (see README).
+    /// Override the ankle kp (N·m/rad); the nominal 50 does not stand passively (see README).
     #[arg(long)]
     ankle_kp: Option<f32>,
     /// Skip the impulse-joint rows (for profiling the multibody alone).
@@ -122,7 +122,12 @@ fn impulse_joint_run(a: &Args, iterations: usize, settled: bool) -> anyhow::Resu
         let Some(h) = handles.bodies[link2].as_ref().map(|b| b.body) else { continue };
         let b = &mut world.bodies[h];
         let m = b.mass_properties().local_mprops;
-        let extra = MassProperties::with_principal_inertia_frame(m.local_com, 0.0, Vector::new(arm, 0.0, 0.0), Rotation::from_rotation_arc(Vector::X, axis.normalize()));
+        let extra = MassProperties::with_principal_inertia_frame(
+            m.local_com,
+            0.0,
+            Vector::new(arm, 0.0, 0.0),
+            Rotation::from_rotation_arc(Vector::X, axis.normalize()),
+        );
         b.set_additional_mass_properties(m + extra, true);
         b.recompute_mass_properties_from_colliders(&world.colliders);
     }
@@ -191,7 +196,8 @@ fn main() -> anyhow::Result<()> {
     for &m in &a.scenes {
         let it = a.iterations.first().copied().unwrap_or(1);
         let fid = Fidelity { dt: a.dt, solver_iterations: it };
-        let opts = ScenesOptions { fidelity: fid, decimation: a.decimation, randomization: Randomization::none(), ..ScenesOptions::default() };
+        let opts =
+            ScenesOptions { fidelity: fid, decimation: a.decimation, randomization: Randomization::none(), ..ScenesOptions::default() };
         let mut scenes = RobotScenes::new(&a.robot, m, &Terrain::Flat, opts)?;
         if let Some(k) = a.ankle_kp {
             for i in 0..m {

@@ -111,13 +111,7 @@ fn ice_case(floats: usize, pubs: usize, chunks: u64) -> Result<(f64, f64)> {
     let mut sub = t.rollout_subscriber(&spec)?;
     let mut children = Vec::new();
     for w in 0..pubs {
-        children.push(spawn_role(&[
-            "ice-pub".into(),
-            run.as_str().into(),
-            w.to_string(),
-            floats.to_string(),
-            chunks.to_string(),
-        ])?);
+        children.push(spawn_role(&["ice-pub".into(), run.as_str().into(), w.to_string(), floats.to_string(), chunks.to_string()])?);
     }
     let total = chunks * pubs as u64;
     let mut got = 0u64;
@@ -207,13 +201,7 @@ fn weights_case(floats: usize, subs: usize, count: u64) -> Result<(f64, f64, f64
     let mut children = Vec::new();
     let mut outs = Vec::new();
     for _ in 0..subs {
-        let mut c = spawn_role(&[
-            "weights-sub".into(),
-            run.as_str().into(),
-            floats.to_string(),
-            count.to_string(),
-            subs.to_string(),
-        ])?;
+        let mut c = spawn_role(&["weights-sub".into(), run.as_str().into(), floats.to_string(), count.to_string(), subs.to_string()])?;
         let out = BufReader::new(c.stdout.take().context("stdout")?);
         outs.push(out.lines());
         children.push(c);
@@ -308,7 +296,9 @@ fn main() -> Result<()> {
     }
     println!("# transport-bench: rollout throughput (consumer reads every float), {} MiB per publisher per case", args.mib_per_case);
     println!();
-    println!("| chunk | publishers | memcpy GB/s | iceoryx2 GB/s | iceoryx2 chunks/s | socket+rmp GB/s | iceoryx2/memcpy | iceoryx2/socket |");
+    println!(
+        "| chunk | publishers | memcpy GB/s | iceoryx2 GB/s | iceoryx2 chunks/s | socket+rmp GB/s | iceoryx2/memcpy | iceoryx2/socket |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for &kib in &args.sizes_kib {
         let floats = kib * 1024 / 4;
@@ -323,10 +313,7 @@ fn main() -> Result<()> {
                 let (sg, _) = uds_case(floats, pubs, (chunks / 10).max(20))?;
                 (sg, ig / sg)
             };
-            println!(
-                "| {kib} KiB | {pubs} | {m:.2} | {ig:.2} | {ic:.0} | {sg:.3} | {:.2} | {ratio_s:.1} |",
-                ig / m
-            );
+            println!("| {kib} KiB | {pubs} | {m:.2} | {ig:.2} | {ic:.0} | {sg:.3} | {:.2} | {ratio_s:.1} |", ig / m);
         }
     }
     println!();

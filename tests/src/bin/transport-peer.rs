@@ -150,8 +150,8 @@ fn main() -> Result<()> {
                     bail!("unexpected worker id {w}");
                 }
                 let xs = sample.payload();
-                let intact = payload_checksum(xs) == h.checksum
-                    && xs.iter().enumerate().all(|(i, &x)| x == expected_value(h.worker_id, h.seq, i));
+                let intact =
+                    payload_checksum(xs) == h.checksum && xs.iter().enumerate().all(|(i, &x)| x == expected_value(h.worker_id, h.seq, i));
                 if !intact {
                     corrupted += 1;
                 }
@@ -180,9 +180,7 @@ fn main() -> Result<()> {
             })?;
             println!("published version={version}");
             let start = Instant::now();
-            while start.elapsed() < Duration::from_secs(hold_s)
-                && t.node().wait(Duration::from_millis(5)).is_ok()
-            {
+            while start.elapsed() < Duration::from_secs(hold_s) && t.node().wait(Duration::from_millis(5)).is_ok() {
                 publisher.update_connections()?;
             }
         }
@@ -191,9 +189,7 @@ fn main() -> Result<()> {
             let mut sub = t.weights_subscriber(&WeightsSpec::new(len, test_layout()))?;
             let started = Instant::now();
             let got = loop {
-                let got = sub
-                    .wait_latest(Duration::from_secs(timeout_s))?
-                    .context("no weights arrived before the timeout")?;
+                let got = sub.wait_latest(Duration::from_secs(timeout_s))?.context("no weights arrived before the timeout")?;
                 println!("got version={}", got.header().policy_version);
                 if got.header().policy_version >= until_version {
                     break got;

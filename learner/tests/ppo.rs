@@ -1,0 +1,180 @@
+//! PPO's arithmetic against hand computation, on constructed batches: no simulator, no IPC.
+
+use dribble_core::config::{PpoConfig, Schedule};
+use dribble_learner::model::ModelSpec;
+use dribble_learner::ppo::{adapt_learning_rate, clipped_surrogate, gae, kl_and_clipfrac, value_loss, Batch, Ppo, LR_MAX, LR_MIN};
+use dribble_policy::Normalizer;
+use tch::{nn, Device, Kind, Tensor};
+
+/// A `[T, N]` tensor from rows over time.
+fn tn(rows: &[[f32; 2]]) -> Tensor {
+    let flat: Vec<f32> = rows.iter().flatten().copied().collect();
+    Tensor::from_slice(&flat).view([rows.len() as i64, 2])
+}
+
+fn close(t: &Tensor, want: &[f64]) {
+    let got = Vec::<f64>::try_from(t.to_kind(Kind::Double).view([-1])).expect("values");
+    assert_eq!(got.len(), want.len(), "{got:?} vs {want:?}");
+    for (g, w) in got.iter().zip(want) {
+        assert!((g - w).abs() < 1e-5, "got {got:?}, want {want:?}");
+    }
+}
+
+// Env 0 runs through; env 1's episode ends at t = 1. γ = 0.9, λ = 0.8, so γλ = 0.72.
+const G: f64 = 0.9;
+const L: f64 = 0.8;
+
+fn batch_values() -> (Tensor, Tensor, Tensor) {
+    let rewards = tn(&[[1.0, 1.0], [2.0, 1.0], [3.0, 1.0]]);
+    let values = tn(&[[0.5, 1.0], [0.6, 1.0], [0.7, 1.0]]);
+    // V(s'_t): for env 1 at t = 1 it is the state the episode ended in (5.0).
+    let next_values = tn(&[[0.6, 2.0], [0.7, 5.0], [0.8, 3.0]]);
+    (rewards, values, next_values)
+}
+
+#[test]
+fn gae_on_a_three_step_two_env_batch_is_the_hand_arithmetic() {
+    let (r, v, nv) = batch_values();
+    let terminated = tn(&[[0.0, 0.0], [0.0, 1.0], [0.0, 0.0]]);
+    let truncated = tn(&[[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]);
+    let (adv, ret) = gae(&r, &v, &nv, &terminated, &truncated, G, L);
+    // env 0: δ2 = 3 + 0.9·0.8 − 0.7 = 3.02; δ1 = 2 + 0.9·0.7 − 0.6 = 2.03; δ0 = 1 + 0.9·0.6 − 0.5 = 1.04
+    let a0_2 = 3.02;
+    let a0_1 = 2.03 + 0.72 * a0_2;
+    let a0_0 = 1.04 + 0.72 * a0_1;
+    // env 1, terminated at t = 1 — the termination cuts the bootstrap (V' = 5 is not used) and
+    // the advantage flow: δ2 = 1 + 0.9·3 − 1 = 2.7; δ1 = 1 − 1 = 0; δ0 = 1 + 0.9·2 − 1 = 1.8.
+    let (a1_2, a1_1, a1_0) = (2.7, 0.0, 1.8);
+    close(&adv, &[a0_0, a1_0, a0_1, a1_1, a0_2, a1_2]);
+    close(&ret, &[a0_0 + 0.5, a1_0 + 1.0, a0_1 + 0.6, a1_1 + 1.0, a0_2 + 0.7, a1_2 + 1.0]);
+}
+
+#[test]
+fn a_time_out_bootstraps_from_the_state_it_reached() {
+    let (r, v, nv) = batch_values();
+    let terminated = tn(&[[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]);
+    let truncated = tn(&[[0.0, 0.0], [0.0, 1.0], [0.0, 0.0]]);
+    let (adv, _) = gae(&r, &v, &nv, &terminated, &truncated, G, L);
+    // env 1, truncated at t = 1: δ1 = 1 + 0.9·5 − 1 = 4.5, and no advantage flows back from the
+    // next episode: A1 = 4.5; A0 = 1.8 + 0.72·4.5.
+    let got = Vec::<f64>::try_from(adv.to_kind(Kind::Double).select(1, 1)).expect("env 1");
+    close(&Tensor::from_slice(&got[..2]), &[1.8 + 0.72 * 4.5, 4.5]);
+}
+
+fn small_ppo(cfg: PpoConfig) -> Ppo {
+    let spec = ModelSpec { obs_dim: 2, critic_obs_dim: 3, act_dim: 1, actor_hidden: vec![8], critic_hidden: vec![8], init_log_std: 0.0 };
+    Ppo::new(&spec, &cfg).expect("ppo")
+}
+
+#[test]
+fn the_learner_bootstraps_a_time_out_from_next_critic_obs() {
+    tch::manual_seed(5);
+    let ppo = small_ppo(PpoConfig { gamma: G, gae_lambda: L, ..PpoConfig::default() });
+    let (t, n) = (2i64, 1i64);
+    let critic_obs = Tensor::randn([t, n, 3], (Kind::Float, Device::Cpu));
+    let next_critic_obs = Tensor::randn([t, n, 3], (Kind::Float, Device::Cpu));
+    let b = Batch {
+        obs: Tensor::zeros([t, n, 2], (Kind::Float, Device::Cpu)),
+        critic_obs: critic_obs.shallow_clone(),
+        next_critic_obs: next_critic_obs.shallow_clone(),
+        actions: Tensor::zeros([t, n, 1], (Kind::Float, Device::Cpu)),
+        log_probs: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+        rewards: Tensor::from_slice(&[0.5f32, 0.25]).view([t, n]),
+        terminated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+        truncated: Tensor::from_slice(&[0.0f32, 1.0]).view([t, n]),
+    };
+    let (adv, _, _) = ppo.compute_returns(&b);
+    let v = |x: &Tensor| tch::no_grad(|| ppo.critic.value(&x.view([1, 3])).double_value(&[0]));
+    // The last step timed out: r + γ·V(next_critic_obs[1]) − V(critic_obs[1]).
+    let want = 0.25 + G * v(&next_critic_obs.get(1)) - v(&critic_obs.get(1));
+    assert!((adv.double_value(&[1, 0]) - want).abs() < 1e-5, "{} vs {want}", adv.double_value(&[1, 0]));
+}
+
+#[test]
+fn the_clipped_surrogate_takes_the_pessimistic_side() {
+    let adv = Tensor::from_slice(&[1.0f32, -1.0, 1.0, -1.0]);
+    let ratio = Tensor::from_slice(&[1.5f32, 1.5, 0.5, 0.5]);
+    // max(−A·r, −A·clip(r, 0.8, 1.2)): −1.2, 1.5, −0.5, 0.8 → mean 0.15
+    close(&clipped_surrogate(&adv, &ratio, 0.2), &[0.15]);
+    // Inside the clip range it is the plain surrogate −mean(A·r).
+    close(&clipped_surrogate(&adv, &Tensor::from_slice(&[1.1f32, 0.9, 1.0, 1.0]), 0.2), &[-(1.1 - 0.9 + 1.0 - 1.0) / 4.0]);
+}
+
+#[test]
+fn the_clipped_value_loss_takes_the_larger_error() {
+    let v = Tensor::from_slice(&[1.0f32, 0.0]);
+    let old = Tensor::from_slice(&[0.5f32, 0.5]);
+    let ret = Tensor::from_slice(&[2.0f32, 0.0]);
+    // i0: (1 − 2)² = 1 against (0.7 − 2)² = 1.69; i1: 0 against (0.3 − 0)² = 0.09.
+    close(&value_loss(&v, &old, &ret, 0.2, true), &[0.5 * (1.69 + 0.09) / 2.0]);
+    close(&value_loss(&v, &old, &ret, 0.2, false), &[0.5 * (1.0 + 0.0) / 2.0]);
+}
+
+#[test]
+fn kl_and_clip_fraction_of_known_ratios() {
+    let log_ratio = Tensor::from_slice(&[0.0f32, 0.5f32.ln(), 1.1f32.ln(), 2f32.ln()]);
+    let (kl, cf) = kl_and_clipfrac(&log_ratio, 0.2);
+    let want = [1.0f64, 0.5, 1.1, 2.0].iter().map(|r| (r - 1.0) - r.ln()).sum::<f64>() / 4.0;
+    assert!((kl - want).abs() < 1e-6, "{kl} vs {want}");
+    assert_eq!(cf, 0.5, "0.5 and 2.0 are outside [0.8, 1.2]");
+}
+
+#[test]
+fn the_adaptive_learning_rate_moves_by_one_and_a_half_with_the_kl() {
+    let lr = 1e-3;
+    assert!((adapt_learning_rate(lr, 0.03, 0.01) - lr / 1.5).abs() < 1e-15, "KL above twice the target: ÷1.5");
+    assert!((adapt_learning_rate(lr, 0.004, 0.01) - lr * 1.5).abs() < 1e-15, "KL below half the target: ×1.5");
+    assert_eq!(adapt_learning_rate(lr, 0.01, 0.01), lr, "near the target: unchanged");
+    assert_eq!(adapt_learning_rate(lr, 0.0, 0.01), lr, "no KL measured: unchanged");
+    assert_eq!(adapt_learning_rate(LR_MIN, 1.0, 0.01), LR_MIN);
+    assert_eq!(adapt_learning_rate(LR_MAX, 1e-9, 0.01), LR_MAX);
+}
+
+#[test]
+fn an_update_beats_between_every_minibatch_and_adapts_the_rate_once() {
+    tch::manual_seed(9);
+    let mut ppo = small_ppo(PpoConfig { epochs: 3, minibatches: 4, schedule: Schedule::Adaptive, ..PpoConfig::default() });
+    let (t, n) = (8i64, 4i64);
+    let f = |shape: &[i64]| Tensor::randn(shape, (Kind::Float, Device::Cpu));
+    let b = Batch {
+        obs: f(&[t, n, 2]),
+        critic_obs: f(&[t, n, 3]),
+        next_critic_obs: f(&[t, n, 3]),
+        actions: f(&[t, n, 1]),
+        log_probs: f(&[t, n]) - 1.0,
+        rewards: f(&[t, n]),
+        terminated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+        truncated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+    };
+    let mut beats = 0;
+    let s = ppo.update(&b, || beats += 1);
+    assert_eq!(beats, 12, "epochs × minibatches");
+    assert!(s.approx_kl.is_finite() && s.policy_loss.is_finite() && s.value_loss.is_finite());
+    // Random behaviour log-probs are far from the policy's: the update's KL is above twice the
+    // target, so the rate is divided by 1.5 — once, for the whole update.
+    assert!(s.approx_kl > 2.0 * PpoConfig::default().desired_kl, "{}", s.approx_kl);
+    assert!((s.learning_rate - PpoConfig::default().learning_rate / 1.5).abs() < 1e-15, "{}", s.learning_rate);
+}
+
+#[test]
+fn the_normaliser_matches_a_two_pass_mean_and_variance() {
+    tch::manual_seed(4);
+    let vs = nn::VarStore::new(Device::Cpu);
+    let mut norm = Normalizer::new(vs.root() / "n", 3);
+    let batches: Vec<Tensor> = [5i64, 17, 1, 40].iter().map(|&k| Tensor::randn([k, 3], (Kind::Float, Device::Cpu)) * 3.0 + 2.0).collect();
+    for b in &batches {
+        norm.update(b);
+    }
+    let rows: Vec<Vec<f64>> = batches.iter().flat_map(|b| Vec::<Vec<f64>>::try_from(b.to_kind(Kind::Double)).expect("rows")).collect();
+    let n = rows.len() as f64;
+    for d in 0..3 {
+        let mean = rows.iter().map(|r| r[d]).sum::<f64>() / n;
+        let var = rows.iter().map(|r| (r[d] - mean).powi(2)).sum::<f64>() / n;
+        assert!((norm.mean.double_value(&[d as i64]) - mean).abs() < 1e-4, "mean[{d}]");
+        assert!((norm.var.double_value(&[d as i64]) - var).abs() < 1e-3 * var.max(1.0), "var[{d}]");
+    }
+    assert_eq!(norm.count.double_value(&[0]), n);
+    // Applying it: (x − mean)/σ, clipped to ±5.
+    let x = Tensor::from_slice(&[1e6f32, 2.0, 2.0]).view([1, 3]);
+    assert_eq!(norm.apply(&x).double_value(&[0, 0]), 5.0);
+}
