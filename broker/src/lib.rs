@@ -83,17 +83,14 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
         cfg.set(s).map_err(|e| BadInput(e.to_string()))?;
     }
     let errors = cfg.validate();
-    if errors.is_empty() {
-        // A relative robot path: beside the config file, else in the repository.
-        let cwd = std::env::current_dir().ok();
-        let config_dir = config_dir.map(|d| if d.as_os_str().is_empty() { PathBuf::from(".") } else { d });
-        let config_dir = config_dir.as_deref().or(cwd.as_deref());
-        cfg.resolve_robot_path(config_dir, dribble_core::config::repo_root().as_deref()).map_err(|e| BadInput(e.to_string()))?;
-    }
     if !errors.is_empty() {
         let lines: Vec<String> = errors.iter().map(ToString::to_string).collect();
         return Err(BadInput(lines.join("\n")).into());
     }
+    // A relative robot path: beside the config file (the current directory when there is none;
+    // a resumed run's path is already absolute), else in the repository.
+    let config_dir = config_dir.filter(|d| !d.as_os_str().is_empty()).or_else(|| std::env::current_dir().ok());
+    cfg.resolve_robot_path(config_dir.as_deref(), dribble_core::config::repo_root().as_deref()).map_err(|e| BadInput(e.to_string()))?;
     Ok(cfg)
 }
 

@@ -295,7 +295,7 @@ impl Transport {
                 // A blocked send gives up its chunk (counted as undelivered) once SIGINT/SIGTERM
                 // arrives, so a full, stalled learner queue cannot keep a worker from exiting.
                 .set_backpressure_handler(|_: &iceoryx2::port::BackpressureInfo| {
-                    if termination_requested() {
+                    if crate::signals::termination_requested() {
                         iceoryx2::port::BackpressureAction::DiscardData
                     } else {
                         iceoryx2::port::BackpressureAction::Retry
@@ -505,7 +505,7 @@ impl RolloutLoan<'_> {
         if owner.backpressure == Backpressure::Block {
             let start = Instant::now();
             while owner.subscribers() == 0 {
-                if termination_requested() {
+                if crate::signals::termination_requested() {
                     return Err(TransportError::Terminated);
                 }
                 if start.elapsed() > owner.subscriber_wait {
@@ -547,7 +547,7 @@ impl RolloutPublisher {
                 self.handshake_pending = false;
                 return Ok(());
             }
-            if termination_requested() {
+            if crate::signals::termination_requested() {
                 return Err(TransportError::Terminated);
             }
             if start.elapsed() > self.subscriber_wait {
@@ -555,11 +555,6 @@ impl RolloutPublisher {
             }
         }
     }
-}
-
-/// True once SIGINT or SIGTERM reached this process (recorded by the node's signal handler).
-fn termination_requested() -> bool {
-    iceoryx2_bb_posix::signal::SignalHandler::termination_requested()
 }
 
 /// A validated rollout chunk, a view of the publisher's shared memory (returned when dropped).

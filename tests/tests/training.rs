@@ -391,6 +391,13 @@ fn out_of_range_values_are_refused_with_field_value_and_range() {
 }
 
 #[test]
+fn an_unknown_task_or_a_missing_robot_file_is_refused_by_name() {
+    refused(&SMALL.replace("[env]", "[env]\nkind = \"walk\""), &[], &["kind = \"walk\"", "pendulum", "t1-stand"]);
+    let t1 = SMALL.replace("[env]", "[env]\nkind = \"t1-stand\"\nrobot = \"nope/robot.toml\"");
+    refused(&t1, &[], &["env.robot", "nope/robot.toml", "looked for"]);
+}
+
+#[test]
 fn a_missing_config_file_is_refused() {
     let fx = Fixture::new(SMALL);
     let mut cmd = Command::new(broker_bin());
