@@ -250,6 +250,8 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     eprintln!("broker: run {} in {} ({} workers)", run_id, run_dir.display(), cfg.run.workers);
     println!("event=run_dir path={} run_id={run_id}", run_dir.display());
     dribble_core::signals::install();
+    // Beats of runs whose broker was killed (a live run beats every 0.25 s).
+    dribble_core::heartbeat::remove_stale(Duration::from_secs(24 * 3600));
 
     let learner_bin = sibling_binary("learner")?;
     let worker_bin = sibling_binary("sim-worker")?;

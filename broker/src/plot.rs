@@ -115,6 +115,23 @@ pub fn plot(args: &PlotArgs) -> Result<PathBuf> {
     Ok(out)
 }
 
+/// `1200000` → `1.2M`, `50000` → `50k`: axis labels that fit.
+fn si(x: f64) -> String {
+    let a = x.abs();
+    if a >= 1e6 {
+        format!("{}M", trim(x / 1e6))
+    } else if a >= 1e3 {
+        format!("{}k", trim(x / 1e3))
+    } else {
+        trim(x)
+    }
+}
+
+fn trim(x: f64) -> String {
+    let s = format!("{x:.1}");
+    s.strip_suffix(".0").map_or(s.clone(), str::to_owned)
+}
+
 const COLOURS: [RGBColor; 6] = [BLUE, RED, RGBColor(0, 140, 0), MAGENTA, RGBColor(230, 140, 0), CYAN];
 
 fn draw(out: &Path, series: &[Series], columns: &[String]) -> Result<()> {
@@ -147,7 +164,7 @@ fn draw(out: &Path, series: &[Series], columns: &[String]) -> Result<()> {
             .x_label_area_size(35)
             .y_label_area_size(60)
             .build_cartesian_2d(0f64..x1.max(1.0), (y0 - pad)..(y1 + pad))?;
-        chart.configure_mesh().x_desc("env steps").label_style(("sans-serif", 12)).draw()?;
+        chart.configure_mesh().x_desc("env steps").x_labels(6).x_label_formatter(&|x| si(*x)).label_style(("sans-serif", 12)).draw()?;
         for (k, pts) in curves {
             let colour = COLOURS[k % COLOURS.len()];
             let line = chart.draw_series(LineSeries::new(pts, colour.stroke_width(2)))?;
@@ -156,7 +173,13 @@ fn draw(out: &Path, series: &[Series], columns: &[String]) -> Result<()> {
             }
         }
         if series.len() > 1 {
-            chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 12)).draw()?;
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 12))
+                .draw()?;
         }
     }
     root.present()?;

@@ -71,9 +71,6 @@ impl TaskSpec {
 }
 
 impl TaskKind {
-    /// Every task.
-    pub const ALL: [TaskKind; 2] = [TaskKind::Pendulum, TaskKind::T1Stand];
-
     /// The task's sizes and reward terms.
     #[must_use]
     pub const fn spec(self) -> TaskSpec {
@@ -96,7 +93,7 @@ mod tests {
 
     #[test]
     fn the_config_names_are_the_serde_names() {
-        for k in TaskKind::ALL {
+        for k in [TaskKind::Pendulum, TaskKind::T1Stand] {
             let text = toml::to_string(&std::collections::BTreeMap::from([("k", k)])).expect("toml");
             assert_eq!(text.trim(), format!("k = \"{}\"", k.spec().name));
         }

@@ -229,7 +229,7 @@ impl Runner {
         let mut weights = transport.weights_publisher(&weights_spec(&actor_vars, &cfg))?;
         weights.publish(progress.policy_version, |dst| flatten_into(&actor_vars, dst))?;
         let buffers = BatchBuffers::new(&layout, cfg.run.workers);
-        let writer = DiskWriter::start(&args.run_dir, progress.iteration);
+        let writer = DiskWriter::start(&args.run_dir, progress.iteration)?;
         let heartbeat = Heartbeat::new(&run, "learner");
         println!("learner ready: batch {} steps, {} floats per chunk", cfg.batch_steps(), layout.len());
         Ok(Self {
@@ -399,18 +399,18 @@ impl Runner {
         }
     }
 
-    /// Every `checkpoint_every` iterations and at the end: a checkpoint to the writer (and to
-    /// `best` when the mean return is the best so far).
+    /// Every `checkpoint_every` iterations and at the end: a checkpoint to the writer, also as
+    /// `best` when its mean return is the best of the checkpoints so far.
     fn checkpoint(&mut self, mean_return: f64) -> Result<()> {
+        if !(self.progress.iteration.is_multiple_of(self.cfg.run.checkpoint_every) || self.done()) {
+            return Ok(());
+        }
         let is_best = mean_return.is_finite() && mean_return > self.progress.best_return;
         if is_best {
             self.progress.best_return = mean_return;
         }
-        if self.progress.iteration.is_multiple_of(self.cfg.run.checkpoint_every) || self.done() {
-            let ckpt = Checkpoint::of(&self.ppo.vs, self.meta(mean_return))?;
-            self.writer.checkpoint(ckpt, self.cfg.run.keep_checkpoints, is_best, &mut self.heartbeat)?;
-        }
-        Ok(())
+        let ckpt = Checkpoint::of(&self.ppo.vs, self.meta(mean_return))?;
+        self.writer.checkpoint(ckpt, self.cfg.run.keep_checkpoints, is_best, &mut self.heartbeat)
     }
 
     /// On a stop request a last checkpoint (so Ctrl-C loses no finished iteration); then every
@@ -420,7 +420,7 @@ impl Runner {
         let it = self.progress.iteration;
         let saved = it.is_multiple_of(self.cfg.run.checkpoint_every) || self.done();
         if stopped && it > 0 && !saved {
-            let ckpt = Checkpoint::of(&self.ppo.vs, self.meta(f64::NAN))?;
+            let ckpt = Checkpoint::of(&self.ppo.vs, self.meta(self.episodes.means().0))?;
             self.writer.checkpoint(ckpt, self.cfg.run.keep_checkpoints, false, &mut self.heartbeat)?;
         }
         self.writer.finish(&mut self.heartbeat)?;

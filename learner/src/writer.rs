@@ -38,8 +38,7 @@ pub struct DiskWriter {
 impl DiskWriter {
     /// Starts the thread for `run_dir`; it first cuts the metrics back to `resume_iteration`
     /// (see [`MetricsSink::open`]).
-    #[must_use]
-    pub fn start(run_dir: &Path, resume_iteration: u64) -> Self {
+    pub fn start(run_dir: &Path, resume_iteration: u64) -> Result<Self> {
         let (tx, rx) = bounded::<Job>(QUEUE);
         let run_dir: PathBuf = run_dir.to_path_buf();
         let handle = std::thread::Builder::new()
@@ -59,8 +58,8 @@ impl DiskWriter {
                 }
                 Ok(())
             })
-            .expect("spawn the disk writer thread");
-        Self { tx: Some(tx), handle: Some(handle) }
+            .map_err(|e| anyhow!("spawn the disk writer thread: {e}"))?;
+        Ok(Self { tx: Some(tx), handle: Some(handle) })
     }
 
     /// Queues a metrics row.
