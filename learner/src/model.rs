@@ -37,7 +37,7 @@ impl ModelSpec {
         }
     }
 
-    /// The actor's part.
+    /// The actor's part (`ActorSpec::for_config` gives the same for a config).
     #[must_use]
     pub fn actor(&self) -> ActorSpec {
         ActorSpec { obs_dim: self.obs_dim, act_dim: self.act_dim, hidden: self.actor_hidden.clone(), init_log_std: self.init_log_std }
@@ -63,5 +63,18 @@ impl Critic {
     /// Values `[n]` for raw critic observations `[n, critic_obs_dim]`.
     pub fn value(&self, critic_obs: &Tensor) -> Tensor {
         self.net.forward(&self.obs_norm.apply(critic_obs)).squeeze_dim(-1)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_workers_actor_is_the_learners_actor() {
+        let mut cfg = dribble_core::config::TrainConfig::default();
+        cfg.set("env.kind=\"t1-stand\"").expect("set");
+        assert_eq!(ActorSpec::for_config(&cfg), ModelSpec::for_config(&cfg).actor());
+        assert_eq!(ModelSpec::for_config(&cfg).obs_dim, dribble_core::task::T1_STAND.obs as i64);
     }
 }

@@ -25,6 +25,15 @@ pub struct ActorSpec {
     pub init_log_std: f64,
 }
 
+impl ActorSpec {
+    /// The actor a training config asks for (sizes from its task's entry in the task table).
+    #[must_use]
+    pub fn for_config(cfg: &dribble_core::config::TrainConfig) -> Self {
+        let t = cfg.env.kind.spec();
+        Self { obs_dim: t.obs as i64, act_dim: t.act as i64, hidden: cfg.model.actor_hidden.clone(), init_log_std: cfg.model.init_log_std }
+    }
+}
+
 /// An ELU MLP with orthogonal initialisation (gain √2 inside, `out_gain` at the output) and
 /// zero biases; layers are named `l0`, `l1`, …, `out` under `p`.
 pub fn mlp(p: nn::Path<'_>, input: i64, hidden: &[i64], output: i64, out_gain: f64) -> nn::Sequential {

@@ -44,13 +44,6 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
     Ok(env)
 }
 
-/// The actor of a run of `cfg`, freshly initialised (the worker then loads broadcast weights).
-#[must_use]
-pub fn actor_spec(cfg: &TrainConfig) -> ActorSpec {
-    let t = cfg.env.kind.spec();
-    ActorSpec { obs_dim: t.obs as i64, act_dim: t.act as i64, hidden: cfg.model.actor_hidden.clone(), init_log_std: cfg.model.init_log_std }
-}
-
 /// Timing and counters of a worker, printed on exit.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct WorkerStats {
@@ -93,7 +86,7 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
     tch::manual_seed(i64::from(worker_id));
     let layout = cfg.rollout_layout();
     let vs = nn::VarStore::new(Device::Cpu);
-    let actor = Actor::new(vs.root() / "actor", &actor_spec(cfg));
+    let actor = Actor::new(vs.root() / "actor", &ActorSpec::for_config(cfg));
     let mut env = make_env(cfg, u64::from(worker_id))?;
     let mut payload = vec![0f32; layout.len()];
     let mut stats = WorkerStats::default();
@@ -118,7 +111,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let mut publisher = transport.rollout_publisher(&cfg.rollout_spec(), args.worker_id, Backpressure::Block)?;
 
     let vs = nn::VarStore::new(Device::Cpu);
-    let actor = Actor::new(vs.root() / "actor", &actor_spec(&cfg));
+    let actor = Actor::new(vs.root() / "actor", &ActorSpec::for_config(&cfg));
     let vars = actor_variables(&vs, "actor.");
     let mut weights = transport.weights_subscriber(&weights_spec(&vars, &cfg))?;
 
