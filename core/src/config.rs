@@ -83,6 +83,11 @@ pub struct EnvConfig {
     /// relative to the config file's directory, else to the repository; the broker writes the
     /// absolute path into the run's config. Default `assets/t1/robot.toml`.
     pub robot: PathBuf,
+    /// Robot tasks: the physics step, s. Default 0.002 (booster_gym's). With `decimation` it
+    /// must make the policy period 0.02 s (the paper's 50 Hz control).
+    pub dt: f64,
+    /// Robot tasks: physics steps per policy step. Default 10.
+    pub decimation: u32,
     /// Environments per worker process. Default 8.
     pub envs_per_worker: usize,
     /// Steps per environment in one rollout chunk (the PPO horizon). Default 128.
@@ -99,6 +104,8 @@ impl Default for EnvConfig {
         Self {
             kind: TaskKind::Pendulum,
             robot: PathBuf::from("assets/t1/robot.toml"),
+            dt: 0.002,
+            decimation: 10,
             envs_per_worker: 8,
             horizon: 128,
             randomize: true,
@@ -162,6 +169,9 @@ impl Default for PpoConfig {
         }
     }
 }
+
+/// The policy period of the robot tasks, s: the paper's 50 Hz control.
+pub const POLICY_PERIOD_S: f64 = 0.02;
 
 /// How the learning rate moves during training.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -381,6 +391,19 @@ impl TrainConfig {
         }
         check_range(&mut out, "run.crash_loop_window_s", r.crash_loop_window_s, 1.0, 86_400.0, "1 to 86400 s");
         let e = &self.env;
+        if e.kind.spec().uses_robot {
+            check_range(&mut out, "env.dt", e.dt, 0.0005, 0.02, "0.0005 to 0.02 s");
+            if !(1..=200).contains(&e.decimation) {
+                out.push(err("env.decimation", e.decimation, "1 to 200"));
+            } else if e.dt.is_finite() && (e.dt * f64::from(e.decimation) - POLICY_PERIOD_S).abs() > 1e-9 {
+                let allowed = format!(
+                    "env.dt × env.decimation = {POLICY_PERIOD_S} s (the policy at 50 Hz); with env.dt = {} that is env.decimation = {}",
+                    e.dt,
+                    (POLICY_PERIOD_S / e.dt).round()
+                );
+                out.push(err("env.decimation", e.decimation, &allowed));
+            }
+        }
         if !(1..=65536).contains(&e.envs_per_worker) {
             out.push(err("env.envs_per_worker", e.envs_per_worker, "1 to 65536"));
         }
@@ -473,6 +496,23 @@ mod tests {
         c.env.robot = PathBuf::from("nope.toml");
         let e = c.resolve_robot_path(Some(&cfg_dir), Some(&repo)).expect_err("missing");
         assert!(e.to_string().contains("env.robot") && e.to_string().contains("nope.toml"), "{e}");
+    }
+
+    #[test]
+    fn the_physics_step_is_validated_against_the_50_hz_policy() {
+        let mut c = TrainConfig::from_toml("[env]\nkind = \"t1-stand\"\n").expect("parse");
+        assert!(c.validate().is_empty(), "dt 2 ms × 10 is 50 Hz: {:?}", c.validate());
+        c.set("env.dt=0.005").expect("set");
+        let msgs: Vec<String> = c.validate().iter().map(ToString::to_string).collect();
+        assert!(msgs.iter().any(|m| m.contains("env.decimation = 10") && m.contains("env.decimation = 4")), "{msgs:?}");
+        c.set("env.decimation=4").expect("set");
+        assert!(c.validate().is_empty(), "{:?}", c.validate());
+        c.set("env.dt=0.05").expect("set");
+        assert!(c.validate().iter().any(|e| e.field == "env.dt"), "{:?}", c.validate());
+        // The pendulum has its own fixed step: the keys do not apply.
+        let mut p = TrainConfig::default();
+        p.set("env.decimation=3").expect("set");
+        assert!(p.validate().is_empty());
     }
 
     #[test]

@@ -185,6 +185,12 @@ impl RobotScenes {
         Ok(out)
     }
 
+    /// The options the scenes were built with.
+    #[must_use]
+    pub fn options(&self) -> &ScenesOptions {
+        &self.opts
+    }
+
     /// Number of scenes.
     #[must_use]
     pub fn len(&self) -> usize {

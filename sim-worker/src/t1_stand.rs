@@ -37,6 +37,30 @@ pub const TARGET_HEIGHT: f32 = 0.66;
 /// Below this base height the episode terminates (booster_gym `terminate_height`).
 pub const FALL_HEIGHT: f32 = 0.45;
 
+/// The physics step and the physics steps per policy step (`env.dt`, `env.decimation`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PolicyStep {
+    /// Physics step, s.
+    pub dt: f32,
+    /// Physics steps per policy step.
+    pub decimation: u32,
+}
+
+impl Default for PolicyStep {
+    /// 2 ms × 10: the policy at 50 Hz.
+    fn default() -> Self {
+        Self { dt: 0.002, decimation: 10 }
+    }
+}
+
+impl PolicyStep {
+    /// The step a training config asks for.
+    #[must_use]
+    pub fn of(env: &dribble_core::config::EnvConfig) -> Self {
+        Self { dt: env.dt as f32, decimation: env.decimation }
+    }
+}
+
 /// M T1 scenes as a [`VecEnv`].
 pub struct T1Stand {
     scenes: RobotScenes,
@@ -60,12 +84,13 @@ fn rotate_inv(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
 }
 
 impl T1Stand {
-    /// `n` envs of the T1 of `robot` (its `robot.toml`), seeded with `seed`, drawing from
-    /// `randomization` (`None`: no randomization at all).
-    pub fn new(robot: &Path, n: usize, seed: u64, randomization: Option<&Randomization>) -> Result<Self> {
+    /// `n` envs of the T1 of `robot` (its `robot.toml`) stepped by `step`, seeded with `seed`,
+    /// drawing from `randomization` (`None`: no randomization at all).
+    pub fn new(robot: &Path, step: PolicyStep, n: usize, seed: u64, randomization: Option<&Randomization>) -> Result<Self> {
         let opts = ScenesOptions {
             // One solver iteration: the fastest setting that stands (docs/BENCHMARKS.md).
-            fidelity: Fidelity { dt: 0.002, solver_iterations: 1 },
+            fidelity: Fidelity { dt: step.dt, solver_iterations: 1 },
+            decimation: step.decimation,
             randomization: randomization.cloned().unwrap_or_else(Randomization::none),
             seed,
             ..ScenesOptions::default()
@@ -179,6 +204,24 @@ mod tests {
     }
 
     #[test]
+    fn the_configured_physics_step_reaches_the_scenes_and_the_t1_still_falls_without_a_policy() {
+        let mut cfg = dribble_core::config::TrainConfig::default();
+        cfg.set("env.kind=\"t1-stand\"").expect("set");
+        cfg.set("env.dt=0.005").expect("set");
+        cfg.set("env.decimation=4").expect("set");
+        assert!(cfg.validate().is_empty(), "{:?}", cfg.validate());
+        let mut env = T1Stand::new(&t1(), PolicyStep::of(&cfg.env), 1, 2, None).expect("env");
+        let o = env.scenes().options();
+        assert_eq!((o.fidelity.dt, o.decimation), (0.005, 4));
+        let mut b = crate::env::StepBuffers::new(&T1_STAND.layout(1, 1));
+        let fell = (1..=200).find(|_| {
+            env.step(&mut b.slices());
+            b.terminated[0] == 1.0
+        });
+        assert!(fell.is_some_and(|k| k < 150), "zero action falls within 3 s at dt 5 ms too: {fell:?}");
+    }
+
+    #[test]
     fn a_quaternion_turns_world_gravity_into_the_base_frame() {
         // 90° about +y: the body's x axis points down, so gravity (−z world) is +x in the body.
         let h = std::f32::consts::FRAC_1_SQRT_2;
@@ -189,7 +232,7 @@ mod tests {
 
     #[test]
     fn at_the_start_the_observation_is_the_upright_default_pose() {
-        let env = T1Stand::new(&t1(), 2, 1, None).expect("env");
+        let env = T1Stand::new(&t1(), PolicyStep::default(), 2, 1, None).expect("env");
         let mut b = crate::env::StepBuffers::new(&T1_STAND.layout(1, 2));
         env.observe(&mut b.slices());
         let (obs, critic) = (&b.obs, &b.critic_obs);
@@ -201,7 +244,7 @@ mod tests {
 
     #[test]
     fn with_zero_action_the_t1_falls_terminates_and_restarts() {
-        let mut env = T1Stand::new(&t1(), 1, 2, None).expect("env");
+        let mut env = T1Stand::new(&t1(), PolicyStep::default(), 1, 2, None).expect("env");
         let mut b = crate::env::StepBuffers::new(&T1_STAND.layout(1, 1));
         let mut ended = None;
         for k in 1..=200 {

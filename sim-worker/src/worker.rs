@@ -36,7 +36,10 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
     let randomization = cfg.env.randomize.then_some(&cfg.env.randomization);
     let env: Box<dyn VecEnv> = match cfg.env.kind {
         TaskKind::Pendulum => Box::new(Pendulum::new(cfg.env.envs_per_worker, seed)),
-        TaskKind::T1Stand => Box::new(crate::t1_stand::T1Stand::new(&cfg.env.robot, cfg.env.envs_per_worker, seed, randomization)?),
+        TaskKind::T1Stand => {
+            let step = crate::t1_stand::PolicyStep::of(&cfg.env);
+            Box::new(crate::t1_stand::T1Stand::new(&cfg.env.robot, step, cfg.env.envs_per_worker, seed, randomization)?)
+        }
     };
     if env.spec() != cfg.env.kind.spec() {
         bail!("env {}: built {:?} but the task table lays out {:?}", cfg.env.kind, env.spec(), cfg.env.kind.spec());

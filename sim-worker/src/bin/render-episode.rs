@@ -18,7 +18,7 @@ use dribble_sim_worker::randomization::Randomization;
 use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
-use dribble_sim_worker::t1_stand::{T1Stand, OBS_DIM};
+use dribble_sim_worker::t1_stand::{PolicyStep, T1Stand, OBS_DIM};
 use plotters::prelude::*;
 use tch::Tensor;
 
@@ -80,7 +80,7 @@ impl Player {
         }
         println!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
-        let env = T1Stand::new(&cfg.env.robot, 1, seed, r)?;
+        let env = T1Stand::new(&cfg.env.robot, PolicyStep::of(&cfg.env), 1, seed, r)?;
         Ok(Self { env, policy, step: StepBuffers::new(&T1_STAND.layout(1, 1)), ret: 0.0, len: 0, fell: false })
     }
 
