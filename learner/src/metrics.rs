@@ -34,6 +34,9 @@ pub struct Table {
     pub header: Vec<String>,
     /// Rows, one value per column.
     pub rows: Vec<Vec<f64>>,
+    /// Lines left out: a different number of cells than the header (a row cut short by a
+    /// crash), or a last line without its newline.
+    pub malformed: usize,
 }
 
 impl Table {
@@ -44,14 +47,24 @@ impl Table {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
             Err(e) => return Err(e).with_context(|| crate::checkpoint::io_context("read", path)),
         };
-        let mut lines = text.lines();
+        // A last line without its newline was cut short by a crash.
+        let complete = match text.rfind('\n') {
+            Some(i) => &text[..=i],
+            None => "",
+        };
+        let mut malformed = usize::from(complete.len() != text.len() && !text[complete.len()..].trim().is_empty());
+        let mut lines = complete.lines();
         let header: Vec<String> = lines.next().unwrap_or("").split(',').filter(|s| !s.is_empty()).map(str::to_owned).collect();
-        let rows = lines
-            .filter(|l| !l.is_empty())
-            .map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect::<Vec<f64>>())
-            .filter(|r| r.len() == header.len())
-            .collect();
-        Ok(Self { header, rows })
+        let mut rows = Vec::new();
+        for l in lines.filter(|l| !l.is_empty()) {
+            let r: Vec<f64> = l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
+            if r.len() == header.len() {
+                rows.push(r);
+            } else {
+                malformed += 1;
+            }
+        }
+        Ok(Self { header, rows, malformed })
     }
 
     /// The values of column `name`.
@@ -108,8 +121,14 @@ impl MetricsSink {
         if let Some(i) = table.header.iter().position(|h| h == INDEX_COLUMNS[0]) {
             table.rows.retain(|r| r[i] <= resume_iteration as f64);
         }
-        if table.rows.len() != before {
-            tracing::info!(dropped = before - table.rows.len(), resume_iteration, "metrics.csv cut back to the checkpoint");
+        if table.rows.len() != before || table.malformed > 0 {
+            tracing::info!(
+                dropped = before - table.rows.len(),
+                malformed = table.malformed,
+                resume_iteration,
+                "metrics.csv cut back to the checkpoint"
+            );
+            table.malformed = 0;
             write_table(&csv_path, &table)?;
         }
         if let Ok(entries) = fs::read_dir(&tb_dir) {
@@ -155,7 +174,7 @@ impl MetricsSink {
                 .iter()
                 .map(|r| names.iter().map(|n| old.header.iter().position(|h| h == n).map_or(f64::NAN, |i| r[i])).collect())
                 .collect();
-            write_table(&self.csv_path, &Table { header: names.to_vec(), rows })?;
+            write_table(&self.csv_path, &Table { header: names.to_vec(), rows, malformed: 0 })?;
         }
         let file = OpenOptions::new()
             .append(true)

@@ -145,6 +145,25 @@ fn metrics_are_read_back_by_tensorboard_and_cut_back_on_resume() {
 }
 
 #[test]
+fn a_row_cut_short_by_a_crash_is_dropped_on_resume() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    {
+        let mut sink = MetricsSink::open(dir.path(), 0).expect("open");
+        for it in 1..=2 {
+            sink.record(&row(it)).expect("record");
+        }
+    }
+    let csv = dir.path().join("metrics.csv");
+    let mut text = std::fs::read_to_string(&csv).expect("csv");
+    text.push_str("3,3000,6");
+    std::fs::write(&csv, text).expect("write a torn row");
+    let mut sink = MetricsSink::open(dir.path(), 2).expect("reopen");
+    sink.record(&row(3)).expect("record");
+    let table = Table::read(&csv).expect("csv");
+    assert_eq!((table.column("iteration").expect("iteration"), table.malformed), (vec![1.0, 2.0, 3.0], 0));
+}
+
+#[test]
 fn a_row_whose_columns_change_within_a_run_is_refused() {
     let dir = tempfile::tempdir().expect("tempdir");
     let mut sink = MetricsSink::open(dir.path(), 0).expect("open");
