@@ -103,7 +103,9 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
 /// Runs the worker until SIGINT/SIGTERM or until the learner goes away.
 pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let text = std::fs::read_to_string(&args.config).with_context(|| format!("cannot read config {}", args.config.display()))?;
-    let cfg = TrainConfig::from_toml(&text)?;
+    let mut cfg = TrainConfig::from_toml(&text)?;
+    // The broker writes an absolute robot path; a hand-written config may give a relative one.
+    cfg.resolve_robot_path(args.config.parent(), dribble_core::config::repo_root().as_deref())?;
     tch::set_num_threads(1);
     let seed = cfg.run.seed.wrapping_mul(1_000_003).wrapping_add(u64::from(args.worker_id));
     tch::manual_seed(seed as i64);
