@@ -70,6 +70,16 @@ fn a_late_weights_subscriber_gets_the_newest_weights_at_once() {
     assert_eq!(field_u64(&line, "version"), 8, "{line}");
     assert_eq!(fields(&line)["intact"], "true", "{line}");
     assert!(sub.wait_exit(T).success());
+    stop_and_check_clean(&mut publisher, &run);
+}
+
+/// Stops a holding peer with SIGINT and checks that the run left no file behind (the killed
+/// predecessor's resources were reclaimed by the restarted peer).
+fn stop_and_check_clean(p: &mut Proc, run: &RunId) {
+    p.signal(libc::SIGINT);
+    assert!(p.wait_exit(T).success(), "{}", p.report());
+    let left = run.leftover_files();
+    assert!(left.is_empty(), "files of the run remain: {left:?}");
 }
 
 #[test]
@@ -86,6 +96,7 @@ fn a_waiting_weights_subscriber_gets_the_weights_of_a_restarted_publisher() {
     let line = sub.wait_line("weights", T);
     assert_eq!(field_u64(&line, "version"), 9, "{line}");
     assert!(sub.wait_exit(T).success());
+    stop_and_check_clean(&mut publisher, &run);
 }
 
 #[test]
@@ -139,8 +150,12 @@ fn two_runs_in_parallel_do_not_see_each_other() {
     // Each subscriber checks every float against its own run's publisher, so any crossing shows.
     assert_eq!(field_u64(&la, "corrupted"), 0, "{la}");
     assert_eq!(field_u64(&lb, "corrupted"), 0, "{lb}");
-    pa.wait_exit(T);
-    pb.wait_exit(T);
+    assert!(pa.wait_exit(T).success() && pb.wait_exit(T).success());
+    assert!(sub_a.wait_exit(T).success() && sub_b.wait_exit(T).success());
+    for run in [&run_a, &run_b] {
+        let left = run.leftover_files();
+        assert!(left.is_empty(), "files of {run} remain: {left:?}");
+    }
 }
 
 #[test]
