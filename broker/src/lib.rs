@@ -176,11 +176,12 @@ impl Supervised {
     }
 }
 
-/// The last line of `log` that reports an error (`error:` or a panic), from its last 16 KiB.
+/// A line that reports an error: `error:…`, a panic, or a tracing ERROR.
 fn is_error_line(line: &str) -> bool {
     line.starts_with("error") || line.contains("panicked at") || line.contains(" ERROR ")
 }
 
+/// The last line of `log` that reports an error, from its last 16 KiB.
 fn last_error_line(log: &Path) -> Option<String> {
     use std::io::{Read, Seek, SeekFrom};
     let mut f = File::open(log).ok()?;
@@ -217,8 +218,8 @@ fn die_with_parent(cmd: &mut Command) -> &mut Command {
     }
 }
 
-fn log_file(dir: &Path, name: &str) -> Result<File> {
-    Ok(OpenOptions::new().create(true).append(true).open(dir.join(name))?)
+fn log_file(path: &Path) -> Result<File> {
+    Ok(OpenOptions::new().create(true).append(true).open(path)?)
 }
 
 /// Runs `broker train`. Returns the run directory.
@@ -260,20 +261,22 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
 
     let mut children: Vec<Supervised> = Vec::new();
     {
-        let (bin, dir, id, logs) = (learner_bin.clone(), run_dir.clone(), run_id.to_string(), logs.clone());
+        let (bin, dir, id) = (learner_bin.clone(), run_dir.clone(), run_id.to_string());
+        let (out_path, log_path) = (logs.join("learner.out"), logs.join("learner.log"));
+        let tee_path = log_path.clone();
         children.push(Supervised::new(
             "learner".into(),
             &run_id,
-            logs.join("learner.log"),
+            log_path,
             Box::new(move || {
                 let mut child = die_with_parent(&mut Command::new(&bin))
                     .args(["--run-dir".as_ref(), dir.as_os_str(), "--run-id".as_ref(), id.as_ref()])
-                    .stdout(log_file(&logs, "learner.out")?)
+                    .stdout(log_file(&out_path)?)
                     .stderr(Stdio::piped())
                     .spawn()?;
                 // Tee the learner's progress lines to the terminal and its log.
                 let err = child.stderr.take().context("learner stderr")?;
-                let mut log = log_file(&logs, "learner.log")?;
+                let mut log = log_file(&tee_path)?;
                 let tee = std::thread::spawn(move || {
                     let mut last_error = None;
                     for line in BufReader::new(err).lines().map_while(Result::ok) {
@@ -290,14 +293,15 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         ));
     }
     for w in 0..cfg.run.workers {
-        let (bin, cfgp, id, logs) = (worker_bin.clone(), config_path.clone(), run_id.to_string(), logs.clone());
+        let (bin, cfgp, id) = (worker_bin.clone(), config_path.clone(), run_id.to_string());
         let log_path = logs.join(format!("worker-{w}.log"));
+        let child_log = log_path.clone();
         children.push(Supervised::new(
             format!("worker-{w}"),
             &run_id,
             log_path,
             Box::new(move || {
-                let log = log_file(&logs, &format!("worker-{w}.log"))?;
+                let log = log_file(&child_log)?;
                 let child = die_with_parent(&mut Command::new(&bin))
                     .args([
                         "--config".as_ref(),
@@ -406,15 +410,16 @@ fn supervise(children: &mut [Supervised], rules: &Rules) -> Result<Outcome> {
                     _ => {}
                 }
             }
-            if let Some(msg) = c.note_exit(&describe(status), error, rules.crash_loop_exits, rules.crash_loop_window) {
+            let how = describe(status);
+            if let Some(msg) = c.note_exit(&how, error, rules.crash_loop_exits, rules.crash_loop_window) {
                 println!("event=crash_loop child={}", c.label);
                 anyhow::bail!(msg);
             }
             if c.started.elapsed() > Duration::from_secs(30) {
                 c.backoff = Duration::from_millis(500);
             }
-            eprintln!("broker: {} exited ({}); restart in {:?}", c.label, describe(status), c.backoff);
-            println!("event=exited child={} status={}", c.label, describe(status).replace(' ', "_"));
+            eprintln!("broker: {} exited ({}); restart in {:?}", c.label, how, c.backoff);
+            println!("event=exited child={} status={}", c.label, how.replace(' ', "_"));
             c.restarts += 1;
             c.next_start = Some(Instant::now() + c.backoff);
             c.backoff = (c.backoff * 2).min(Duration::from_secs(8));

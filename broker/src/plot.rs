@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use dribble_core::metrics_csv::Table;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
@@ -27,31 +28,10 @@ fn register_font() -> Result<()> {
     bail!("no TrueType font found (looked in {FONT_PATHS:?}); install fonts-dejavu-core")
 }
 
-/// Reads `metrics.csv` as columns.
-pub fn read_metrics(path: &Path) -> Result<(Vec<String>, Vec<Vec<f64>>)> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("read {}", path.display()))?;
-    let mut lines = text.lines();
-    let header: Vec<String> = lines.next().context("empty metrics file")?.split(',').map(str::to_owned).collect();
-    let mut cols = vec![Vec::new(); header.len()];
-    for line in lines {
-        for (i, cell) in line.split(',').enumerate().take(header.len()) {
-            cols[i].push(cell.parse::<f64>().unwrap_or(f64::NAN));
-        }
-    }
-    Ok((header, cols))
-}
-
 /// One run's curves to draw.
 struct Series {
     label: String,
-    header: Vec<String>,
-    cols: Vec<Vec<f64>>,
-}
-
-impl Series {
-    fn col(&self, name: &str) -> Option<&Vec<f64>> {
-        self.header.iter().position(|h| h == name).map(|i| &self.cols[i])
-    }
+    table: Table,
 }
 
 /// What `broker plot` draws.
@@ -87,17 +67,17 @@ pub fn plot(args: &PlotArgs) -> Result<PathBuf> {
     }
     let mut series = Vec::new();
     for (k, run) in args.runs.iter().enumerate() {
-        let (header, cols) = read_metrics(&run.join("metrics.csv"))?;
+        let path = run.join("metrics.csv");
+        let table = Table::read(&path).with_context(|| format!("read {}", path.display()))?;
         let s = Series {
             label: args
                 .labels
                 .get(k)
                 .cloned()
                 .unwrap_or_else(|| run.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()),
-            header,
-            cols,
+            table,
         };
-        if s.col("env_steps").is_none_or(Vec::is_empty) {
+        if s.table.column("env_steps").is_none_or(|c| c.is_empty()) {
             bail!("metrics.csv of {} has no env_steps rows yet", run.display());
         }
         series.push(s);
@@ -105,7 +85,7 @@ pub fn plot(args: &PlotArgs) -> Result<PathBuf> {
     let columns: Vec<String> =
         if args.columns.is_empty() { DEFAULT_PANELS.iter().map(|c| (*c).to_owned()).collect() } else { args.columns.clone() };
     for c in &columns {
-        if series.iter().all(|s| s.col(c).is_none()) {
+        if series.iter().all(|s| !s.table.header.contains(c)) {
             bail!("--columns: no run has a column {c:?} (see the header of metrics.csv)");
         }
     }
@@ -145,8 +125,8 @@ fn draw(out: &Path, series: &[Series], columns: &[String]) -> Result<()> {
             .iter()
             .enumerate()
             .filter_map(|(k, s)| {
-                let (xs, ys) = (s.col("env_steps")?, s.col(name)?);
-                Some((k, xs.iter().zip(ys).filter(|(_, y)| y.is_finite()).map(|(x, y)| (*x, *y)).collect::<Vec<_>>()))
+                let (xs, ys) = (s.table.column("env_steps")?, s.table.column(name)?);
+                Some((k, xs.into_iter().zip(ys).filter(|(_, y)| y.is_finite()).collect::<Vec<_>>()))
             })
             .filter(|(_, pts)| !pts.is_empty())
             .collect();

@@ -5,6 +5,7 @@
 pub mod config;
 pub mod every;
 pub mod heartbeat;
+pub mod metrics_csv;
 pub mod randomization;
 pub mod rollout;
 pub mod run;

@@ -14,6 +14,8 @@ use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 use tch::{nn, Kind};
 
+use dribble_policy::{checkpoint_stem, complete_checkpoints};
+
 use crate::model::ModelSpec;
 
 /// What a checkpoint records besides the weights.
@@ -177,7 +179,7 @@ pub fn remove_temp_files(dir: &Path) {
 /// a complete checkpoint. Keeps the newest `keep` and, when `is_best`, `best`.
 pub fn save(dir: &Path, ckpt: &Checkpoint, keep: usize, is_best: bool) -> Result<PathBuf> {
     fs::create_dir_all(dir).with_context(|| io_context("create", dir))?;
-    let (weights, meta_path) = names(dir, &format!("ckpt-{:08}", ckpt.meta.iteration));
+    let (weights, meta_path) = names(dir, &checkpoint_stem(ckpt.meta.iteration));
     let meta = rmp_serde::to_vec_named(&ckpt.meta)?;
     write_atomic(&weights, &tmp_name(dir, &weights), &ckpt.weights)?;
     write_atomic(&meta_path, &tmp_name(dir, &meta_path), &meta)?;
@@ -189,28 +191,16 @@ pub fn save(dir: &Path, ckpt: &Checkpoint, keep: usize, is_best: bool) -> Result
     let mut all = list(dir)?;
     all.sort_unstable();
     while all.len() > keep {
-        let (w, m) = names(dir, &format!("ckpt-{:08}", all.remove(0)));
+        let (w, m) = names(dir, &checkpoint_stem(all.remove(0)));
         let _ = fs::remove_file(m);
         let _ = fs::remove_file(w);
     }
     Ok(weights)
 }
 
-/// Iterations of the complete checkpoints in `dir`.
+/// Iterations of the complete checkpoints in `dir` (`dribble_policy::complete_checkpoints`).
 pub fn list(dir: &Path) -> Result<Vec<u64>> {
-    let mut out = Vec::new();
-    let Ok(entries) = fs::read_dir(dir) else { return Ok(out) };
-    for e in entries.flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if let Some(n) = name.strip_prefix("ckpt-").and_then(|s| s.strip_suffix(".msgpack")) {
-            if let Ok(it) = n.parse::<u64>() {
-                if dir.join(format!("ckpt-{n}.safetensors")).exists() {
-                    out.push(it);
-                }
-            }
-        }
-    }
-    Ok(out)
+    Ok(complete_checkpoints(dir))
 }
 
 /// Reads a checkpoint's metadata file.
@@ -222,7 +212,7 @@ pub fn read_meta(path: &Path) -> Result<CheckpointMeta> {
 /// The newest complete checkpoint: its weights path and metadata.
 pub fn latest(dir: &Path) -> Result<Option<(PathBuf, CheckpointMeta)>> {
     let Some(it) = list(dir)?.into_iter().max() else { return Ok(None) };
-    let (w, m) = names(dir, &format!("ckpt-{it:08}"));
+    let (w, m) = names(dir, &checkpoint_stem(it));
     Ok(Some((w, read_meta(&m)?)))
 }
 

@@ -27,52 +27,11 @@ pub fn reward_column(term: &str) -> String {
     format!("rewards/{term}")
 }
 
-/// A parsed `metrics.csv`: its header and rows (unparsable cells are NaN).
-#[derive(Debug, Default, Clone)]
-pub struct Table {
-    /// Column names.
-    pub header: Vec<String>,
-    /// Rows, one value per column.
-    pub rows: Vec<Vec<f64>>,
-    /// Lines left out: a different number of cells than the header (a row cut short by a
-    /// crash), or a last line without its newline.
-    pub malformed: usize,
-}
+pub use dribble_core::metrics_csv::Table;
 
-impl Table {
-    /// Reads `path` (an empty table when it does not exist).
-    pub fn read(path: &Path) -> Result<Self> {
-        let text = match fs::read_to_string(path) {
-            Ok(t) => t,
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Self::default()),
-            Err(e) => return Err(e).with_context(|| crate::checkpoint::io_context("read", path)),
-        };
-        // A last line without its newline was cut short by a crash.
-        let complete = match text.rfind('\n') {
-            Some(i) => &text[..=i],
-            None => "",
-        };
-        let mut malformed = usize::from(complete.len() != text.len() && !text[complete.len()..].trim().is_empty());
-        let mut lines = complete.lines();
-        let header: Vec<String> = lines.next().unwrap_or("").split(',').filter(|s| !s.is_empty()).map(str::to_owned).collect();
-        let mut rows = Vec::new();
-        for l in lines.filter(|l| !l.is_empty()) {
-            let r: Vec<f64> = l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect();
-            if r.len() == header.len() {
-                rows.push(r);
-            } else {
-                malformed += 1;
-            }
-        }
-        Ok(Self { header, rows, malformed })
-    }
-
-    /// The values of column `name`.
-    #[must_use]
-    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
-        let i = self.header.iter().position(|h| h == name)?;
-        Some(self.rows.iter().map(|r| r[i]).collect())
-    }
+/// Reads `path`, naming the file and its filesystem on failure.
+fn read_table(path: &Path) -> Result<Table> {
+    Table::read(path).with_context(|| crate::checkpoint::io_context("read", path))
 }
 
 fn csv_line(values: impl Iterator<Item = String>) -> String {
@@ -103,8 +62,10 @@ fn write_table(path: &Path, table: &Table) -> Result<()> {
 #[derive(Debug)]
 pub struct MetricsSink {
     csv_path: PathBuf,
+    /// Open for appending once this process wrote its first row.
     csv: Option<File>,
-    header: Option<Vec<String>>,
+    /// The header of the file as it stands (empty for a new file).
+    header: Vec<String>,
     events: EventWriter,
 }
 
@@ -116,7 +77,7 @@ impl MetricsSink {
     pub fn open(run_dir: &Path, resume_iteration: u64) -> Result<Self> {
         let csv_path = run_dir.join("metrics.csv");
         let tb_dir = run_dir.join("tensorboard");
-        let mut table = Table::read(&csv_path)?;
+        let mut table = read_table(&csv_path)?;
         let before = table.rows.len();
         if let Some(i) = table.header.iter().position(|h| h == INDEX_COLUMNS[0]) {
             table.rows.retain(|r| r[i] <= resume_iteration as f64);
@@ -140,7 +101,7 @@ impl MetricsSink {
         }
         let mut events = EventWriter::create(&tb_dir)?;
         replay(&mut events, &table)?;
-        Ok(Self { csv_path, csv: None, header: None, events })
+        Ok(Self { csv_path, csv: None, header: table.header, events })
     }
 
     /// Appends one row; its names must be the header's (the first row of this process fixes
@@ -150,8 +111,8 @@ impl MetricsSink {
         if names.len() < INDEX_COLUMNS.len() || names[..3] != INDEX_COLUMNS {
             bail!("a metrics row must start with {INDEX_COLUMNS:?}; got {:?}", &names[..names.len().min(3)]);
         }
-        match &self.header {
-            Some(h) if *h != names => bail!("metrics row columns changed: {names:?} after {h:?}"),
+        match self.csv {
+            Some(_) if self.header != names => bail!("metrics row columns changed: {names:?} after {:?}", self.header),
             Some(_) => {}
             None => self.start_csv(&names)?,
         }
@@ -166,8 +127,8 @@ impl MetricsSink {
     }
 
     fn start_csv(&mut self, names: &[String]) -> Result<()> {
-        let old = Table::read(&self.csv_path)?;
-        if old.header != names {
+        if self.header != names {
+            let old = read_table(&self.csv_path)?;
             // Keep the old rows under the new header: matched by name, NaN where a column is new.
             let rows = old
                 .rows
@@ -182,7 +143,7 @@ impl MetricsSink {
             .open(&self.csv_path)
             .with_context(|| crate::checkpoint::io_context("open", &self.csv_path))?;
         self.csv = Some(file);
-        self.header = Some(names.to_vec());
+        self.header = names.to_vec();
         Ok(())
     }
 }

@@ -399,10 +399,15 @@ impl Runner {
         }
     }
 
+    /// True on the iterations that get a checkpoint: every `checkpoint_every` and the last.
+    fn checkpoint_due(&self) -> bool {
+        self.progress.iteration.is_multiple_of(self.cfg.run.checkpoint_every) || self.done()
+    }
+
     /// Every `checkpoint_every` iterations and at the end: a checkpoint to the writer, also as
     /// `best` when its mean return is the best of the checkpoints so far.
     fn checkpoint(&mut self, mean_return: f64) -> Result<()> {
-        if !(self.progress.iteration.is_multiple_of(self.cfg.run.checkpoint_every) || self.done()) {
+        if !self.checkpoint_due() {
             return Ok(());
         }
         let is_best = mean_return.is_finite() && mean_return > self.progress.best_return;
@@ -418,8 +423,8 @@ impl Runner {
     fn stop(mut self) -> Result<()> {
         let stopped = self.transport.termination_requested();
         let it = self.progress.iteration;
-        let saved = it.is_multiple_of(self.cfg.run.checkpoint_every) || self.done();
-        if stopped && it > 0 && !saved {
+        // A due checkpoint of this iteration was queued by `checkpoint` already.
+        if stopped && it > 0 && !self.checkpoint_due() {
             let ckpt = Checkpoint::of(&self.ppo.vs, self.meta(self.episodes.means().0))?;
             self.writer.checkpoint(ckpt, self.cfg.run.keep_checkpoints, false, &mut self.heartbeat)?;
         }

@@ -212,26 +212,42 @@ pub struct LoadedActor {
     pub spec: ActorSpec,
 }
 
+/// The file stem of the checkpoint of `iteration` in a run's `checkpoints/`:
+/// `ckpt-<iteration, 8 digits>`, with `.safetensors` (weights) and `.msgpack` (metadata). The
+/// learner writes them (`learner/src/checkpoint.rs`); these names are the one definition.
+#[must_use]
+pub fn checkpoint_stem(iteration: u64) -> String {
+    format!("ckpt-{iteration:08}")
+}
+
+/// Iterations of the complete checkpoints in `dir`: both files present (the metadata is written
+/// last, so its presence marks a complete checkpoint).
+#[must_use]
+pub fn complete_checkpoints(dir: &Path) -> Vec<u64> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Vec::new() };
+    entries
+        .flatten()
+        .filter_map(|e| {
+            let name = e.file_name().to_string_lossy().into_owned();
+            let n = name.strip_prefix("ckpt-")?.strip_suffix(".msgpack")?;
+            let it = n.parse::<u64>().ok()?;
+            dir.join(format!("ckpt-{n}.safetensors")).exists().then_some(it)
+        })
+        .collect()
+}
+
 /// The weights file a run's policy is played from: `checkpoints/best.safetensors`, else the
-/// newest complete `checkpoints/ckpt-<iteration>.safetensors` (the names the learner's
-/// `learner/src/checkpoint.rs` writes; a checkpoint is complete once its `.msgpack` exists).
+/// newest complete checkpoint's.
 pub fn find_checkpoint(run_dir: &Path) -> Result<std::path::PathBuf> {
     let dir = run_dir.join("checkpoints");
     let best = dir.join("best.safetensors");
     if best.is_file() {
         return Ok(best);
     }
-    let newest = std::fs::read_dir(&dir)
-        .with_context(|| format!("no checkpoints in {}", dir.display()))?
-        .flatten()
-        .filter_map(|e| {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let stem = name.strip_suffix(".safetensors")?.to_owned();
-            let it: u64 = stem.strip_prefix("ckpt-")?.parse().ok()?;
-            dir.join(format!("{stem}.msgpack")).is_file().then(|| (it, e.path()))
-        })
-        .max_by_key(|(it, _)| *it);
-    newest.map(|(_, p)| p).with_context(|| format!("no complete checkpoint in {}", dir.display()))
+    let newest = complete_checkpoints(&dir).into_iter().max();
+    newest
+        .map(|it| dir.join(format!("{}.safetensors", checkpoint_stem(it))))
+        .with_context(|| format!("no complete checkpoint in {}", dir.display()))
 }
 
 /// Reads the actor out of a checkpoint's weights file (safetensors with the actor under

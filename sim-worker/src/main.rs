@@ -22,9 +22,7 @@ fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     if let Some(seconds) = cli.standalone_s {
-        let text = std::fs::read_to_string(&cli.config)?;
-        let mut cfg = dribble_core::config::TrainConfig::from_toml(&text)?;
-        cfg.resolve_robot_path(cli.config.parent(), dribble_core::config::repo_root().as_deref())?;
+        let cfg = dribble_sim_worker::worker::load_config(&cli.config)?;
         let sps = dribble_sim_worker::worker::run_standalone(&cfg, cli.worker_id, seconds)?;
         println!("standalone_sps={sps:.1}");
         return Ok(());

@@ -100,12 +100,18 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
     Ok(stats.env_steps as f64 / start.elapsed().as_secs_f64())
 }
 
+/// Reads a worker's config file. The broker writes an absolute robot path; a hand-written
+/// config may give a relative one, resolved as the broker would.
+pub fn load_config(path: &std::path::Path) -> Result<TrainConfig> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
+    let mut cfg = TrainConfig::from_toml(&text)?;
+    cfg.resolve_robot_path(path.parent(), dribble_core::config::repo_root().as_deref())?;
+    Ok(cfg)
+}
+
 /// Runs the worker until SIGINT/SIGTERM or until the learner goes away.
 pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
-    let text = std::fs::read_to_string(&args.config).with_context(|| format!("cannot read config {}", args.config.display()))?;
-    let mut cfg = TrainConfig::from_toml(&text)?;
-    // The broker writes an absolute robot path; a hand-written config may give a relative one.
-    cfg.resolve_robot_path(args.config.parent(), dribble_core::config::repo_root().as_deref())?;
+    let cfg = load_config(&args.config)?;
     tch::set_num_threads(1);
     let seed = cfg.run.seed.wrapping_mul(1_000_003).wrapping_add(u64::from(args.worker_id));
     tch::manual_seed(seed as i64);

@@ -7,9 +7,8 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Parser;
-use dribble_core::config::TrainConfig;
 use dribble_core::task::T1_STAND;
 use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
@@ -19,6 +18,7 @@ use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
 use dribble_sim_worker::t1_stand::{PolicyStep, T1Stand, OBS_DIM};
+use dribble_sim_worker::worker::load_config;
 use plotters::prelude::*;
 use tch::Tensor;
 
@@ -67,12 +67,10 @@ struct Player {
 impl Player {
     fn load(run: &std::path::Path, seed: u64) -> Result<Self> {
         let cfg_path = run.join("config.toml");
-        let text = std::fs::read_to_string(&cfg_path).with_context(|| format!("read {}", cfg_path.display()))?;
-        let mut cfg = TrainConfig::from_toml(&text)?;
+        let cfg = load_config(&cfg_path)?;
         if cfg.env.kind != TaskKind::T1Stand {
             bail!("{}: env.kind = {:?}; --run plays t1-stand runs only", cfg_path.display(), cfg.env.kind.to_string());
         }
-        cfg.resolve_robot_path(Some(run), dribble_core::config::repo_root().as_deref())?;
         let weights = find_checkpoint(run)?;
         let policy = load_actor(&weights)?;
         if policy.spec.obs_dim != OBS_DIM as i64 {
