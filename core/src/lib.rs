@@ -10,6 +10,7 @@ pub mod randomization;
 pub mod rollout;
 pub mod run;
 pub mod signals;
+pub mod stages;
 pub mod task;
 pub mod transport;
 pub mod wire;

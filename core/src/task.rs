@@ -20,8 +20,39 @@ pub enum TaskKind {
     T1Stand,
 }
 
+/// One block of an observation vector: `width` values of `name`, each multiplied by `scale`.
+/// A task's observation is its terms in order; the env writes it through [`ObsWriter`], which
+/// refuses any other order or width, and `assets/observations/<task>.toml` is the same table for
+/// other languages (the MuJoCo sim2sim script, the robot side of deployment), checked by a test.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ObsTerm {
+    /// What the values are (see the task's env for their definition).
+    pub name: &'static str,
+    /// How many values.
+    pub width: usize,
+    /// Multiplier applied to the raw values.
+    pub scale: f32,
+    /// Frame and units of the raw values.
+    pub meaning: &'static str,
+}
+
+const fn term(name: &'static str, width: usize, scale: f32, meaning: &'static str) -> ObsTerm {
+    ObsTerm { name, width, scale, meaning }
+}
+
+/// The sum of the widths of `terms`.
+#[must_use]
+pub const fn width_of(terms: &[ObsTerm]) -> usize {
+    let (mut i, mut n) = (0, 0);
+    while i < terms.len() {
+        n += terms[i].width;
+        i += 1;
+    }
+    n
+}
+
 /// What a task exposes to the learner.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TaskSpec {
     /// The config name (`env.kind`).
     pub name: &'static str,
@@ -35,25 +66,110 @@ pub struct TaskSpec {
     pub reward_terms: &'static [&'static str],
     /// True when the task simulates a robot from `env.robot`.
     pub uses_robot: bool,
+    /// The actor's observation, term by term (widths add up to `obs`).
+    pub actor_terms: &'static [ObsTerm],
+    /// What the critic sees after the actor's observation (widths add up to `critic_obs − obs`).
+    pub privileged_terms: &'static [ObsTerm],
 }
 
+const PENDULUM_OBS: &[ObsTerm] = &[term("cos_theta", 1, 1.0, "cos of the angle from upright"), term("sin_theta", 1, 1.0, "sin of the angle"), term("theta_dot", 1, 1.0, "angular velocity, rad/s")];
+
 /// Pendulum-v1: observation (cos θ, sin θ, θ̇), the same for the critic, one torque.
-pub const PENDULUM: TaskSpec =
-    TaskSpec { name: "pendulum", obs: 3, critic_obs: 3, act: 1, reward_terms: &["angle", "velocity", "torque"], uses_robot: false };
+pub const PENDULUM: TaskSpec = TaskSpec {
+    name: "pendulum",
+    obs: width_of(PENDULUM_OBS),
+    critic_obs: width_of(PENDULUM_OBS),
+    act: 1,
+    reward_terms: &["angle", "velocity", "torque"],
+    uses_robot: false,
+    actor_terms: PENDULUM_OBS,
+    privileged_terms: &[],
+};
 
 /// Joints of the T1 the stand task drives: 12 leg + 2 head.
 const T1_JOINTS: usize = 14;
+
+const T1_STAND_ACTOR: &[ObsTerm] = &[
+    term("gravity", 3, 1.0, "unit gravity vector in the base (trunk) frame"),
+    term("base_angvel", 3, 1.0, "base angular velocity in the base frame, rad/s"),
+    term("joint_pos", T1_JOINTS, 1.0, "q minus the robot config's default_pose, rad, robot config joint order"),
+    term("joint_vel", T1_JOINTS, 0.1, "joint velocities, rad/s"),
+    term("last_action", T1_JOINTS, 1.0, "the previous policy action, unclipped, 0 after a reset"),
+];
+const T1_STAND_PRIVILEGED: &[ObsTerm] = &[
+    term("base_linvel", 3, 1.0, "base linear velocity in the base frame, m/s"),
+    term("base_height", 1, 1.0, "base height above the world origin, m"),
+    term("foot_contact", 2, 1.0, "1 when the foot touches the ground, robot config feet order"),
+    term("foot_force", 2, 1.0, "vertical ground force on each foot over the robot's weight"),
+];
 
 /// T1 stand: actor 6 + 3 × 14 (gravity, angular velocity, q, q̇, last action); the critic adds
 /// 8 privileged values (base velocity, height, foot contacts and forces).
 pub const T1_STAND: TaskSpec = TaskSpec {
     name: "t1-stand",
-    obs: 6 + 3 * T1_JOINTS,
-    critic_obs: 6 + 3 * T1_JOINTS + 8,
+    obs: width_of(T1_STAND_ACTOR),
+    critic_obs: width_of(T1_STAND_ACTOR) + width_of(T1_STAND_PRIVILEGED),
     act: T1_JOINTS,
     reward_terms: &["alive", "upright", "height", "joint_velocity", "action_rate", "torque"],
     uses_robot: true,
+    actor_terms: T1_STAND_ACTOR,
+    privileged_terms: T1_STAND_PRIVILEGED,
 };
+
+/// Writes an observation term by term in the order of its table, scaling each value; panics
+/// on a term out of order or of the wrong width (a bug in the env, caught by its tests).
+#[derive(Debug)]
+pub struct ObsWriter<'a> {
+    out: &'a mut [f32],
+    terms: &'static [ObsTerm],
+    next: usize,
+    at: usize,
+}
+
+impl<'a> ObsWriter<'a> {
+    /// Writes `terms` into `out` (whose length is their total width).
+    pub fn new(out: &'a mut [f32], terms: &'static [ObsTerm]) -> Self {
+        assert_eq!(out.len(), width_of(terms), "observation buffer of {} for terms of width {}", out.len(), width_of(terms));
+        Self { out, terms, next: 0, at: 0 }
+    }
+
+    /// The next term, `name`, from its raw `values`.
+    pub fn put(&mut self, name: &str, values: impl IntoIterator<Item = f32>) {
+        let t = self.terms.get(self.next).unwrap_or_else(|| panic!("observation term {name:?} after the last term"));
+        assert_eq!(t.name, name, "observation term {} expected, {name:?} written", t.name);
+        let mut n = 0;
+        for v in values {
+            assert!(n < t.width, "observation term {name}: more than {} values", t.width);
+            self.out[self.at + n] = t.scale * v;
+            n += 1;
+        }
+        assert_eq!(n, t.width, "observation term {name}: {n} values, {} expected", t.width);
+        self.at += n;
+        self.next += 1;
+    }
+
+    /// Checks every term was written.
+    pub fn finish(self) {
+        assert_eq!(self.next, self.terms.len(), "observation: {} of {} terms written", self.next, self.terms.len());
+    }
+}
+
+/// The observation tables of a task as TOML (`[[actor]]` and `[[privileged]]` arrays of
+/// tables): what `assets/observations/<task>.toml` holds.
+#[must_use]
+pub fn observation_table_toml(spec: &TaskSpec) -> String {
+    #[derive(Serialize)]
+    struct Table<'a> {
+        task: &'a str,
+        obs: usize,
+        critic_obs: usize,
+        actor: &'a [ObsTerm],
+        privileged: &'a [ObsTerm],
+    }
+    let t = Table { task: spec.name, obs: spec.obs, critic_obs: spec.critic_obs, actor: spec.actor_terms, privileged: spec.privileged_terms };
+    let body = toml::to_string(&t).expect("the observation table serialises");
+    format!("# Generated from core/src/task.rs ({}); `cargo test -p dribble-core` checks it. Do not edit by hand.\n{body}", spec.name)
+}
 
 impl TaskSpec {
     /// The chunk layout of `n_steps` steps of `n_envs` envs of this task.
@@ -97,5 +213,43 @@ mod tests {
             let text = toml::to_string(&std::collections::BTreeMap::from([("k", k)])).expect("toml");
             assert_eq!(text.trim(), format!("k = \"{}\"", k.spec().name));
         }
+    }
+
+    #[test]
+    fn the_committed_observation_tables_are_the_code_s() {
+        // Set DRIBBLE_WRITE_OBS_TABLES=1 to rewrite them after changing a table.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/observations");
+        for spec in [T1_STAND] {
+            let path = dir.join(format!("{}.toml", spec.name));
+            let want = observation_table_toml(&spec);
+            if std::env::var_os("DRIBBLE_WRITE_OBS_TABLES").is_some() {
+                std::fs::create_dir_all(&dir).expect("mkdir");
+                std::fs::write(&path, &want).expect("write");
+            }
+            let have = std::fs::read_to_string(&path).unwrap_or_default();
+            assert_eq!(have, want, "{} differs from core/src/task.rs; rerun with DRIBBLE_WRITE_OBS_TABLES=1", path.display());
+            let parsed: toml::Value = toml::from_str(&have).expect("parses");
+            let actor = parsed["actor"].as_array().expect("actor terms");
+            let width: i64 = actor.iter().map(|t| t["width"].as_integer().expect("width")).sum();
+            assert_eq!(width as usize, spec.obs);
+        }
+    }
+
+    #[test]
+    fn an_observation_is_written_in_table_order_and_scaled() {
+        let mut out = [0.0; 3];
+        let mut w = ObsWriter::new(&mut out, PENDULUM_OBS);
+        w.put("cos_theta", [1.0]);
+        w.put("sin_theta", [0.5]);
+        w.put("theta_dot", [2.0]);
+        w.finish();
+        assert_eq!(out, [1.0, 0.5, 2.0]);
+        let r = std::panic::catch_unwind(|| {
+            let mut out = [0.0; 3];
+            ObsWriter::new(&mut out, PENDULUM_OBS).put("sin_theta", [0.0]);
+        });
+        assert!(r.is_err(), "a term out of order is refused");
+        assert_eq!(T1_STAND.obs, 48);
+        assert_eq!(T1_STAND.critic_obs, 56);
     }
 }

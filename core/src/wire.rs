@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of every header in this module. Bump it whenever a field is added, removed, moved or
 /// changes meaning; receivers refuse samples whose version differs.
-pub const WIRE_VERSION: u32 = 1;
+pub const WIRE_VERSION: u32 = 2;
 
 /// Header of one rollout chunk: `n_steps` steps of `env_count` environments from one worker.
 ///
@@ -45,6 +45,9 @@ pub struct RolloutHeader {
     pub flags: u32,
     /// Reserved, 0.
     pub reserved: u32,
+    /// Nanoseconds the worker spent on this chunk per stage, indexed by
+    /// `crate::stages::Stage as usize` (the wait for weights before it included).
+    pub stage_ns: [u64; crate::stages::Stage::COUNT],
 }
 
 /// The publisher asks the subscriber to acknowledge this chunk (connection handshake).
@@ -70,7 +73,7 @@ pub struct WeightsHeader {
     pub published_unix_ns: u64,
 }
 
-const _: () = assert!(core::mem::size_of::<RolloutHeader>() == 80);
+const _: () = assert!(core::mem::size_of::<RolloutHeader>() == 80 + 8 * crate::stages::Stage::COUNT);
 const _: () = assert!(core::mem::size_of::<WeightsHeader>() == 40);
 
 /// FNV-1a over a sequence of byte strings; the one hash used for layouts and payload checksums.

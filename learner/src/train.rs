@@ -18,6 +18,7 @@ use dribble_core::config::TrainConfig;
 use dribble_core::every::Every;
 use dribble_core::heartbeat::Heartbeat;
 use dribble_core::rollout::{Field, RolloutLayout};
+use dribble_core::stages::{Stage, StageTimes};
 use dribble_core::{RunId, Transport};
 use dribble_policy::{actor_variables, flatten_into, weights_spec};
 use tch::{Device, Kind, Tensor};
@@ -160,6 +161,8 @@ struct Collected {
     seconds: f64,
     /// Mean policy lag of the chunks used.
     lag: f64,
+    /// The workers' time per stage on the chunks used (summed over workers).
+    stages: StageTimes,
 }
 
 /// What one learn did.
@@ -272,6 +275,7 @@ impl Runner {
     fn collect(&mut self) -> Result<Option<Collected>> {
         let t0 = Instant::now();
         let (mut filled, mut lag_sum) = (0usize, 0u64);
+        let mut stages = StageTimes::default();
         let mut report = Every::after(Duration::from_secs(10));
         while filled < self.cfg.run.workers {
             self.heartbeat.beat();
@@ -305,10 +309,11 @@ impl Runner {
                 continue;
             }
             lag_sum += self.progress.policy_version.saturating_sub(v);
+            stages.add(&StageTimes { ns: sample.header().stage_ns });
             self.buffers.fill_slot(&self.layout, filled, sample.payload());
             filled += 1;
         }
-        Ok(Some(Collected { seconds: t0.elapsed().as_secs_f64(), lag: lag_sum as f64 / self.cfg.run.workers as f64 }))
+        Ok(Some(Collected { seconds: t0.elapsed().as_secs_f64(), lag: lag_sum as f64 / self.cfg.run.workers as f64, stages }))
     }
 
     /// The PPO update on the collected batch, beating between minibatches.
@@ -369,6 +374,10 @@ impl Runner {
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))
         .collect();
+        // The workers' µs per env step in each stage (CPU-seconds of all workers over the batch).
+        let us = |st: Stage| c.stages.seconds(st) * 1e6 / self.cfg.batch_steps() as f64;
+        row.extend(Stage::ALL.iter().map(|&st| (format!("stage/{}_us", st.name()), us(st))));
+        let beside = [Stage::Actions, Stage::State, Stage::Observe, Stage::Reward, Stage::Reset, Stage::Send].iter().map(|&st| us(st)).sum::<f64>();
         let terms = self.cfg.env.kind.spec().reward_terms;
         if !terms.is_empty() {
             // [T, W·E, n_terms] → the mean of each term per env step.
@@ -376,8 +385,21 @@ impl Runner {
             row.extend(terms.iter().zip(means).map(|(t, m)| (reward_column(t), m)));
         }
         eprintln!(
-            "it {:>5} | steps {:>9} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s",
-            p.iteration, p.env_steps, s.approx_kl, s.clipfrac, s.explained_variance, s.action_std, s.value_loss, s.learning_rate, c.lag, c.seconds, l.seconds
+            "it {:>5} | steps {:>9} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s | worker µs/step physics {:.0} infer {:.0} rest {beside:.0} wait {:.0}",
+            p.iteration,
+            p.env_steps,
+            s.approx_kl,
+            s.clipfrac,
+            s.explained_variance,
+            s.action_std,
+            s.value_loss,
+            s.learning_rate,
+            c.lag,
+            c.seconds,
+            l.seconds,
+            us(Stage::Physics),
+            us(Stage::Infer),
+            us(Stage::Wait)
         );
         println!("iteration={} env_steps={} policy_version={} mean_return={mean_return:.3}", p.iteration, p.env_steps, p.policy_version);
         self.writer.metrics(row, &mut self.heartbeat)?;

@@ -3,6 +3,7 @@
 //! the loaned shared-memory chunk itself; elsewhere a `StepBuffers` owns them.
 
 pub use dribble_core::rollout::{StepBuffers, StepSlices};
+use dribble_core::stages::StageTimes;
 use dribble_core::TaskSpec;
 
 /// M environments stepped together. Envs whose episode ends are reset automatically inside
@@ -16,11 +17,17 @@ pub trait VecEnv {
     fn reset_all(&mut self, seed: u64);
     /// Writes the current observations into `s.obs` `[n_envs, obs]` and `s.critic_obs`
     /// `[n_envs, critic_obs]`.
-    fn observe(&self, s: &mut StepSlices<'_>);
+    fn observe(&mut self, s: &mut StepSlices<'_>);
     /// Applies `s.action` `[n_envs, act]`, advances one step and writes `reward`,
     /// `terminated`, `truncated`, `next_critic_obs`, `episode_return`, `episode_length` and
     /// `reward_terms` (see `dribble_core::rollout`).
     fn step(&mut self, s: &mut StepSlices<'_>);
+    /// Time per stage (`dribble_core::stages`) of `observe` and `step` since the last call,
+    /// for an env that measures them; the worker times the rest (and an env that does not
+    /// measure as physics).
+    fn take_stage_times(&mut self) -> StageTimes {
+        StageTimes::default()
+    }
 }
 
 /// Per-env episode length and return, and the end-of-episode fields of a step.

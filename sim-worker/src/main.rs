@@ -23,8 +23,9 @@ fn main() -> anyhow::Result<()> {
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     if let Some(seconds) = cli.standalone_s {
         let cfg = dribble_sim_worker::worker::load_config(&cli.config)?;
-        let sps = dribble_sim_worker::worker::run_standalone(&cfg, cli.worker_id, seconds)?;
+        let (sps, stats) = dribble_sim_worker::worker::run_standalone(&cfg, cli.worker_id, seconds)?;
         println!("standalone_sps={sps:.1}");
+        println!("standalone {}", stats.line());
         return Ok(());
     }
     let args = dribble_sim_worker::worker::WorkerArgs { config: cli.config, run_id: cli.run_id, worker_id: cli.worker_id };

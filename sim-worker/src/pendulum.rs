@@ -103,7 +103,7 @@ impl VecEnv for Pendulum {
         }
     }
 
-    fn observe(&self, s: &mut StepSlices<'_>) {
+    fn observe(&mut self, s: &mut StepSlices<'_>) {
         for i in 0..self.num_envs() {
             self.write_obs(i, &mut s.obs[i * 3..i * 3 + 3]);
             self.write_obs(i, &mut s.critic_obs[i * 3..i * 3 + 3]);

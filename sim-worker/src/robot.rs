@@ -178,7 +178,7 @@ pub struct RobotScene {
 }
 
 /// One foot's contact with the ground, after the last physics step.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FootContact {
     /// True when any contact point touches (a non-zero impulse or a penetration).
     pub in_contact: bool,
@@ -439,15 +439,37 @@ impl RobotScene {
     /// Joint positions (policy order), rad.
     #[must_use]
     pub fn joint_positions(&self) -> Vec<f32> {
-        let Some((mb, _)) = self.world.multibody_joints.get(self.multibody) else { return Vec::new() };
-        self.slots.iter().map(|s| mb.link(s.link_id).map_or(f32::NAN, |l| l.joint().coords()[3])).collect()
+        let (mut q, mut qd) = (Vec::new(), Vec::new());
+        self.read_joints(&mut q, &mut qd);
+        q
     }
 
     /// Joint velocities (policy order), rad/s.
     #[must_use]
     pub fn joint_velocities(&self) -> Vec<f32> {
-        let Some((mb, _)) = self.world.multibody_joints.get(self.multibody) else { return Vec::new() };
-        self.slots.iter().map(|s| mb.link(s.link_id).map_or(f32::NAN, |l| mb.joint_velocity(l)[0])).collect()
+        let (mut q, mut qd) = (Vec::new(), Vec::new());
+        self.read_joints(&mut q, &mut qd);
+        qd
+    }
+
+    /// Joint positions (rad) and velocities (rad/s) in policy order into `q` and `qd`, reusing
+    /// their storage.
+    pub fn read_joints(&self, q: &mut Vec<f32>, qd: &mut Vec<f32>) {
+        q.clear();
+        qd.clear();
+        let Some((mb, _)) = self.world.multibody_joints.get(self.multibody) else { return };
+        for s in &self.slots {
+            match mb.link(s.link_id) {
+                Some(l) => {
+                    q.push(l.joint().coords()[3]);
+                    qd.push(mb.joint_velocity(l)[0]);
+                }
+                None => {
+                    q.push(f32::NAN);
+                    qd.push(f32::NAN);
+                }
+            }
+        }
     }
 
     /// The base's pose and velocities: (position, orientation quaternion xyzw, linear
@@ -470,7 +492,8 @@ impl RobotScene {
         !finite
             || p.length() > 100.0
             || v.length() > 100.0
-            || self.joint_positions().iter().chain(&self.joint_velocities()).any(|x| !x.is_finite())
+            || !self.dynamics_finite()
+            || self.world.multibody_joints.get(self.multibody).is_some_and(|(mb, _)| mb.links().any(|l| !l.joint().coords().iter().all(|x| x.is_finite())))
     }
 
     /// True while the multibody's generalized velocities are finite. rapier panics inside
@@ -542,42 +565,53 @@ impl RobotScene {
     /// reading of the same law, as the peers log it.
     #[must_use]
     pub fn joint_torques(&self) -> Vec<f32> {
-        let (q, qd) = (self.joint_positions(), self.joint_velocities());
-        (0..q.len())
-            .map(|k| {
-                let lim = self.cfg.torque_limit[k];
-                (self.cfg.kp[k] * (self.targets[k] - q[k]) - self.cfg.kd[k] * qd[k]).clamp(-lim, lim)
-            })
-            .collect()
+        let (mut q, mut qd, mut tau) = (Vec::new(), Vec::new(), Vec::new());
+        self.read_joints(&mut q, &mut qd);
+        self.torques_into(&q, &qd, &mut tau);
+        tau
+    }
+
+    /// [`Self::joint_torques`] at joint positions `q` and velocities `qd` already read, into `tau`.
+    pub fn torques_into(&self, q: &[f32], qd: &[f32], tau: &mut Vec<f32>) {
+        tau.clear();
+        tau.extend((0..q.len()).map(|k| {
+            let lim = self.cfg.torque_limit[k];
+            (self.cfg.kp[k] * (self.targets[k] - q[k]) - self.cfg.kd[k] * qd[k]).clamp(-lim, lim)
+        }));
     }
 
     /// Each foot's contact (`cfg.feet` order) with the ground (colliders on no body or on a
     /// fixed body; the ball and the robot itself do not count).
     #[must_use]
     pub fn foot_contacts(&self) -> Vec<FootContact> {
+        let mut out = Vec::new();
+        self.foot_contacts_into(&mut out);
+        out
+    }
+
+    /// [`Self::foot_contacts`] into `out`, reusing its storage.
+    pub fn foot_contacts_into(&self, out: &mut Vec<FootContact>) {
         let dt = self.world.integration_parameters.dt;
         let ground = |c: ColliderHandle| {
             self.world.colliders.get(c).is_some_and(|c| c.parent().is_none_or(|b| self.world.bodies.get(b).is_some_and(|b| b.is_fixed())))
         };
-        self.feet
-            .iter()
-            .map(|colliders| {
-                let (mut touching, mut f) = (false, Vector::ZERO);
-                for &c in colliders {
-                    for pair in self.world.narrow_phase.contact_pairs_with(c) {
-                        let other = if pair.collider1 == c { pair.collider2 } else { pair.collider1 };
-                        if !ground(other) || !pair.has_any_active_contact() {
-                            continue;
-                        }
-                        // total_impulse pushes collider2 away from collider1.
-                        let sign = if pair.collider2 == c { 1.0 } else { -1.0 };
-                        f += sign * pair.total_impulse() / dt;
-                        touching = true;
+        out.clear();
+        out.extend(self.feet.iter().map(|colliders| {
+            let (mut touching, mut f) = (false, Vector::ZERO);
+            for &c in colliders {
+                for pair in self.world.narrow_phase.contact_pairs_with(c) {
+                    let other = if pair.collider1 == c { pair.collider2 } else { pair.collider1 };
+                    if !ground(other) || !pair.has_any_active_contact() {
+                        continue;
                     }
+                    // total_impulse pushes collider2 away from collider1.
+                    let sign = if pair.collider2 == c { 1.0 } else { -1.0 };
+                    f += sign * pair.total_impulse() / dt;
+                    touching = true;
                 }
-                FootContact { in_contact: touching, force: [f.x, f.y, f.z] }
-            })
-            .collect()
+            }
+            FootContact { in_contact: touching, force: [f.x, f.y, f.z] }
+        }));
     }
 
     /// The head camera's pose in the world (position; orientation as the carrying body's,

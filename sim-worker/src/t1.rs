@@ -7,6 +7,7 @@
 use std::path::Path;
 
 use anyhow::{bail, Result};
+use dribble_core::stages::{Stage, StageTimes};
 use rapier3d::prelude::*;
 
 use crate::ball::{Ball, BallParams};
@@ -75,8 +76,9 @@ impl ScenesOptions {
     }
 }
 
-/// What one scene looks like after a policy step.
-#[derive(Debug, Clone, PartialEq)]
+/// What one scene looks like after a policy step. `RobotScenes::state_into` refills one in
+/// place (no allocation once its vectors have their length).
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct SceneState {
     /// Base position, m.
     pub base_position: [f32; 3],
@@ -138,6 +140,8 @@ pub struct RobotScenes {
     opts: ScenesOptions,
     /// What happened so far.
     pub counters: ScenesCounters,
+    /// Time per stage of `step` (actions, physics) and `reset` since the last `take`.
+    pub times: StageTimes,
     ball_start: Vector,
     targets: Vec<f32>,
 }
@@ -178,7 +182,7 @@ impl RobotScenes {
             })
             .collect();
         let targets = vec![0.0; m * n_joints];
-        let mut out = Self { scenes, balls, draws, opts, counters: ScenesCounters::default(), ball_start, targets };
+        let mut out = Self { scenes, balls, draws, opts, counters: ScenesCounters::default(), times: StageTimes::default(), ball_start, targets };
         for i in 0..m {
             out.start_episode(i, false);
         }
@@ -244,7 +248,9 @@ impl RobotScenes {
     /// Resets scene `i` in place with a fresh randomization draw: robot at the start, ball back
     /// at its start, at rest.
     pub fn reset(&mut self, i: usize) {
+        let mut t0 = std::time::Instant::now();
         self.start_episode(i, true);
+        self.times.lap(Stage::Reset, &mut t0);
     }
 
     fn start_episode(&mut self, i: usize, fresh_draw: bool) {
@@ -280,6 +286,7 @@ impl RobotScenes {
         assert_eq!(actions.len(), self.scenes.len() * n, "actions: one row of {n} per scene");
         let (clip, decimation) = (self.opts.action_clip, self.opts.decimation);
         let mut broken = Vec::new();
+        let mut t0 = std::time::Instant::now();
         for i in 0..self.scenes.len() {
             let scale = self.opts.action_scale * self.draws[i].draw.action_scale;
             for k in 0..n {
@@ -294,6 +301,7 @@ impl RobotScenes {
                 self.targets[i * n + k] = self.scenes[i].cfg.default_pose[k] + scale * a;
             }
             self.push_if_due(i);
+            self.times.lap(Stage::Actions, &mut t0);
             let dt = self.opts.fidelity.dt;
             let ball = self.balls[i];
             let delay = self.draws[i].delay_substeps;
@@ -307,6 +315,7 @@ impl RobotScenes {
             if !ok || self.scenes[i].is_broken() {
                 broken.push(i);
             }
+            self.times.lap(Stage::Physics, &mut t0);
         }
         for &i in &broken {
             self.counters.broken_resets += 1;
@@ -335,25 +344,30 @@ impl RobotScenes {
     /// The state of scene `i`.
     #[must_use]
     pub fn state(&self, i: usize) -> SceneState {
+        let mut out = SceneState::default();
+        self.state_into(i, &mut out);
+        out
+    }
+
+    /// The state of scene `i` into `out`, reusing its vectors.
+    pub fn state_into(&self, i: usize, out: &mut SceneState) {
         let s = &self.scenes[i];
         let (p, q, v, w) = s.base_state();
         let ball = s.world.bodies.get(self.balls[i].body);
         let (camera_position, camera_orientation) = s.camera_pose().unwrap_or(([f32::NAN; 3], [f32::NAN; 4]));
-        SceneState {
-            base_position: arr(p),
-            base_orientation: q,
-            base_linvel: arr(v),
-            base_angvel: arr(w),
-            q: s.joint_positions(),
-            qd: s.joint_velocities(),
-            tau: s.joint_torques(),
-            targets: s.targets().to_vec(),
-            feet: s.foot_contacts(),
-            camera_position,
-            camera_orientation,
-            ball_position: ball.map_or([f32::NAN; 3], |b| arr(b.translation())),
-            ball_linvel: ball.map_or([f32::NAN; 3], |b| arr(b.linvel())),
-        }
+        out.base_position = arr(p);
+        out.base_orientation = q;
+        out.base_linvel = arr(v);
+        out.base_angvel = arr(w);
+        s.read_joints(&mut out.q, &mut out.qd);
+        s.torques_into(&out.q, &out.qd, &mut out.tau);
+        out.targets.clear();
+        out.targets.extend_from_slice(s.targets());
+        s.foot_contacts_into(&mut out.feet);
+        out.camera_position = camera_position;
+        out.camera_orientation = camera_orientation;
+        out.ball_position = ball.map_or([f32::NAN; 3], |b| arr(b.translation()));
+        out.ball_linvel = ball.map_or([f32::NAN; 3], |b| arr(b.linvel()));
     }
 }
 

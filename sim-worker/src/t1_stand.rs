@@ -5,15 +5,20 @@
 //! end (real physics through the real transport and learner); it is not the paper's dribbling
 //! task, whose observations and rewards come with the task issue.
 //!
-//! Actor observation (48): gravity in the base frame (3), base angular velocity in the base
-//! frame (3), q − default pose (14), 0.1 · q̇ (14), the last action (14). The critic also sees
-//! (asymmetric, 56): base linear velocity in the base frame (3), base height (1), foot contact
-//! flags (2), foot normal forces over the robot's weight (2).
+//! Observations: the terms of `T1_STAND` in `core/src/task.rs` (also
+//! `assets/observations/t1-stand.toml`). Actor (48): gravity in the base frame, base angular
+//! velocity, q − default pose, 0.1 · q̇, the last action. The critic also sees (asymmetric, 56):
+//! base linear velocity in the base frame, base height, foot contact flags, foot normal forces
+//! over the robot's weight.
+//!
+//! Each scene's state is read from the engine once per step into a reused [`SceneState`]
+//! (rewards, the critic's next observation and the next `observe` share it).
 
 use std::path::Path;
 
 use anyhow::{bail, Result};
-use dribble_core::task::T1_STAND;
+use dribble_core::stages::{Stage, StageTimes};
+use dribble_core::task::{ObsWriter, T1_STAND};
 use dribble_core::TaskSpec;
 
 use crate::env::{Episodes, StepSlices, VecEnv};
@@ -67,6 +72,9 @@ pub struct T1Stand {
     last_action: Vec<f32>,
     episodes: Episodes,
     weight: f32,
+    /// Each scene's state now: after the last step, or after its reset.
+    states: Vec<SceneState>,
+    times: StageTimes,
 }
 
 impl std::fmt::Debug for T1Stand {
@@ -100,7 +108,22 @@ impl T1Stand {
             bail!("t1-stand needs a robot with {ACT_DIM} joints; {} has {}", robot.display(), scenes.n_joints());
         }
         let weight = scenes.scene(0).total_mass() * 9.81;
-        Ok(Self { scenes, last_action: vec![0.0; n * ACT_DIM], episodes: Episodes::new(n, MAX_EPISODE_STEPS), weight })
+        let mut env = Self {
+            scenes,
+            last_action: vec![0.0; n * ACT_DIM],
+            episodes: Episodes::new(n, MAX_EPISODE_STEPS),
+            weight,
+            states: vec![SceneState::default(); n],
+            times: StageTimes::default(),
+        };
+        env.read_states();
+        Ok(env)
+    }
+
+    fn read_states(&mut self) {
+        for (i, s) in self.states.iter_mut().enumerate() {
+            self.scenes.state_into(i, s);
+        }
     }
 
     /// The scenes underneath (counters, state).
@@ -114,27 +137,25 @@ impl T1Stand {
         &mut self.scenes
     }
 
-    /// Writes scene `i`'s actor observation into `obs` and its critic observation into `critic`.
+    /// Writes scene `i`'s actor observation into `obs` and its critic observation into `critic`
+    /// (the terms of `T1_STAND.actor_terms`, then `privileged_terms`).
     fn write_obs(&self, i: usize, s: &SceneState, obs: &mut [f32], critic: &mut [f32]) {
         let q = s.base_orientation;
-        let g = rotate_inv(q, [0.0, 0.0, -1.0]);
-        let w = rotate_inv(q, s.base_angvel);
         let default = &self.scenes.scene(i).nominal().default_pose;
-        obs[0..3].copy_from_slice(&g);
-        obs[3..6].copy_from_slice(&w);
-        for k in 0..ACT_DIM {
-            obs[6 + k] = s.q[k] - default[k];
-            obs[6 + ACT_DIM + k] = 0.1 * s.qd[k];
-            obs[6 + 2 * ACT_DIM + k] = self.last_action[i * ACT_DIM + k];
-        }
+        let mut w = ObsWriter::new(obs, T1_STAND.actor_terms);
+        w.put("gravity", rotate_inv(q, [0.0, 0.0, -1.0]));
+        w.put("base_angvel", rotate_inv(q, s.base_angvel));
+        w.put("joint_pos", s.q.iter().zip(default).map(|(q, d)| q - d));
+        w.put("joint_vel", s.qd.iter().copied());
+        w.put("last_action", self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].iter().copied());
+        w.finish();
         critic[..OBS_DIM].copy_from_slice(obs);
-        let v = rotate_inv(q, s.base_linvel);
-        critic[OBS_DIM..OBS_DIM + 3].copy_from_slice(&v);
-        critic[OBS_DIM + 3] = s.base_position[2];
-        for (f, foot) in s.feet.iter().take(2).enumerate() {
-            critic[OBS_DIM + 4 + f] = if foot.in_contact { 1.0 } else { 0.0 };
-            critic[OBS_DIM + 6 + f] = foot.force[2] / self.weight;
-        }
+        let mut w = ObsWriter::new(&mut critic[OBS_DIM..], T1_STAND.privileged_terms);
+        w.put("base_linvel", rotate_inv(q, s.base_linvel));
+        w.put("base_height", [s.base_position[2]]);
+        w.put("foot_contact", s.feet.iter().take(2).map(|f| if f.in_contact { 1.0 } else { 0.0 }));
+        w.put("foot_force", s.feet.iter().take(2).map(|f| f.force[2] / self.weight));
+        w.finish();
     }
 
     /// The reward of scene `i` after a step, term by term (`T1_STAND.reward_terms`).
@@ -161,28 +182,36 @@ impl VecEnv for T1Stand {
         self.scenes.reseed(seed);
         self.last_action.fill(0.0);
         self.episodes.reset_all();
+        self.read_states();
     }
 
-    fn observe(&self, out: &mut StepSlices<'_>) {
+    fn observe(&mut self, out: &mut StepSlices<'_>) {
+        let mut t0 = std::time::Instant::now();
         for i in 0..self.num_envs() {
-            let s = self.scenes.state(i);
             let o = &mut out.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
             let c = &mut out.critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
-            self.write_obs(i, &s, o, c);
+            self.write_obs(i, &self.states[i], o, c);
         }
+        self.times.lap(Stage::Observe, &mut t0);
     }
 
     fn step(&mut self, out: &mut StepSlices<'_>) {
         let broken = self.scenes.step(out.action);
+        self.times.add(&self.scenes.times.take());
         let mut scratch = [0.0; OBS_DIM];
+        let mut t0 = std::time::Instant::now();
         for i in 0..self.num_envs() {
-            let s = self.scenes.state(i);
+            self.scenes.state_into(i, &mut self.states[i]);
+            self.times.lap(Stage::State, &mut t0);
+            let s = &self.states[i];
             let action = &out.action[i * ACT_DIM..(i + 1) * ACT_DIM];
-            let terms = self.reward_terms_of(i, &s, action);
+            let terms = self.reward_terms_of(i, s, action);
             out.reward_terms[i * N_TERMS..(i + 1) * N_TERMS].copy_from_slice(&terms);
             self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].copy_from_slice(action);
+            self.times.lap(Stage::Reward, &mut t0);
             let c = &mut out.next_critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
-            self.write_obs(i, &s, &mut scratch, c);
+            self.write_obs(i, s, &mut scratch, c);
+            self.times.lap(Stage::Observe, &mut t0);
             // A broken scene was already reset by the scenes (and counted there).
             let fell = broken.contains(&i) || s.base_position[2] < FALL_HEIGHT;
             if self.episodes.record(i, terms.iter().sum(), fell, out) {
@@ -190,8 +219,18 @@ impl VecEnv for T1Stand {
                     self.scenes.reset(i);
                 }
                 self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].fill(0.0);
+                self.scenes.state_into(i, &mut self.states[i]);
             }
+            self.times.lap(Stage::Reward, &mut t0);
         }
+        // The resets inside the loop were timed by the scenes.
+        let reset = self.scenes.times.take();
+        self.times.ns[Stage::Reward as usize] = self.times.ns[Stage::Reward as usize].saturating_sub(reset.ns[Stage::Reset as usize]);
+        self.times.add(&reset);
+    }
+
+    fn take_stage_times(&mut self) -> StageTimes {
+        self.times.take()
     }
 }
 
@@ -232,7 +271,7 @@ mod tests {
 
     #[test]
     fn at_the_start_the_observation_is_the_upright_default_pose() {
-        let env = T1Stand::new(&t1(), PolicyStep::default(), 2, 1, None).expect("env");
+        let mut env = T1Stand::new(&t1(), PolicyStep::default(), 2, 1, None).expect("env");
         let mut b = crate::env::StepBuffers::new(&T1_STAND.layout(1, 2));
         env.observe(&mut b.slices());
         let (obs, critic) = (&b.obs, &b.critic_obs);

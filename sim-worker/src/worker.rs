@@ -12,6 +12,7 @@ use anyhow::{bail, Context, Result};
 use dribble_core::config::TrainConfig;
 use dribble_core::every::Every;
 use dribble_core::rollout::{RolloutLayout, StepSlices};
+use dribble_core::stages::{Stage, StageTimes};
 use dribble_core::{Backpressure, RunId, TaskKind, Transport, TransportError};
 use dribble_policy::{actor_variables, unflatten_from, weights_spec, Actor, ActorSpec};
 use tch::{nn, Device, Kind, Tensor};
@@ -54,37 +55,51 @@ pub struct WorkerStats {
     pub chunks: u64,
     /// Env steps taken.
     pub env_steps: u64,
-    /// Seconds spent stepping envs.
-    pub sim_s: f64,
-    /// Seconds spent in actor inference.
-    pub infer_s: f64,
-    /// Seconds spent waiting for weights.
-    pub wait_s: f64,
+    /// Time per stage over the whole run (`dribble_core::stages`).
+    pub stages: StageTimes,
+}
+
+impl WorkerStats {
+    /// `chunks=… env_steps=… µs per env step: actions=… physics=… …` (the exit line).
+    #[must_use]
+    pub fn line(&self) -> String {
+        format!("chunks={} env_steps={} us_per_env_step: {}", self.chunks, self.env_steps, self.stages.per_step_line(self.env_steps))
+    }
 }
 
 /// Fills one chunk in place: `for t in 0..T { observe → act → step }`, writing every field of
-/// step `t` straight into `payload` (a loaned shared-memory sample or any buffer).
-pub fn collect_chunk(env: &mut dyn VecEnv, actor: &Actor, layout: &RolloutLayout, payload: &mut [f32], stats: &mut WorkerStats) {
+/// step `t` straight into `payload` (a loaned shared-memory sample or any buffer). Returns the
+/// chunk's time per stage: the env's own breakdown of `observe` and `step`, whatever of them it
+/// does not break down counted as physics, and inference.
+pub fn collect_chunk(env: &mut dyn VecEnv, actor: &Actor, layout: &RolloutLayout, payload: &mut [f32], stats: &mut WorkerStats) -> StageTimes {
     let (e, od, ad) = (layout.n_envs, layout.obs_dim, layout.act_dim);
+    let mut times = StageTimes::default();
+    let mut env_ns = 0u64;
     for t in 0..layout.n_steps {
         let mut s = StepSlices::of_step(payload, layout, t);
-        env.observe(&mut s);
         let t0 = Instant::now();
+        env.observe(&mut s);
+        let mut t1 = Instant::now();
         let (action, log_prob) = actor.act(&Tensor::from_slice(s.obs).view([e as i64, od as i64]));
         action.to_kind(Kind::Float).copy_data(s.action, e * ad);
         log_prob.to_kind(Kind::Float).copy_data(s.log_prob, e);
-        let t1 = Instant::now();
+        times.lap(Stage::Infer, &mut t1);
         env.step(&mut s);
-        stats.infer_s += (t1 - t0).as_secs_f64();
-        stats.sim_s += t1.elapsed().as_secs_f64();
+        env_ns += u64::try_from(((t1 - t0) + t1.elapsed()).as_nanos()).unwrap_or(u64::MAX);
     }
+    let measured = env.take_stage_times();
+    let unmeasured = env_ns.saturating_sub(measured.ns.iter().sum());
+    times.add(&measured);
+    times.ns[Stage::Physics as usize] += unmeasured;
     stats.chunks += 1;
     stats.env_steps += (e * layout.n_steps) as u64;
+    stats.stages.add(&times);
+    times
 }
 
 /// The same stepping and inference as a worker, without transport or learner: the baseline of
-/// the pipeline-efficiency benchmark. Returns env steps per second over `seconds`.
-pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result<f64> {
+/// the pipeline-efficiency benchmark. Returns env steps per second over `seconds` and the stats.
+pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result<(f64, WorkerStats)> {
     tch::set_num_threads(1);
     tch::manual_seed(i64::from(worker_id));
     let layout = cfg.rollout_layout();
@@ -97,7 +112,7 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
     while start.elapsed().as_secs_f64() < seconds {
         collect_chunk(env.as_mut(), &actor, &layout, &mut payload, &mut stats);
     }
-    Ok(stats.env_steps as f64 / start.elapsed().as_secs_f64())
+    Ok((stats.env_steps as f64 / start.elapsed().as_secs_f64(), stats))
 }
 
 /// Reads a worker's config file. The broker writes an absolute robot path; a hand-written
@@ -135,6 +150,8 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     println!("worker {} ready: {e} envs × {} steps per chunk", args.worker_id, layout.n_steps);
 
     let mut heartbeat = dribble_core::heartbeat::Heartbeat::new(&run, &format!("worker-{}", args.worker_id));
+    // Time of the next chunk: its wait for weights, and the previous chunk's send.
+    let mut pending = StageTimes::default();
     'chunks: loop {
         // Fresh weights: take newer ones if there are any; wait if this version is used up.
         let wait_start = Instant::now();
@@ -163,13 +180,20 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
                 tracing::warn!(?version, chunks_on_version, "waiting for newer weights for {:?}", wait_start.elapsed());
             }
         }
-        stats.wait_s += wait_start.elapsed().as_secs_f64();
+        let mut mark = wait_start;
+        pending.lap(Stage::Wait, &mut mark);
         let policy_version = version.map_or(0, |(_, v)| v);
 
         heartbeat.beat();
         let mut loan = publisher.loan()?;
-        collect_chunk(env.as_mut(), &actor, &layout, loan.payload_mut(), &mut stats);
+        pending.lap(Stage::Send, &mut mark);
+        let mut times = collect_chunk(env.as_mut(), &actor, &layout, loan.payload_mut(), &mut stats);
+        times.add(&pending.take());
+        stats.stages.ns[Stage::Wait as usize] += times.ns[Stage::Wait as usize];
+        stats.stages.ns[Stage::Send as usize] += times.ns[Stage::Send as usize];
+        let mut mark = Instant::now();
         let h = loan.header_mut();
+        h.stage_ns = times.ns;
         h.policy_version = policy_version;
         h.env_begin = env_begin;
         h.env_count = e as u32;
@@ -183,16 +207,8 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
             Err(err) => return Err(err.into()),
         }
         chunks_on_version += 1;
+        pending.lap(Stage::Send, &mut mark);
     }
-    println!(
-        "worker {} stopped: chunks={} env_steps={} sim_s={:.2} infer_s={:.2} wait_s={:.2} dropped={}",
-        args.worker_id,
-        stats.chunks,
-        stats.env_steps,
-        stats.sim_s,
-        stats.infer_s,
-        stats.wait_s,
-        publisher.dropped()
-    );
+    println!("worker {} stopped: {} dropped={}", args.worker_id, stats.line(), publisher.dropped());
     Ok(stats)
 }
