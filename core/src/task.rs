@@ -51,6 +51,17 @@ pub const fn width_of(terms: &[ObsTerm]) -> usize {
     n
 }
 
+/// How a policy's action becomes the command the env applies: `scale · clamp(a, ±clip)`, added
+/// to the robot's default pose for the robot tasks (a joint target, rad), the torque itself for
+/// the pendulum.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ActionMap {
+    /// Multiplier after clipping.
+    pub scale: f32,
+    /// Actions are clipped to ±this first (clipped entries are counted).
+    pub clip: f32,
+}
+
 /// What a task exposes to the learner.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TaskSpec {
@@ -70,6 +81,8 @@ pub struct TaskSpec {
     pub actor_terms: &'static [ObsTerm],
     /// What the critic sees after the actor's observation (widths add up to `critic_obs − obs`).
     pub privileged_terms: &'static [ObsTerm],
+    /// Action → command.
+    pub action: ActionMap,
 }
 
 const PENDULUM_OBS: &[ObsTerm] = &[term("cos_theta", 1, 1.0, "cos of the angle from upright"), term("sin_theta", 1, 1.0, "sin of the angle"), term("theta_dot", 1, 1.0, "angular velocity, rad/s")];
@@ -84,6 +97,7 @@ pub const PENDULUM: TaskSpec = TaskSpec {
     uses_robot: false,
     actor_terms: PENDULUM_OBS,
     privileged_terms: &[],
+    action: ActionMap { scale: 1.0, clip: 2.0 },
 };
 
 /// Joints of the T1 the stand task drives: 12 leg + 2 head.
@@ -114,6 +128,7 @@ pub const T1_STAND: TaskSpec = TaskSpec {
     uses_robot: true,
     actor_terms: T1_STAND_ACTOR,
     privileged_terms: T1_STAND_PRIVILEGED,
+    action: ActionMap { scale: 1.0, clip: 1.0 },
 };
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics
@@ -163,10 +178,20 @@ pub fn observation_table_toml(spec: &TaskSpec) -> String {
         task: &'a str,
         obs: usize,
         critic_obs: usize,
+        act: usize,
+        action: ActionMap,
         actor: &'a [ObsTerm],
         privileged: &'a [ObsTerm],
     }
-    let t = Table { task: spec.name, obs: spec.obs, critic_obs: spec.critic_obs, actor: spec.actor_terms, privileged: spec.privileged_terms };
+    let t = Table {
+        task: spec.name,
+        obs: spec.obs,
+        critic_obs: spec.critic_obs,
+        act: spec.act,
+        action: spec.action,
+        actor: spec.actor_terms,
+        privileged: spec.privileged_terms,
+    };
     let body = toml::to_string(&t).expect("the observation table serialises");
     format!("# Generated from core/src/task.rs ({}); `cargo test -p dribble-core` checks it. Do not edit by hand.\n{body}", spec.name)
 }

@@ -11,7 +11,7 @@ use dribble_core::TaskSpec;
 use crate::env::{Episodes, StepSlices, VecEnv};
 
 const MAX_SPEED: f32 = 8.0;
-const MAX_TORQUE: f32 = 2.0;
+const MAX_TORQUE: f32 = dribble_core::task::PENDULUM.action.clip;
 const DT: f32 = 0.05;
 const G: f32 = 10.0;
 const M: f32 = 1.0;

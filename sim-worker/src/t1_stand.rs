@@ -99,6 +99,8 @@ impl T1Stand {
             // One solver iteration: the fastest setting that stands (docs/BENCHMARKS.md).
             fidelity: Fidelity { dt: step.dt, solver_iterations: 1 },
             decimation: step.decimation,
+            action_scale: T1_STAND.action.scale,
+            action_clip: T1_STAND.action.clip,
             randomization: randomization.cloned().unwrap_or_else(Randomization::none),
             seed,
             ..ScenesOptions::default()
