@@ -83,10 +83,12 @@ pub struct EnvConfig {
     /// relative to the config file's directory, else to the repository; the broker writes the
     /// absolute path into the run's config. Default `assets/t1/robot.toml`.
     pub robot: PathBuf,
-    /// Robot tasks: the physics step, s. Default 0.002 (booster_gym's). With `decimation` it
-    /// must make the policy period 0.02 s (the paper's 50 Hz control).
+    /// Robot tasks: the physics step, s. Default 0.005: the largest step whose policies behave
+    /// like those trained at booster_gym's 0.002 (docs/ARCHITECTURE.md, "The physics step");
+    /// 0.002 stays the evaluation reference. With `decimation` it must make the policy period
+    /// 0.02 s (the paper's 50 Hz control).
     pub dt: f64,
-    /// Robot tasks: physics steps per policy step. Default 10.
+    /// Robot tasks: physics steps per policy step. Default 4.
     pub decimation: u32,
     /// Environments per worker process. Default 8.
     pub envs_per_worker: usize,
@@ -104,8 +106,8 @@ impl Default for EnvConfig {
         Self {
             kind: TaskKind::Pendulum,
             robot: PathBuf::from("assets/t1/robot.toml"),
-            dt: 0.002,
-            decimation: 10,
+            dt: 0.005,
+            decimation: 4,
             envs_per_worker: 8,
             horizon: 128,
             randomize: true,
@@ -501,11 +503,11 @@ mod tests {
     #[test]
     fn the_physics_step_is_validated_against_the_50_hz_policy() {
         let mut c = TrainConfig::from_toml("[env]\nkind = \"t1-stand\"\n").expect("parse");
-        assert!(c.validate().is_empty(), "dt 2 ms × 10 is 50 Hz: {:?}", c.validate());
-        c.set("env.dt=0.005").expect("set");
+        assert!(c.validate().is_empty(), "dt 5 ms × 4 is 50 Hz: {:?}", c.validate());
+        c.set("env.dt=0.002").expect("set");
         let msgs: Vec<String> = c.validate().iter().map(ToString::to_string).collect();
-        assert!(msgs.iter().any(|m| m.contains("env.decimation = 10") && m.contains("env.decimation = 4")), "{msgs:?}");
-        c.set("env.decimation=4").expect("set");
+        assert!(msgs.iter().any(|m| m.contains("env.decimation = 4") && m.contains("env.decimation = 10")), "{msgs:?}");
+        c.set("env.decimation=10").expect("set");
         assert!(c.validate().is_empty(), "{:?}", c.validate());
         c.set("env.dt=0.05").expect("set");
         assert!(c.validate().iter().any(|e| e.field == "env.dt"), "{:?}", c.validate());

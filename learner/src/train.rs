@@ -163,6 +163,8 @@ struct Collected {
     lag: f64,
     /// The workers' time per stage on the chunks used (summed over workers).
     stages: StageTimes,
+    /// The longest any of those chunks' workers waited for weights before it, s.
+    wait_max_s: f64,
 }
 
 /// What one learn did.
@@ -275,7 +277,7 @@ impl Runner {
     fn collect(&mut self) -> Result<Option<Collected>> {
         let t0 = Instant::now();
         let (mut filled, mut lag_sum) = (0usize, 0u64);
-        let mut stages = StageTimes::default();
+        let (mut stages, mut wait_max_s) = (StageTimes::default(), 0.0f64);
         let mut report = Every::after(Duration::from_secs(10));
         while filled < self.cfg.run.workers {
             self.heartbeat.beat();
@@ -309,11 +311,13 @@ impl Runner {
                 continue;
             }
             lag_sum += self.progress.policy_version.saturating_sub(v);
-            stages.add(&StageTimes { ns: sample.header().stage_ns });
+            let chunk_stages = StageTimes { ns: sample.header().stage_ns };
+            wait_max_s = wait_max_s.max(chunk_stages.seconds(Stage::Wait));
+            stages.add(&chunk_stages);
             self.buffers.fill_slot(&self.layout, filled, sample.payload());
             filled += 1;
         }
-        Ok(Some(Collected { seconds: t0.elapsed().as_secs_f64(), lag: lag_sum as f64 / self.cfg.run.workers as f64, stages }))
+        Ok(Some(Collected { seconds: t0.elapsed().as_secs_f64(), lag: lag_sum as f64 / self.cfg.run.workers as f64, stages, wait_max_s }))
     }
 
     /// The PPO update on the collected batch, beating between minibatches.
@@ -377,6 +381,7 @@ impl Runner {
         // The workers' µs per env step in each stage (CPU-seconds of all workers over the batch).
         let us = |st: Stage| c.stages.seconds(st) * 1e6 / self.cfg.batch_steps() as f64;
         row.extend(Stage::ALL.iter().map(|&st| (format!("stage/{}_us", st.name()), us(st))));
+        row.push(("stage/wait_max_s".to_owned(), c.wait_max_s));
         let beside = [Stage::Actions, Stage::State, Stage::Observe, Stage::Reward, Stage::Reset, Stage::Send].iter().map(|&st| us(st)).sum::<f64>();
         let terms = self.cfg.env.kind.spec().reward_terms;
         if !terms.is_empty() {

@@ -16,16 +16,29 @@ struct Cli {
     /// print `standalone_sps=<env steps per second>`.
     #[arg(long)]
     standalone_s: Option<f64>,
+    /// With --standalone-s: override a config key, section.key=value (as `broker train --set`).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
 }
 
 fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     if let Some(seconds) = cli.standalone_s {
-        let cfg = dribble_sim_worker::worker::load_config(&cli.config)?;
+        let mut cfg = dribble_sim_worker::worker::load_config(&cli.config)?;
+        for kv in &cli.set {
+            cfg.set(kv)?;
+        }
+        if let Some(e) = cfg.validate().first() {
+            anyhow::bail!("{e}");
+        }
         let (sps, stats) = dribble_sim_worker::worker::run_standalone(&cfg, cli.worker_id, seconds)?;
         println!("standalone_sps={sps:.1}");
         println!("standalone {}", stats.line());
+        // Peak resident memory of this process (Linux).
+        let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+        let hwm_kb: u64 = status.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0);
+        println!("standalone_peak_rss_mib={}", hwm_kb / 1024);
         return Ok(());
     }
     let args = dribble_sim_worker::worker::WorkerArgs { config: cli.config, run_id: cli.run_id, worker_id: cli.worker_id };
