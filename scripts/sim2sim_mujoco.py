@@ -34,6 +34,9 @@ import numpy as np
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 FALL_HEIGHT = 0.45  # sim-worker/src/t1_stand.rs FALL_HEIGHT
 POLICY_DT = 0.02
+# What a draw is when it draws nothing (the robot config as loaded), for --keep-draws.
+NOMINAL = {"action_scale": 1.0, "friction": 1.0, "base_mass_delta": 0.0, "base_com_offset": [0.0] * 3,
+           "kp_scale": 1.0, "kd_scale": 1.0, "torque_scale": 1.0, "joint_offset": 0.0, "delay_s": 0.0}
 
 
 def read_safetensors(path):
@@ -237,6 +240,9 @@ def main():
     p.add_argument("--dt", type=float, default=0.002, help="MuJoCo physics step, s (default 2 ms)")
     p.add_argument("--robot", default=str(ROOT / "assets/t1/robot.toml"))
     p.add_argument("--label", default=None, help="the policy's name in the table")
+    p.add_argument("--keep-draws", default=None,
+                   help="ablation: comma-separated draw keys to keep (e.g. delay_s); every other draw is nominal; 'none' = all nominal")
+    p.add_argument("--no-pushes", action="store_true", help="ablation: drop the episodes' pushes")
     a = p.parse_args()
 
     weights = pathlib.Path(a.run)
@@ -251,8 +257,22 @@ def main():
         sys.exit(f"{weights}: actor takes {actor.obs_dim} observations and gives {actor.act_dim} actions; "
                  f"the t1-stand table has {table['obs']} and {table['act']}")
     episodes = tomllib.loads(pathlib.Path(a.episodes).read_text())
+    if a.keep_draws is not None:
+        keep = set() if a.keep_draws == "none" else set(a.keep_draws.split(","))
+        unknown = keep - set(NOMINAL)
+        if unknown:
+            sys.exit(f"--keep-draws {a.keep_draws}: {sorted(unknown)} not among {sorted(NOMINAL)}")
+        for ep in episodes["episode"]:
+            for k, v in NOMINAL.items():
+                if k not in keep:
+                    ep[k] = v if isinstance(v, list) else ([v] * len(ep[k]) if isinstance(ep[k], list) else v)
+    if a.no_pushes:
+        for ep in episodes["episode"]:
+            ep["pushes"] = []
     sim = Sim(robot, a.dt)
-    ref = read_reference(a.reference) if a.reference else None
+    # An ablation changes the episodes: rapier's trajectories no longer describe them.
+    ablated = a.keep_draws is not None or a.no_pushes
+    ref = read_reference(a.reference) if a.reference and not ablated else None
 
     start = time.process_time()
     tracks = [run_episode(sim, actor, table, ep, episodes["max_steps"]) for ep in episodes["episode"]]

@@ -52,6 +52,10 @@ pub struct RunConfig {
     pub crash_loop_exits: u32,
     /// The window of the crash-loop rule, s. Default 300.
     pub crash_loop_window_s: f64,
+    /// Niceness the worker processes give themselves (0 to 19): with more busy processes than
+    /// cores the learner — the one every worker waits for — gets the CPU it asks for and the
+    /// workers fill the rest (docs/BENCHMARKS.md, "Pipeline"). Default 10; 0 = as the broker.
+    pub worker_nice: i32,
 }
 
 impl Default for RunConfig {
@@ -68,6 +72,7 @@ impl Default for RunConfig {
             hang_timeout_s: 120.0,
             crash_loop_exits: 5,
             crash_loop_window_s: 300.0,
+            worker_nice: 10,
         }
     }
 }
@@ -392,6 +397,9 @@ impl TrainConfig {
             out.push(err("run.crash_loop_exits", r.crash_loop_exits, "at least 2"));
         }
         check_range(&mut out, "run.crash_loop_window_s", r.crash_loop_window_s, 1.0, 86_400.0, "1 to 86400 s");
+        if !(0..=19).contains(&r.worker_nice) {
+            out.push(err("run.worker_nice", r.worker_nice, "0 to 19"));
+        }
         let e = &self.env;
         if e.kind.spec().uses_robot {
             check_range(&mut out, "env.dt", e.dt, 0.0005, 0.02, "0.0005 to 0.02 s");

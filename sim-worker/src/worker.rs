@@ -128,6 +128,12 @@ pub fn load_config(path: &std::path::Path) -> Result<TrainConfig> {
 pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let cfg = load_config(&args.config)?;
     tch::set_num_threads(1);
+    if cfg.run.worker_nice > 0 {
+        // SAFETY: setpriority on this process only; no memory is involved.
+        if unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, cfg.run.worker_nice) } != 0 {
+            tracing::warn!("run.worker_nice = {}: setpriority failed: {}", cfg.run.worker_nice, std::io::Error::last_os_error());
+        }
+    }
     let seed = cfg.run.seed.wrapping_mul(1_000_003).wrapping_add(u64::from(args.worker_id));
     tch::manual_seed(seed as i64);
 
