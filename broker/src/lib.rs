@@ -158,7 +158,7 @@ impl Supervised {
     /// exits in a row looked alike within `window`.
     fn note_exit(&mut self, status: &str, error: Option<String>, limit: u32, window: Duration) -> Option<String> {
         let error = error.or_else(|| last_error_line(&self.log)).unwrap_or_default();
-        let key = format!("{status}: {error}");
+        let key = format!("{status}: {}", without_numbers(&error));
         let now = Instant::now();
         let (count, first) = match &self.same_exits {
             Some((k, first, n)) if *k == key && now.duration_since(*first) <= window => (n + 1, *first),
@@ -174,6 +174,22 @@ impl Supervised {
             )
         })
     }
+}
+
+/// `line` with every run of digits replaced by `#`: two exits alike but for a thread id, an
+/// iteration in a file name or a byte count count as the same error.
+fn without_numbers(line: &str) -> String {
+    let mut out = String::with_capacity(line.len());
+    for c in line.chars() {
+        if c.is_ascii_digit() {
+            if !out.ends_with('#') {
+                out.push('#');
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
 }
 
 /// A line that reports an error: `error:…`, a panic, or a tracing ERROR.
@@ -483,4 +499,18 @@ fn cleanup(run: &RunId) -> usize {
         }
     }
     run.leftover_files().len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exits_alike_but_for_a_thread_id_or_an_iteration_count_as_one_crash_loop() {
+        let a = "thread 'main' (14786) panicked at library/std/src/io/stdio.rs:1165:9:";
+        let b = "thread 'main' (15001) panicked at library/std/src/io/stdio.rs:1165:9:";
+        assert_eq!(without_numbers(a), without_numbers(b));
+        assert_eq!(without_numbers("write ckpt-00000036.msgpack"), "write ckpt-#.msgpack");
+        assert_ne!(without_numbers("error: disk full"), without_numbers("error: bad config"));
+    }
 }

@@ -85,7 +85,11 @@ pub struct TaskSpec {
     pub action: ActionMap,
 }
 
-const PENDULUM_OBS: &[ObsTerm] = &[term("cos_theta", 1, 1.0, "cos of the angle from upright"), term("sin_theta", 1, 1.0, "sin of the angle"), term("theta_dot", 1, 1.0, "angular velocity, rad/s")];
+const PENDULUM_OBS: &[ObsTerm] = &[
+    term("cos_theta", 1, 1.0, "cos of the angle from upright"),
+    term("sin_theta", 1, 1.0, "sin of the angle"),
+    term("theta_dot", 1, 1.0, "angular velocity, rad/s"),
+];
 
 /// Pendulum-v1: observation (cos θ, sin θ, θ̇), the same for the critic, one torque.
 pub const PENDULUM: TaskSpec = TaskSpec {
@@ -244,7 +248,7 @@ mod tests {
     fn the_committed_observation_tables_are_the_code_s() {
         // Set DRIBBLE_WRITE_OBS_TABLES=1 to rewrite them after changing a table.
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/observations");
-        for spec in [T1_STAND] {
+        for spec in [PENDULUM, T1_STAND] {
             let path = dir.join(format!("{}.toml", spec.name));
             let want = observation_table_toml(&spec);
             if std::env::var_os("DRIBBLE_WRITE_OBS_TABLES").is_some() {

@@ -382,7 +382,8 @@ impl Runner {
         let us = |st: Stage| c.stages.seconds(st) * 1e6 / self.cfg.batch_steps() as f64;
         row.extend(Stage::ALL.iter().map(|&st| (format!("stage/{}_us", st.name()), us(st))));
         row.push(("stage/wait_max_s".to_owned(), c.wait_max_s));
-        let beside = [Stage::Actions, Stage::State, Stage::Observe, Stage::Reward, Stage::Reset, Stage::Send].iter().map(|&st| us(st)).sum::<f64>();
+        let beside =
+            [Stage::Actions, Stage::State, Stage::Observe, Stage::Reward, Stage::Reset, Stage::Send].iter().map(|&st| us(st)).sum::<f64>();
         let terms = self.cfg.env.kind.spec().reward_terms;
         if !terms.is_empty() {
             // [T, W·E, n_terms] → the mean of each term per env step.

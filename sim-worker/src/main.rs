@@ -37,7 +37,8 @@ fn main() -> anyhow::Result<()> {
         println!("standalone {}", stats.line());
         // Peak resident memory of this process (Linux).
         let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-        let hwm_kb: u64 = status.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0);
+        let hwm_kb: u64 =
+            status.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0);
         println!("standalone_peak_rss_mib={}", hwm_kb / 1024);
         return Ok(());
     }

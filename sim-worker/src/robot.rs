@@ -493,7 +493,11 @@ impl RobotScene {
             || p.length() > 100.0
             || v.length() > 100.0
             || !self.dynamics_finite()
-            || self.world.multibody_joints.get(self.multibody).is_some_and(|(mb, _)| mb.links().any(|l| !l.joint().coords().iter().all(|x| x.is_finite())))
+            || self
+                .world
+                .multibody_joints
+                .get(self.multibody)
+                .is_some_and(|(mb, _)| mb.links().any(|l| !l.joint().coords().iter().all(|x| x.is_finite())))
     }
 
     /// True while the multibody's generalized velocities are finite. rapier panics inside

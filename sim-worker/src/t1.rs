@@ -182,7 +182,8 @@ impl RobotScenes {
             })
             .collect();
         let targets = vec![0.0; m * n_joints];
-        let mut out = Self { scenes, balls, draws, opts, counters: ScenesCounters::default(), times: StageTimes::default(), ball_start, targets };
+        let mut out =
+            Self { scenes, balls, draws, opts, counters: ScenesCounters::default(), times: StageTimes::default(), ball_start, targets };
         for i in 0..m {
             out.start_episode(i, false);
         }

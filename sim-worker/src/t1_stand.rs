@@ -103,7 +103,6 @@ impl T1Stand {
             action_clip: T1_STAND.action.clip,
             randomization: randomization.cloned().unwrap_or_else(Randomization::none),
             seed,
-            ..ScenesOptions::default()
         };
         let scenes = RobotScenes::new(robot, n, &Terrain::Flat, opts)?;
         if scenes.n_joints() != ACT_DIM {

@@ -71,7 +71,13 @@ impl WorkerStats {
 /// step `t` straight into `payload` (a loaned shared-memory sample or any buffer). Returns the
 /// chunk's time per stage: the env's own breakdown of `observe` and `step`, whatever of them it
 /// does not break down counted as physics, and inference.
-pub fn collect_chunk(env: &mut dyn VecEnv, actor: &Actor, layout: &RolloutLayout, payload: &mut [f32], stats: &mut WorkerStats) -> StageTimes {
+pub fn collect_chunk(
+    env: &mut dyn VecEnv,
+    actor: &Actor,
+    layout: &RolloutLayout,
+    payload: &mut [f32],
+    stats: &mut WorkerStats,
+) -> StageTimes {
     let (e, od, ad) = (layout.n_envs, layout.obs_dim, layout.act_dim);
     let mut times = StageTimes::default();
     let mut env_ns = 0u64;

@@ -344,7 +344,7 @@ exit $code"#;
     }
     assert!(temps.is_empty(), "temp files left: {temps:?}");
     let restarts = err.matches("broker: restarting learner").count();
-    assert!(restarts <= 10, "{restarts} restarts");
+    assert!(restarts <= 10, "{restarts} restarts: {err}");
 }
 
 #[test]

@@ -109,7 +109,11 @@ fn decimation_for(dt: f32) -> Result<u32> {
 }
 
 fn study_config(cfg: &TrainConfig, a: &Args) -> dribble_core::randomization::Randomization {
-    let mut r = if cfg.env.randomize && !a.no_randomization { cfg.env.randomization.clone() } else { dribble_core::randomization::Randomization::none() };
+    let mut r = if cfg.env.randomize && !a.no_randomization {
+        cfg.env.randomization.clone()
+    } else {
+        dribble_core::randomization::Randomization::none()
+    };
     // The study's own scripted pushes replace the random ones (the same in every run).
     r.push_interval_s = 0.0;
     r
@@ -298,7 +302,8 @@ fn write_episodes(path: &Path, cfg: &TrainConfig, a: &Args) -> Result<()> {
         writeln!(text, "base_com_offset = {}", list(&d.base_com_offset))?;
         writeln!(text, "kp_scale = {}\nkd_scale = {}", list(&d.kp_scale), list(&d.kd_scale))?;
         writeln!(text, "torque_scale = {}\njoint_offset = {}\ndelay_s = {}", list(&d.torque_scale), list(&d.joint_offset), d.delay_s)?;
-        let pushes: Vec<String> = push_schedule(a.seed, e, a.pushes, a.push_impulse).iter().map(|(s, x, y)| format!("[{s}, {x}, {y}]")).collect();
+        let pushes: Vec<String> =
+            push_schedule(a.seed, e, a.pushes, a.push_impulse).iter().map(|(s, x, y)| format!("[{s}, {x}, {y}]")).collect();
         writeln!(text, "pushes = [{}]", pushes.join(", "))?;
     }
     std::fs::write(path, text).with_context(|| format!("write {}", path.display()))
