@@ -2,6 +2,7 @@
 //! service names, per-run isolation, the task table and config, and the iceoryx2 zero-copy
 //! transport built on them.
 
+pub mod camera;
 pub mod config;
 pub mod every;
 pub mod heartbeat;
