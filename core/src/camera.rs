@@ -82,6 +82,15 @@ impl Intrinsics {
     }
 }
 
+/// A world pose from a position (m) and a unit quaternion (x, y, z, w), as the simulator's
+/// state and the robot's IMU give them.
+#[must_use]
+pub fn isometry(position: [f32; 3], orientation_xyzw: [f32; 4]) -> Isometry3<f64> {
+    let [x, y, z, w] = orientation_xyzw.map(f64::from);
+    let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+    Isometry3::from_parts(Translation3::new(f64::from(position[0]), f64::from(position[1]), f64::from(position[2])), q)
+}
+
 /// A camera mounted on a body.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Camera {

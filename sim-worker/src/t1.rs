@@ -434,6 +434,25 @@ mod tests {
     }
 
     #[test]
+    fn at_the_start_the_real_d455_misses_the_ball_1_m_ahead_and_stage_1_s_doubled_view_sees_it() {
+        use dribble_core::camera::{isometry, Camera, Intrinsics};
+        use nalgebra::Point3;
+        let scenes = RobotScenes::new(&t1(), 1, &Terrain::Flat, plain()).expect("load");
+        let s = scenes.state(0);
+        // The state's camera pose already includes the mount offset: no second offset here.
+        let pose = isometry(s.camera_position, s.camera_orientation);
+        let real = Camera::forward_looking(Intrinsics::T1_D455, [0.0; 3], 10.0);
+        let wide = Camera::forward_looking(Intrinsics::T1_D455.widened(2.0), [0.0; 3], 10.0);
+        let [x, y, z] = s.ball_position.map(f64::from);
+        let ball = Point3::new(x, y, z);
+        // Head level, camera about 1 m up: the ball 1 m ahead is ~43° down, the D455 sees 29°.
+        assert!(real.sees(&pose, &ball).is_none(), "{:?}", real.to_optical(&pose, &ball));
+        let px = wide.sees(&pose, &ball).expect("the doubled field of view (58° down) sees it");
+        assert!((px.x - wide.intrinsics.cx).abs() < 0.1 * wide.intrinsics.width, "straight ahead: {px:?}");
+        assert!(real.sees(&pose, &Point3::new(3.0, 0.0, 0.11)).is_some(), "a ball 3 m ahead is in the real view");
+    }
+
+    #[test]
     fn a_standing_robot_carries_its_weight_on_both_feet() {
         let mut scenes = RobotScenes::new(&t1(), 1, &Terrain::Flat, plain()).expect("load");
         stiff_ankles(&mut scenes);
