@@ -86,12 +86,13 @@ pub fn collect_chunk(
         let t0 = Instant::now();
         env.observe(&mut s);
         let mut t1 = Instant::now();
+        let observe = t1 - t0;
         let (action, log_prob) = actor.act(&Tensor::from_slice(s.obs).view([e as i64, od as i64]));
         action.to_kind(Kind::Float).copy_data(s.action, e * ad);
         log_prob.to_kind(Kind::Float).copy_data(s.log_prob, e);
         times.lap(Stage::Infer, &mut t1);
         env.step(&mut s);
-        env_ns += u64::try_from(((t1 - t0) + t1.elapsed()).as_nanos()).unwrap_or(u64::MAX);
+        env_ns += u64::try_from((observe + t1.elapsed()).as_nanos()).unwrap_or(u64::MAX);
     }
     let measured = env.take_stage_times();
     let unmeasured = env_ns.saturating_sub(measured.ns.iter().sum());
