@@ -225,3 +225,59 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     println!("worker {} stopped: {} dropped={}", args.worker_id, stats.line(), publisher.dropped());
     Ok(stats)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pendulum that claims a fixed breakdown of its own time.
+    struct Claims(Pendulum);
+
+    const CLAIMED_OBSERVE_NS: u64 = 1_000_000_000_000;
+
+    impl VecEnv for Claims {
+        fn spec(&self) -> dribble_core::TaskSpec {
+            self.0.spec()
+        }
+        fn num_envs(&self) -> usize {
+            self.0.num_envs()
+        }
+        fn reset_all(&mut self, seed: u64) {
+            self.0.reset_all(seed);
+        }
+        fn observe(&mut self, s: &mut StepSlices<'_>) {
+            self.0.observe(s);
+        }
+        fn step(&mut self, s: &mut StepSlices<'_>) {
+            self.0.step(s);
+        }
+        fn take_stage_times(&mut self) -> StageTimes {
+            let mut t = StageTimes::default();
+            t.ns[Stage::Observe as usize] = CLAIMED_OBSERVE_NS;
+            t
+        }
+    }
+
+    #[test]
+    fn a_chunk_s_stages_keep_the_env_s_own_breakdown_and_time_inference_apart() {
+        let mut cfg = TrainConfig::default();
+        cfg.env.envs_per_worker = 4;
+        cfg.env.horizon = 8;
+        let layout = cfg.rollout_layout();
+        let vs = nn::VarStore::new(Device::Cpu);
+        let actor = Actor::new(vs.root() / "actor", &ActorSpec::for_config(&cfg));
+        let mut payload = vec![0f32; layout.len()];
+        let mut stats = WorkerStats::default();
+        // An env that breaks down nothing: all of its time is physics.
+        let mut plain = Pendulum::new(4, 1);
+        let t = collect_chunk(&mut plain, &actor, &layout, &mut payload, &mut stats);
+        assert!(t.ns[Stage::Physics as usize] > 0 && t.ns[Stage::Infer as usize] > 0, "{t:?}");
+        assert_eq!(t.ns[Stage::Observe as usize], 0);
+        // An env that claims more than it took: its claim is kept, nothing is left for physics.
+        let mut claims = Claims(Pendulum::new(4, 1));
+        let t = collect_chunk(&mut claims, &actor, &layout, &mut payload, &mut stats);
+        assert_eq!((t.ns[Stage::Observe as usize], t.ns[Stage::Physics as usize]), (CLAIMED_OBSERVE_NS, 0));
+        assert!(t.ns[Stage::Infer as usize] > 0, "inference is timed by the worker: {t:?}");
+        assert_eq!((stats.chunks, stats.env_steps), (2, 64));
+    }
+}
