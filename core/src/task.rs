@@ -173,6 +173,38 @@ impl<'a> ObsWriter<'a> {
     }
 }
 
+/// Every task, in the order of [`TaskKind`].
+pub const ALL_TASKS: [TaskSpec; 2] = [PENDULUM, T1_STAND];
+
+/// The observation tables of every task as Markdown: what `docs/OBSERVATIONS.md` holds (each
+/// term with its offset, width, scale and meaning; the critic's privileged terms after the
+/// actor's).
+#[must_use]
+pub fn observations_markdown() -> String {
+    use std::fmt::Write as _;
+    let mut out = String::from(
+        "# Observations\n\nGenerated from the task table, `core/src/task.rs` (`cargo test -p dribble-core` checks this file; \
+         `DRIBBLE_WRITE_OBS_TABLES=1` rewrites it). Each value is the raw quantity times the scale; the critic sees the \
+         actor's observation followed by the privileged terms. `assets/observations/<task>.toml` is the same table for \
+         other languages.\n",
+    );
+    for spec in ALL_TASKS {
+        let _ = write!(
+            out,
+            "\n## `{}`: actor {}, critic {}, actions {} (scale {}, clip ±{})\n\n| part | offset | term | width | scale | meaning |\n|---|---|---|---|---|---|\n",
+            spec.name, spec.obs, spec.critic_obs, spec.act, spec.action.scale, spec.action.clip
+        );
+        let mut offset = 0;
+        for (part, terms) in [("actor", spec.actor_terms), ("privileged", spec.privileged_terms)] {
+            for t in terms {
+                let _ = writeln!(out, "| {part} | {offset} | `{}` | {} | {} | {} |", t.name, t.width, t.scale, t.meaning);
+                offset += t.width;
+            }
+        }
+    }
+    out
+}
+
 /// The observation tables of a task as TOML (`[[actor]]` and `[[privileged]]` arrays of
 /// tables): what `assets/observations/<task>.toml` holds.
 #[must_use]
@@ -219,6 +251,7 @@ impl TaskKind {
     /// The task's sizes and reward terms.
     #[must_use]
     pub const fn spec(self) -> TaskSpec {
+        // ALL_TASKS lists the same specs in this order.
         match self {
             TaskKind::Pendulum => PENDULUM,
             TaskKind::T1Stand => T1_STAND,
@@ -238,17 +271,25 @@ mod tests {
 
     #[test]
     fn the_config_names_are_the_serde_names() {
-        for k in [TaskKind::Pendulum, TaskKind::T1Stand] {
+        let kinds = [TaskKind::Pendulum, TaskKind::T1Stand];
+        for k in kinds {
             let text = toml::to_string(&std::collections::BTreeMap::from([("k", k)])).expect("toml");
             assert_eq!(text.trim(), format!("k = \"{}\"", k.spec().name));
         }
+        assert_eq!(kinds.map(TaskKind::spec), ALL_TASKS);
     }
 
     #[test]
     fn the_committed_observation_tables_are_the_code_s() {
         // Set DRIBBLE_WRITE_OBS_TABLES=1 to rewrite them after changing a table.
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/observations");
-        for spec in [PENDULUM, T1_STAND] {
+        let doc = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/OBSERVATIONS.md");
+        if std::env::var_os("DRIBBLE_WRITE_OBS_TABLES").is_some() {
+            std::fs::write(&doc, observations_markdown()).expect("write");
+        }
+        let have = std::fs::read_to_string(&doc).unwrap_or_default();
+        assert_eq!(have, observations_markdown(), "{} differs from core/src/task.rs; rerun with DRIBBLE_WRITE_OBS_TABLES=1", doc.display());
+        for spec in ALL_TASKS {
             let path = dir.join(format!("{}.toml", spec.name));
             let want = observation_table_toml(&spec);
             if std::env::var_os("DRIBBLE_WRITE_OBS_TABLES").is_some() {
