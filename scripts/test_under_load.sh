@@ -30,7 +30,7 @@ for i in $(seq 1 "$RUNS"); do
     echo "run $i/$RUNS: green ($(( $(date +%s) - start )) s, $(grep -c '^test .* ok$' "$scratch/run-$i.log") tests)"
   else
     echo "run $i/$RUNS: FAILED"
-    grep -E "panicked|FAILED|failures:" -A5 "$scratch/run-$i.log" | head -60
+    grep -E "panicked|FAILED|failures:" -A40 "$scratch/run-$i.log" | head -200
     exit 1
   fi
 done

@@ -108,6 +108,9 @@ struct Supervised {
     log: PathBuf,
     /// Times it was found hung and killed.
     hangs: u32,
+    /// The running child was killed as hung and is not reaped yet (a kill of a stopped or busy
+    /// process takes a moment on a loaded machine): not to be found hung again.
+    killed_as_hung: bool,
     make: Box<dyn Fn() -> Result<Spawned>>,
     child: Option<Spawned>,
     started: Instant,
@@ -133,6 +136,7 @@ impl Supervised {
             heartbeat,
             log,
             hangs: 0,
+            killed_as_hung: false,
             make,
             child: None,
             started: Instant::now(),
@@ -149,6 +153,7 @@ impl Supervised {
         let spawned = (self.make)()?;
         println!("event=spawned child={} pid={}", self.label, spawned.child.id());
         self.child = Some(spawned);
+        self.killed_as_hung = false;
         self.started = Instant::now();
         self.next_start = None;
         Ok(())
@@ -381,6 +386,9 @@ struct Rules {
 /// Kills a running child whose heartbeat is older than `timeout` (or missing for longer than
 /// that since its start); the exit is then handled like any other (restart with backoff).
 fn kill_if_hung(c: &mut Supervised, timeout: Duration) {
+    if c.killed_as_hung {
+        return;
+    }
     let Some(Spawned { child, .. }) = c.child.as_mut() else { return };
     let age = dribble_core::heartbeat::age(&c.heartbeat).unwrap_or_else(|| c.started.elapsed());
     if age <= timeout || c.started.elapsed() <= timeout {
@@ -389,6 +397,7 @@ fn kill_if_hung(c: &mut Supervised, timeout: Duration) {
     eprintln!("broker: {} hung (no heartbeat for {age:.1?}); killing it", c.label);
     println!("event=hung child={} pid={}", c.label, child.id());
     c.hangs += 1;
+    c.killed_as_hung = true;
     let _ = child.kill();
 }
 
