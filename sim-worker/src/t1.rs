@@ -140,7 +140,8 @@ pub struct RobotScenes {
     opts: ScenesOptions,
     /// What happened so far.
     pub counters: ScenesCounters,
-    /// Time per stage of `step` (actions, physics) and `reset` since the last `take`.
+    /// Time per stage of `step` (actions, physics, the resets of broken scenes) since the last
+    /// `take`.
     pub times: StageTimes,
     ball_start: Vector,
     targets: Vec<f32>,
@@ -249,9 +250,7 @@ impl RobotScenes {
     /// Resets scene `i` in place with a fresh randomization draw: robot at the start, ball back
     /// at its start, at rest.
     pub fn reset(&mut self, i: usize) {
-        let mut t0 = std::time::Instant::now();
         self.start_episode(i, true);
-        self.times.lap(Stage::Reset, &mut t0);
     }
 
     fn start_episode(&mut self, i: usize, fresh_draw: bool) {
@@ -322,6 +321,7 @@ impl RobotScenes {
             self.counters.broken_resets += 1;
             self.reset(i);
         }
+        self.times.lap(Stage::Reset, &mut t0);
         broken
     }
 

@@ -51,14 +51,11 @@ pub struct PolicyStep {
     pub decimation: u32,
 }
 
-impl Default for PolicyStep {
-    /// 2 ms × 10: the policy at 50 Hz.
-    fn default() -> Self {
-        Self { dt: 0.002, decimation: 10 }
-    }
-}
-
 impl PolicyStep {
+    /// 2 ms × 10, the policy at 50 Hz: the evaluation reference of the physics-step study (the
+    /// training default is the config's, `env.dt` × `env.decimation`).
+    pub const REFERENCE: PolicyStep = PolicyStep { dt: 0.002, decimation: 10 };
+
     /// The step a training config asks for.
     #[must_use]
     pub fn of(env: &dribble_core::config::EnvConfig) -> Self {
@@ -215,19 +212,17 @@ impl VecEnv for T1Stand {
             self.times.lap(Stage::Observe, &mut t0);
             // A broken scene was already reset by the scenes (and counted there).
             let fell = broken.contains(&i) || s.base_position[2] < FALL_HEIGHT;
-            if self.episodes.record(i, terms.iter().sum(), fell, out) {
+            let ended = self.episodes.record(i, terms.iter().sum(), fell, out);
+            self.times.lap(Stage::Reward, &mut t0);
+            if ended {
                 if !broken.contains(&i) {
                     self.scenes.reset(i);
                 }
                 self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].fill(0.0);
                 self.scenes.state_into(i, &mut self.states[i]);
+                self.times.lap(Stage::Reset, &mut t0);
             }
-            self.times.lap(Stage::Reward, &mut t0);
         }
-        // The resets inside the loop were timed by the scenes.
-        let reset = self.scenes.times.take();
-        self.times.ns[Stage::Reward as usize] = self.times.ns[Stage::Reward as usize].saturating_sub(reset.ns[Stage::Reset as usize]);
-        self.times.add(&reset);
     }
 
     fn take_stage_times(&mut self) -> StageTimes {
@@ -272,7 +267,7 @@ mod tests {
 
     #[test]
     fn at_the_start_the_observation_is_the_upright_default_pose() {
-        let mut env = T1Stand::new(&t1(), PolicyStep::default(), 2, 1, None).expect("env");
+        let mut env = T1Stand::new(&t1(), PolicyStep::REFERENCE, 2, 1, None).expect("env");
         let mut b = crate::env::StepBuffers::new(&T1_STAND.layout(1, 2));
         env.observe(&mut b.slices());
         let (obs, critic) = (&b.obs, &b.critic_obs);
@@ -284,7 +279,7 @@ mod tests {
 
     #[test]
     fn with_zero_action_the_t1_falls_terminates_and_restarts() {
-        let mut env = T1Stand::new(&t1(), PolicyStep::default(), 1, 2, None).expect("env");
+        let mut env = T1Stand::new(&t1(), PolicyStep::REFERENCE, 1, 2, None).expect("env");
         let mut b = crate::env::StepBuffers::new(&T1_STAND.layout(1, 1));
         let mut ended = None;
         for k in 1..=200 {

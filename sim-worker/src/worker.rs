@@ -201,9 +201,9 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
         let mut loan = publisher.loan()?;
         pending.lap(Stage::Send, &mut mark);
         let mut times = collect_chunk(env.as_mut(), &actor, &layout, loan.payload_mut(), &mut stats);
-        times.add(&pending.take());
-        stats.stages.ns[Stage::Wait as usize] += times.ns[Stage::Wait as usize];
-        stats.stages.ns[Stage::Send as usize] += times.ns[Stage::Send as usize];
+        let before_chunk = pending.take();
+        times.add(&before_chunk);
+        stats.stages.add(&before_chunk);
         let mut mark = Instant::now();
         let h = loan.header_mut();
         h.stage_ns = times.ns;

@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 use clap::Parser;
+use dribble_sim_worker::process_cpu_seconds;
 use dribble_sim_worker::randomization::Randomization;
 use dribble_sim_worker::robot::{physics_world, Fidelity, RobotScene, Terrain};
 use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
@@ -62,15 +63,6 @@ impl StandCheck {
     fn stands(&self) -> bool {
         self.start_z > 0.6 && self.worst < 0.05
     }
-}
-
-fn cpu_seconds() -> f64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime writes into the timespec we own.
-    unsafe {
-        libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts);
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
 /// The same robot with impulse joints (maximal coordinates), self-contacts off like the
@@ -147,13 +139,13 @@ fn impulse_joint_run(a: &Args, iterations: usize, settled: bool) -> anyhow::Resu
         }
     }
     let steps = (a.seconds / a.dt) as usize;
-    let t0 = cpu_seconds();
+    let t0 = process_cpu_seconds();
     let mut check = StandCheck::new(500);
     for i in 0..steps {
         world.step();
         check.observe(i, world.bodies[trunk].translation().z);
     }
-    let cpu = cpu_seconds() - t0;
+    let cpu = process_cpu_seconds() - t0;
     let end_z = world.bodies[trunk].translation().z;
     Ok((f64::from(a.seconds) / cpu, steps as f64 / f64::from(a.decimation) / cpu, check.stands(), check.start_z, end_z))
 }
@@ -168,13 +160,13 @@ fn main() -> anyhow::Result<()> {
             scene.override_kp("Ankle", k);
         }
         let steps = (a.seconds / a.dt) as usize;
-        let t0 = cpu_seconds();
+        let t0 = process_cpu_seconds();
         let mut check = StandCheck::new(250);
         for i in 0..steps {
             scene.step();
             check.observe(i, scene.base_position().z);
         }
-        let cpu = cpu_seconds() - t0;
+        let cpu = process_cpu_seconds() - t0;
         let sim = f64::from(a.seconds);
         let stands = check.stands();
         println!(
@@ -206,11 +198,11 @@ fn main() -> anyhow::Result<()> {
         }
         let zero = vec![0.0; m * scenes.n_joints()];
         let policy_steps = (a.seconds / (a.dt * a.decimation as f32)) as usize;
-        let t0 = cpu_seconds();
+        let t0 = process_cpu_seconds();
         for _ in 0..policy_steps {
             scenes.step(&zero);
         }
-        let cpu = cpu_seconds() - t0;
+        let cpu = process_cpu_seconds() - t0;
         let stands = (0..m).all(|i| (scenes.state(i).base_position[2] - 0.66).abs() < 0.05);
         let scenes_label = if m == 1 { "1 scene".to_owned() } else { format!("{m} scenes") };
         println!(

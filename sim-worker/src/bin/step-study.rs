@@ -18,13 +18,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use dribble_core::config::TrainConfig;
+use dribble_core::config::{TrainConfig, POLICY_PERIOD_S};
 use dribble_core::task::T1_STAND;
 use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
 use dribble_sim_worker::ball::{Ball, BallParams};
 use dribble_sim_worker::env::{StepBuffers, VecEnv};
 use dribble_sim_worker::pendulum::SplitMix;
+use dribble_sim_worker::process_cpu_seconds;
 use dribble_sim_worker::robot::{Fidelity, RobotScene};
 use dribble_sim_worker::t1_stand::{PolicyStep, T1Stand, ACT_DIM, MAX_EPISODE_STEPS, OBS_DIM};
 use dribble_sim_worker::worker::load_config;
@@ -91,19 +92,10 @@ struct Played {
     policy_steps: u64,
 }
 
-fn cpu_seconds() -> f64 {
-    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
-    // SAFETY: clock_gettime writes into the timespec we own.
-    unsafe {
-        libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts);
-    }
-    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
-}
-
 fn decimation_for(dt: f32) -> Result<u32> {
-    let d = (0.02 / dt).round() as u32;
-    if d == 0 || (d as f32 * dt - 0.02).abs() > 1e-6 {
-        bail!("--dt {dt} is not allowed: 0.02 s (the 50 Hz policy step) must be a whole number of physics steps");
+    let d = (POLICY_PERIOD_S as f32 / dt).round() as u32;
+    if d == 0 || (d as f32 * dt - POLICY_PERIOD_S as f32).abs() > 1e-6 {
+        bail!("--dt {dt} is not allowed: {POLICY_PERIOD_S} s (the 50 Hz policy step) must be a whole number of physics steps");
     }
     Ok(d)
 }
@@ -129,7 +121,7 @@ fn play(cfg: &TrainConfig, policy: &LoadedActor, dt: f32, a: &Args) -> Result<Pl
     let mut b = StepBuffers::new(&T1_STAND.layout(1, n));
     let mut tracks = vec![Track::default(); n];
     let mut alive = vec![true; n];
-    let start = cpu_seconds();
+    let start = process_cpu_seconds();
     let mut policy_steps = 0;
     for t in 0..MAX_EPISODE_STEPS {
         for (e, sched) in schedules.iter().enumerate() {
@@ -163,7 +155,7 @@ fn play(cfg: &TrainConfig, policy: &LoadedActor, dt: f32, a: &Args) -> Result<Pl
             break;
         }
     }
-    Ok(Played { tracks, cpu_s: cpu_seconds() - start, policy_steps })
+    Ok(Played { tracks, cpu_s: process_cpu_seconds() - start, policy_steps })
 }
 
 /// The metrics of one run against the reference run.
@@ -195,7 +187,7 @@ fn metrics(p: &Played, reference: &Played) -> Metrics {
     let c = common.max(1) as f64;
     Metrics {
         fall_rate: p.tracks.iter().filter(|t| t.fell).count() as f64 / n,
-        mean_len_s: p.tracks.iter().map(|t| t.height.len() as f64 + f64::from(u8::from(t.fell))).sum::<f64>() / n * 0.02,
+        mean_len_s: p.tracks.iter().map(|t| t.height.len() as f64 + f64::from(u8::from(t.fell))).sum::<f64>() / n * POLICY_PERIOD_S,
         height_rms_cm: (h2 / c).sqrt() * 100.0,
         joint_rms_deg: (q2 / c).sqrt().to_degrees(),
         contact_agree: agree / c,
