@@ -101,7 +101,10 @@ class Sim:
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in robot["joints"]])
         self.vadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in robot["joints"]])
         self.act = np.array([m.actuator(n).id for n in robot["joints"]])
-        self.trunk = m.body("Trunk").id if _has_body(m, "Trunk") else 1
+        # The floating base: the body of the free joint (the robot's root, "Trunk" for the T1).
+        if m.jnt_type[0] != mujoco.mjtJoint.mjJNT_FREE:
+            sys.exit(f"{robot['model']}: the first joint is not the floating base's free joint")
+        self.trunk = m.jnt_bodyid[0]
         self.feet = [m.body(n).id for n in robot["feet"]]
         self.floor = m.geom("floor").id
         self.robot_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0]
@@ -165,14 +168,6 @@ class Sim:
                 if other == self.floor and m.geom_bodyid[g] in self.feet:
                     touching[self.feet.index(m.geom_bodyid[g])] = True
         return touching
-
-
-def _has_body(m, name):
-    try:
-        m.body(name)
-        return True
-    except KeyError:
-        return False
 
 
 def observation(sim, table, last_action):

@@ -84,12 +84,6 @@ impl StageTimes {
         self.ns[stage as usize] as f64 * 1e-9
     }
 
-    /// Seconds in every stage together.
-    #[must_use]
-    pub fn total_s(&self) -> f64 {
-        self.ns.iter().sum::<u64>() as f64 * 1e-9
-    }
-
     /// `name=<µs per env step>` for each stage over `env_steps`, space-separated (log lines).
     #[must_use]
     pub fn per_step_line(&self, env_steps: u64) -> String {
