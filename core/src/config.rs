@@ -104,6 +104,9 @@ pub struct EnvConfig {
     pub randomize: bool,
     /// Robot tasks: the ranges (`[env.randomization]`); the paper's by default.
     pub randomization: crate::randomization::Randomization,
+    /// The dribbling task (`[env.dribble]`: commands, camera, curriculum, terrain, reward
+    /// weights); stage 1's by default.
+    pub dribble: crate::dribble::DribbleConfig,
 }
 
 impl Default for EnvConfig {
@@ -117,6 +120,7 @@ impl Default for EnvConfig {
             horizon: 128,
             randomize: true,
             randomization: Default::default(),
+            dribble: Default::default(),
         }
     }
 }
@@ -266,11 +270,11 @@ pub struct ConfigError {
     pub allowed: String,
 }
 
-fn err(field: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
+pub(crate) fn err(field: &str, value: impl std::fmt::Display, allowed: &str) -> ConfigError {
     ConfigError { field: field.into(), value: value.to_string(), allowed: allowed.into() }
 }
 
-fn check_range(out: &mut Vec<ConfigError>, field: &str, v: f64, lo: f64, hi: f64, allowed: &str) {
+pub(crate) fn check_range(out: &mut Vec<ConfigError>, field: &str, v: f64, lo: f64, hi: f64, allowed: &str) {
     if !(v.is_finite() && v >= lo && v <= hi) {
         out.push(err(field, v, allowed));
     }
@@ -421,6 +425,9 @@ impl TrainConfig {
             out.push(err("env.horizon", e.horizon, "1 to 100000"));
         }
         out.extend(e.randomization.validate());
+        if e.kind == TaskKind::Dribble {
+            e.dribble.validate(&mut out);
+        }
         let p = &self.ppo;
         check_range(&mut out, "ppo.gamma", p.gamma, 0.0, 1.0, "0 to 1");
         check_range(&mut out, "ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, "0 to 1");

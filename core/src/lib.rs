@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod config;
+pub mod dribble;
 pub mod every;
 pub mod heartbeat;
 pub mod metrics_csv;

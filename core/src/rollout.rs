@@ -24,6 +24,8 @@ pub struct RolloutLayout {
     pub act_dim: usize,
     /// Reward terms reported per (step, env) (the task's names, `TaskSpec::reward_terms`).
     pub n_reward_terms: usize,
+    /// Episode statistics reported per (step, env) (`TaskSpec::episode_metrics`).
+    pub n_episode_metrics: usize,
 }
 
 /// How wide a field is per (step, env).
@@ -39,6 +41,8 @@ pub enum Width {
     Act,
     /// The number of reward terms.
     RewardTerms,
+    /// The number of episode metrics.
+    EpisodeMetrics,
 }
 
 macro_rules! rollout_fields {
@@ -129,6 +133,8 @@ rollout_fields! {
     EpisodeLength => episode_length: One,
     /// The reward split into the task's terms (they sum to `reward`), for logging.
     RewardTerms => reward_terms: RewardTerms,
+    /// The task's episode statistics, written on the step an episode ends (else 0).
+    EpisodeMetrics => episode_metrics: EpisodeMetrics,
 }
 
 impl RolloutLayout {
@@ -141,6 +147,7 @@ impl RolloutLayout {
             Width::CriticObs => self.critic_obs_dim,
             Width::Act => self.act_dim,
             Width::RewardTerms => self.n_reward_terms,
+            Width::EpisodeMetrics => self.n_episode_metrics,
         }
     }
 
@@ -203,7 +210,7 @@ pub fn disjoint_mut<const N: usize>(payload: &mut [f32], ranges: [std::ops::Rang
 mod tests {
     use super::*;
 
-    const L: RolloutLayout = RolloutLayout { n_steps: 3, n_envs: 2, obs_dim: 4, critic_obs_dim: 5, act_dim: 1, n_reward_terms: 2 };
+    const L: RolloutLayout = RolloutLayout { n_steps: 3, n_envs: 2, obs_dim: 4, critic_obs_dim: 5, act_dim: 1, n_reward_terms: 2, n_episode_metrics: 1 };
 
     #[test]
     fn fields_tile_the_payload_without_overlap() {

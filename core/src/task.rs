@@ -18,6 +18,9 @@ pub enum TaskKind {
     Pendulum,
     /// Keep the Booster T1 upright under randomization and pushes (`sim-worker/src/t1_stand.rs`).
     T1Stand,
+    /// The paper's dribbling task on the T1: ball-velocity commands, the virtual head camera,
+    /// a gait clock, chasing the ball (`sim-worker/src/dribble.rs`; stage by config).
+    Dribble,
 }
 
 /// One block of an observation vector: `width` values of `name`, each multiplied by `scale`.
@@ -83,6 +86,9 @@ pub struct TaskSpec {
     pub privileged_terms: &'static [ObsTerm],
     /// Action → command.
     pub action: ActionMap,
+    /// Per-episode statistics the task reports when an episode ends (logged as
+    /// `episode/<name>`, the mean over the episodes that ended in an iteration).
+    pub episode_metrics: &'static [&'static str],
 }
 
 const PENDULUM_OBS: &[ObsTerm] = &[
@@ -102,6 +108,7 @@ pub const PENDULUM: TaskSpec = TaskSpec {
     actor_terms: PENDULUM_OBS,
     privileged_terms: &[],
     action: ActionMap { scale: 1.0, clip: 2.0 },
+    episode_metrics: &[],
 };
 
 /// Joints of the T1 the stand task drives: 12 leg + 2 head.
@@ -133,7 +140,77 @@ pub const T1_STAND: TaskSpec = TaskSpec {
     actor_terms: T1_STAND_ACTOR,
     privileged_terms: T1_STAND_PRIVILEGED,
     action: ActionMap { scale: 1.0, clip: 1.0 },
+    episode_metrics: &[],
 };
+
+/// Steps of ball-position history the dribbling actor sees: 0.3 s at 50 Hz (the paper's).
+pub const BALL_HISTORY: usize = 15;
+
+const DRIBBLE_ACTOR: &[ObsTerm] = &[
+    term("command", 2, 1.0, "target ball velocity (vx, vy), world frame, m/s"),
+    term("joint_pos", T1_JOINTS, 1.0, "q minus the robot config's default_pose, rad, robot config joint order"),
+    term("joint_vel", T1_JOINTS, 0.1, "joint velocities, rad/s"),
+    term("base_euler", 3, 1.0, "base yaw, roll, pitch (ZYX Euler angles), rad, yaw in [-pi, pi]"),
+    term("base_angvel", 3, 0.25, "base angular velocity in the base frame, rad/s (our addition)"),
+    term("ball_position", 2, 0.2, "perceived ball (x, y) in the heading frame (base yaw only, origin under the base), m; held out of view"),
+    term("ball_in_view", 1, 1.0, "1 while the camera delivers detections of the ball, else 0"),
+    term(
+        "ball_history",
+        2 * BALL_HISTORY,
+        0.2,
+        "perceived ball (x, y) of the last 15 policy steps (0.3 s), oldest first, heading frame at detection, m",
+    ),
+    term("clock", 2, 1.0, "sin and -sin of the gait phase (the paper's clock)"),
+    term("clock_cos", 1, 1.0, "cos of the gait phase (ours: tells the rising half-wave from the falling one)"),
+    term("last_action", T1_JOINTS, 1.0, "the previous policy action, unclipped, 0 after a reset"),
+];
+const DRIBBLE_PRIVILEGED: &[ObsTerm] = &[
+    term("ball_position_true", 2, 0.2, "true ball (x, y) in the heading frame, m"),
+    term("ball_velocity_true", 2, 1.0, "true ball velocity (x, y) in the heading frame, m/s"),
+    term("ball_in_view_true", 1, 1.0, "1 when the ball is inside the camera's view now (no latency)"),
+    term("base_linvel", 3, 1.0, "base linear velocity in the base frame, m/s"),
+    term("base_height", 1, 1.0, "base height above the terrain's nominal surface, m"),
+    term("foot_contact", 2, 1.0, "1 when the foot touches the ground, robot config feet order"),
+    term("friction", 1, 1.0, "drawn ground and robot friction"),
+    term("base_mass_delta", 1, 0.5, "drawn added base mass, kg"),
+    term("base_com_offset", 3, 10.0, "drawn base CoM offset, m"),
+    term("kp_scale", T1_JOINTS, 1.0, "drawn Kp multiplier per joint"),
+    term("kd_scale", T1_JOINTS, 1.0, "drawn Kd multiplier per joint"),
+    term("delay", 1, 50.0, "drawn actuation delay, s"),
+];
+
+/// The dribbling task (both stages; weights and curriculum from the config): actor 86 values
+/// (the paper's list plus base angular velocity and the clock's cosine), critic 130.
+pub const DRIBBLE: TaskSpec = TaskSpec {
+    name: "dribble",
+    obs: width_of(DRIBBLE_ACTOR),
+    critic_obs: width_of(DRIBBLE_ACTOR) + width_of(DRIBBLE_PRIVILEGED),
+    act: T1_JOINTS,
+    reward_terms: DRIBBLE_REWARD_TERMS,
+    uses_robot: true,
+    actor_terms: DRIBBLE_ACTOR,
+    privileged_terms: DRIBBLE_PRIVILEGED,
+    action: ActionMap { scale: 0.4, clip: 1.0 },
+    episode_metrics: &["ball_distance_end", "reached", "in_view_fraction", "fell", "speed_to_ball", "seconds"],
+};
+
+/// The dribbling task's reward terms, in the order of `dribble::RewardWeights`' fields.
+pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
+    "ref_joint_pos",
+    "orientation",
+    "contact_pattern",
+    "base_height",
+    "action_rate",
+    "torques",
+    "joint_limits",
+    "feet_distance",
+    "ball_distance",
+    "approach_velocity",
+    "ball_heading",
+    "ball_in_view",
+    "ball_centered",
+    "ball_velocity",
+];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics
 /// on a term out of order or of the wrong width (a bug in the env, caught by its tests).
@@ -174,7 +251,7 @@ impl<'a> ObsWriter<'a> {
 }
 
 /// Every task, in the order of [`TaskKind`].
-pub const ALL_TASKS: [TaskSpec; 2] = [PENDULUM, T1_STAND];
+pub const ALL_TASKS: [TaskSpec; 3] = [PENDULUM, T1_STAND, DRIBBLE];
 
 /// The observation tables of every task as Markdown: what `docs/OBSERVATIONS.md` holds (each
 /// term with its offset, width, scale and meaning; the critic's privileged terms after the
@@ -243,6 +320,7 @@ impl TaskSpec {
             critic_obs_dim: self.critic_obs,
             act_dim: self.act,
             n_reward_terms: self.reward_terms.len(),
+            n_episode_metrics: self.episode_metrics.len(),
         }
     }
 }
@@ -255,6 +333,7 @@ impl TaskKind {
         match self {
             TaskKind::Pendulum => PENDULUM,
             TaskKind::T1Stand => T1_STAND,
+            TaskKind::Dribble => DRIBBLE,
         }
     }
 }
@@ -271,7 +350,7 @@ mod tests {
 
     #[test]
     fn the_config_names_are_the_serde_names() {
-        let kinds = [TaskKind::Pendulum, TaskKind::T1Stand];
+        let kinds = [TaskKind::Pendulum, TaskKind::T1Stand, TaskKind::Dribble];
         for k in kinds {
             let text = toml::to_string(&std::collections::BTreeMap::from([("k", k)])).expect("toml");
             assert_eq!(text.trim(), format!("k = \"{}\"", k.spec().name));

@@ -118,10 +118,10 @@ struct Progress {
     best_return: f64,
 }
 
-/// The last 20 finished episodes, for the mean return and length.
+/// The last 20 finished episodes, for the mean return, length and the task's episode metrics.
 #[derive(Debug, Default)]
 struct EpisodeWindow {
-    recent: VecDeque<(f64, f64)>,
+    recent: VecDeque<(f64, f64, Vec<f64>)>,
     total: u64,
 }
 
@@ -135,8 +135,17 @@ impl EpisodeWindow {
         let ended = lens.gt(0.0).nonzero().view([-1]);
         let ended_lens = Vec::<f32>::try_from(lens.index_select(0, &ended))?;
         let ended_rets = Vec::<f32>::try_from(rets.index_select(0, &ended))?;
-        for (r, l) in ended_rets.iter().zip(&ended_lens) {
-            self.recent.push_back((f64::from(*r), f64::from(*l)));
+        let metrics = buffers.get(Field::EpisodeMetrics);
+        let width = metrics.size().last().copied().unwrap_or(0);
+        let ended_metrics = if width > 0 {
+            Vec::<f32>::try_from(metrics.reshape([-1, width]).index_select(0, &ended).reshape([-1]))?
+        } else {
+            Vec::new()
+        };
+        let width = width as usize;
+        for (k, (r, l)) in ended_rets.iter().zip(&ended_lens).enumerate() {
+            let m = ended_metrics.get(k * width..(k + 1) * width).unwrap_or_default().iter().map(|x| f64::from(*x)).collect();
+            self.recent.push_back((f64::from(*r), f64::from(*l), m));
             if self.recent.len() > Self::LEN {
                 self.recent.pop_front();
             }
@@ -152,6 +161,16 @@ impl EpisodeWindow {
         }
         let n = self.recent.len() as f64;
         (self.recent.iter().map(|e| e.0).sum::<f64>() / n, self.recent.iter().map(|e| e.1).sum::<f64>() / n)
+    }
+
+    /// Mean of episode metric `k` (NaN before the first episode).
+    fn metric_mean(&self, k: usize) -> f64 {
+        let v: Vec<f64> = self.recent.iter().filter_map(|e| e.2.get(k).copied()).collect();
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            v.iter().sum::<f64>() / v.len() as f64
+        }
     }
 }
 
@@ -390,6 +409,8 @@ impl Runner {
             let means = Vec::<f64>::try_from(self.buffers.get(Field::RewardTerms).mean_dim(&[0i64, 1][..], false, Kind::Double))?;
             row.extend(terms.iter().zip(means).map(|(t, m)| (reward_column(t), m)));
         }
+        let metrics = self.cfg.env.kind.spec().episode_metrics;
+        row.extend(metrics.iter().enumerate().map(|(k, name)| (format!("episode/{name}"), self.episodes.metric_mean(k))));
         eprintln!(
             "it {:>5} | steps {:>9} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s | worker µs/step physics {:.0} infer {:.0} rest {beside:.0} wait {:.0}",
             p.iteration,

@@ -2,6 +2,7 @@
 //! process that steps them with batched actor inference and streams rollout chunks (`worker`).
 
 pub mod ball;
+pub mod dribble;
 pub mod env;
 pub mod pendulum;
 pub mod randomization;

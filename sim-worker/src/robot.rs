@@ -119,6 +119,25 @@ impl Terrain {
         Some((n, (0..n * n).map(|_| rng.uniform(-amplitude, amplitude)).collect()))
     }
 
+    /// The height of the terrain's mean surface at (x, y), m: 0 on flat and rough ground, the
+    /// plane's height on a slope.
+    #[must_use]
+    pub fn nominal_height(&self, x: f32, _y: f32) -> f32 {
+        match self {
+            Terrain::Flat | Terrain::Rough { .. } => 0.0,
+            Terrain::Slope { angle } => x * angle.tan(),
+        }
+    }
+
+    /// The most the ground rises above [`Self::nominal_height`] anywhere, m.
+    #[must_use]
+    pub fn bump(&self) -> f32 {
+        match self {
+            Terrain::Rough { amplitude, .. } => *amplitude,
+            _ => 0.0,
+        }
+    }
+
     /// The ground's fixed collider with Coulomb `friction`.
     pub fn collider(&self, friction: f32) -> ColliderBuilder {
         match self {
@@ -175,6 +194,10 @@ pub struct RobotScene {
     bodies: Vec<(String, RigidBodyHandle)>,
     targets: Vec<f32>,
     push_pending: bool,
+    /// Yaw of the base at reset, rad (0: facing +x).
+    pub start_yaw: f32,
+    /// Added to the config's `init_height` at reset (rough terrain), m.
+    pub start_lift: f32,
 }
 
 /// One foot's contact with the ground, after the last physics step.
@@ -273,6 +296,8 @@ impl RobotScene {
             bodies,
             targets,
             push_pending: false,
+            start_yaw: 0.0,
+            start_lift: 0.0,
         };
         scene.configure_multibody();
         scene.reset();
@@ -308,7 +333,8 @@ impl RobotScene {
         // The floating base: lift the root body to the start height and let the forward
         // kinematics read the root pose from it.
         if let Some(root) = self.world.bodies.get_mut(self.root_body) {
-            root.set_position(Pose::from_translation(Vector::new(0.0, 0.0, self.cfg.init_height)), true);
+            let at = Vector::new(0.0, 0.0, self.cfg.init_height + self.start_lift);
+            root.set_position(Pose::new(at, Vector::new(0.0, 0.0, self.start_yaw)), true);
         }
         mb.forward_kinematics(&self.world.bodies, true);
         mb.update_rigid_bodies(&mut self.world.bodies, false);
@@ -627,6 +653,38 @@ impl RobotScene {
         let p = b.position() * offset;
         let q = b.rotation();
         Some(([p.x, p.y, p.z], [q.x, q.y, q.z, q.w]))
+    }
+
+    /// Each actuated joint's position limits (policy order), rad (±∞ for an unlimited joint).
+    #[must_use]
+    pub fn joint_limits(&self) -> Vec<[f32; 2]> {
+        let Some((mb, _)) = self.world.multibody_joints.get(self.multibody) else { return Vec::new() };
+        self.slots
+            .iter()
+            .map(|s| {
+                mb.link(s.link_id)
+                    .and_then(|l| l.joint.data.limits(JointAxis::AngX))
+                    .map_or([f32::NEG_INFINITY, f32::INFINITY], |l| [l.min, l.max])
+            })
+            .collect()
+    }
+
+    /// World position of the origin of each foot body (`cfg.feet` order), m.
+    #[must_use]
+    pub fn foot_positions(&self) -> Vec<[f32; 3]> {
+        self.feet
+            .iter()
+            .map(|c| {
+                c.first()
+                    .and_then(|c| self.world.colliders.get(*c))
+                    .and_then(|c| c.parent())
+                    .and_then(|b| self.world.bodies.get(b))
+                    .map_or([f32::NAN; 3], |b| {
+                        let p = b.translation();
+                        [p.x, p.y, p.z]
+                    })
+            })
+            .collect()
     }
 
     /// Sum of the masses of the robot's bodies (not of a ball in the same world), kg.

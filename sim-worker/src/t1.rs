@@ -161,6 +161,12 @@ impl RobotScenes {
     /// `m` scenes of the robot in `config_path` on `terrain`, a ball 1 m ahead of each robot,
     /// each scene with its first randomization draw applied.
     pub fn new(config_path: &Path, m: usize, terrain: &Terrain, opts: ScenesOptions) -> Result<Self> {
+        Self::with_terrains(config_path, &vec![terrain.clone(); m], opts)
+    }
+
+    /// One scene per entry of `terrains`, each on its own ground (otherwise as [`Self::new`]).
+    pub fn with_terrains(config_path: &Path, terrains: &[Terrain], opts: ScenesOptions) -> Result<Self> {
+        let m = terrains.len();
         let problems = opts.validate();
         if !problems.is_empty() {
             bail!("scene options: {}", problems.join("; "));
@@ -169,8 +175,9 @@ impl RobotScenes {
         let mut balls = Vec::with_capacity(m);
         let params = BallParams::default();
         let ball_start = Vector::new(1.0, 0.0, params.radius + 0.01);
-        for _ in 0..m {
+        for terrain in terrains {
             let mut scene = RobotScene::with_terrain(config_path, opts.fidelity, terrain, 1.0)?;
+            scene.start_lift = terrain.bump();
             balls.push(Ball::insert(&mut scene.world, params, ball_start));
             scenes.push(scene);
         }
@@ -275,6 +282,22 @@ impl RobotScenes {
             b.set_linvel(Vector::ZERO, true);
             b.set_angvel(Vector::ZERO, true);
         }
+    }
+
+    /// Puts scene `i`'s ball at `position`, at rest.
+    pub fn place_ball(&mut self, i: usize, position: [f32; 3]) {
+        let ball = self.balls[i];
+        if let Some(b) = self.scenes[i].world.bodies.get_mut(ball.body) {
+            b.set_position(Pose::from_translation(Vector::new(position[0], position[1], position[2])), true);
+            b.set_linvel(Vector::ZERO, true);
+            b.set_angvel(Vector::ZERO, true);
+        }
+    }
+
+    /// Scene `i`'s ball.
+    #[must_use]
+    pub fn ball(&self, i: usize) -> &Ball {
+        &self.balls[i]
     }
 
     /// One policy step of every scene. `actions` is `[m, n_joints]`; each entry is clipped to

@@ -81,7 +81,7 @@ impl std::fmt::Debug for T1Stand {
 }
 
 /// `v` rotated by the inverse of the unit quaternion `q` (xyzw): a world vector in the body frame.
-fn rotate_inv(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
+pub fn rotate_inv(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
     let (x, y, z, w) = (-q[0], -q[1], -q[2], q[3]);
     // t = 2 · (q_vec × v); v' = v + w·t + q_vec × t
     let t = [2.0 * (y * v[2] - z * v[1]), 2.0 * (z * v[0] - x * v[2]), 2.0 * (x * v[1] - y * v[0])];

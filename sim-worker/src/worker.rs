@@ -41,6 +41,11 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
             let step = crate::t1_stand::PolicyStep::of(&cfg.env);
             Box::new(crate::t1_stand::T1Stand::new(&cfg.env.robot, step, cfg.env.envs_per_worker, seed, randomization)?)
         }
+        TaskKind::Dribble => {
+            let step = crate::t1_stand::PolicyStep::of(&cfg.env);
+            let n = cfg.env.envs_per_worker;
+            Box::new(crate::dribble::Dribble::new(&cfg.env.robot, step, n, seed, randomization, &cfg.env.dribble)?)
+        }
     };
     if env.spec() != cfg.env.kind.spec() {
         bail!("env {}: built {:?} but the task table lays out {:?}", cfg.env.kind, env.spec(), cfg.env.kind.spec());

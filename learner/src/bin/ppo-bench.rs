@@ -47,6 +47,7 @@ fn batch_copy(a: &Args) {
         critic_obs_dim: a.critic_obs as usize,
         act_dim: a.act as usize,
         n_reward_terms: 0,
+        n_episode_metrics: 0,
     };
     let payload: Vec<f32> = (0..l.len()).map(|i| (i % 997) as f32).collect();
     let buffers = BatchBuffers::new(&l, 1);

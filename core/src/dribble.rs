@@ -1,0 +1,674 @@
+//! The dribbling task's shared parts — what the simulator and the robot's deployment process
+//! must compute the same way: its config (`[env.dribble]`), the gait clock and its reference
+//! leg motion, the frames (Euler angles, the heading frame), the ball sensor (the virtual D455
+//! of [`crate::camera`] plus the perception pipeline) and the actor's observation builder.
+//! The env itself (physics, rewards, resets) is `sim-worker/src/dribble.rs`; the choices and
+//! their sources are in `docs/TASK.md`.
+
+use nalgebra::{Point3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::camera::{isometry, BallPerception, Camera, Intrinsics, PerceptionConfig};
+use crate::config::{check_range, err, ConfigError};
+use crate::task::{ObsWriter, BALL_HISTORY, DRIBBLE};
+
+/// The dribbling task's settings (`[env.dribble]`); the defaults are stage 1's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DribbleConfig {
+    /// Curriculum stage, 1 (walk to the ball, twice the field of view) or 2 (dribble); it
+    /// only labels the run: what differs between stages is set by the fields below.
+    pub stage: u32,
+    /// Episode length, s (a time-out, bootstrapped by PPO). Default 20.
+    pub episode_s: f32,
+    /// The ball-velocity command.
+    pub command: CommandConfig,
+    /// Gait clock period, s. Default 0.8 (soccerLab's T1 dribbling port).
+    pub gait_period_s: f32,
+    /// Reference hip-pitch swing at the peak of the clock, rad (knee twice, ankle once).
+    /// Default 0.17 (humanoid-gym's target_joint_pos_scale).
+    pub gait_amplitude: f32,
+    /// Ball spawn distance from the robot, m. Stage 1: [9, 11] ("about 10 m").
+    pub ball_distance: [f32; 2],
+    /// Ball spawn bearing from the robot's heading, degrees. Default [-45, 45].
+    pub ball_bearing_deg: [f32; 2],
+    /// The robot's initial yaw is drawn from ±this, degrees (the world-frame command makes
+    /// yaw matter). Default 180.
+    pub start_yaw_deg: f32,
+    /// The camera's fields of view are both this multiple of the D455's (angles multiplied,
+    /// each capped at 170°). Stage 1: 2, stage 2: 1.
+    pub fov_scale: f64,
+    /// The camera sees the ball up to this distance, m. Default 15.
+    pub camera_range_m: f64,
+    /// Detections per second. Default 30 (the robot's YOLOv8 rate).
+    pub perception_rate_hz: f64,
+    /// Capture-to-delivery delay, s. Default 0.04.
+    pub perception_latency_s: f64,
+    /// Gaussian noise on each detected coordinate, m (σ). Default 0.02.
+    pub perception_noise_m: f64,
+    /// Active sensing: the head joints follow the policy and the camera rewards count. False is
+    /// the paper's "no active sensing" baseline: the head held at its default pose and the
+    /// ball_in_view / ball_centered weights taken as 0.
+    pub active_sensing: bool,
+    /// Rough terrain.
+    pub terrain: TerrainMix,
+    /// Approach speed the chasing reward asks for far from the ball, m/s. Default 0.7.
+    pub approach_speed: f32,
+    /// Base height above the feet the reward asks for, m. Default 0.62 (the T1 standing).
+    pub base_height_target: f32,
+    /// An episode ends as a fall below this base height above the terrain, m. Default 0.45.
+    pub fall_height: f32,
+    /// ... or beyond this trunk tilt, degrees. Default 60.
+    pub fall_tilt_deg: f32,
+    /// An episode ends within this robot–ball distance counts as `reached`, m. Default 0.5.
+    pub reach_distance: f32,
+    /// Reward weights, one per term.
+    pub rewards: RewardWeights,
+}
+
+impl Default for DribbleConfig {
+    fn default() -> Self {
+        Self {
+            stage: 1,
+            episode_s: 20.0,
+            command: CommandConfig::default(),
+            gait_period_s: 0.8,
+            gait_amplitude: 0.17,
+            ball_distance: [9.0, 11.0],
+            ball_bearing_deg: [-45.0, 45.0],
+            start_yaw_deg: 180.0,
+            fov_scale: 2.0,
+            camera_range_m: 15.0,
+            perception_rate_hz: 30.0,
+            perception_latency_s: 0.04,
+            perception_noise_m: 0.02,
+            active_sensing: true,
+            terrain: TerrainMix::default(),
+            approach_speed: 0.7,
+            base_height_target: 0.62,
+            fall_height: 0.45,
+            fall_tilt_deg: 60.0,
+            reach_distance: 0.5,
+            rewards: RewardWeights::default(),
+        }
+    }
+}
+
+/// The target ball velocity (world frame), resampled every `resample_s`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommandConfig {
+    /// Range of vx, m/s. Default [-1, 1].
+    pub vx: [f32; 2],
+    /// Range of vy, m/s. Default [-1, 1].
+    pub vy: [f32; 2],
+    /// Share of commands that are zero. Default 0.1.
+    pub zero_share: f32,
+    /// Resampling period, s. Default 4 (the paper's).
+    pub resample_s: f32,
+}
+
+impl Default for CommandConfig {
+    fn default() -> Self {
+        Self { vx: [-1.0, 1.0], vy: [-1.0, 1.0], zero_share: 0.1, resample_s: 4.0 }
+    }
+}
+
+/// Which ground each scene gets (drawn once per scene when the worker starts).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerrainMix {
+    /// Share of flat scenes. Default 0.5.
+    pub flat: f32,
+    /// Share of rough scenes (elevation noise). Default 0.3.
+    pub rough: f32,
+    /// Share of sloped scenes. Default 0.2.
+    pub slope: f32,
+    /// Rough: vertex heights uniform in ±this, m. Default 0.02.
+    pub rough_amplitude_m: f32,
+    /// Rough: vertex spacing, m. Default 0.5.
+    pub rough_cell_m: f32,
+    /// Side of the square terrain (rough), m. Default 40.
+    pub size_m: f32,
+    /// Slopes rise toward +x by up to this angle, degrees. Default 3.
+    pub slope_max_deg: f32,
+}
+
+impl Default for TerrainMix {
+    fn default() -> Self {
+        Self { flat: 0.5, rough: 0.3, slope: 0.2, rough_amplitude_m: 0.02, rough_cell_m: 0.5, size_m: 40.0, slope_max_deg: 3.0 }
+    }
+}
+
+/// One weight per reward term (`DRIBBLE.reward_terms`, the same order); a term's logged value
+/// (`rewards/<term>`) is weight × its raw value, and the reward is their sum. Stage-1 defaults,
+/// from the peers (`docs/TASK.md`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardWeights {
+    /// Leg joints tracking the clock's reference motion: exp(−2‖q − q_ref‖) − 0.2·min(‖q − q_ref‖, 0.5).
+    pub ref_joint_pos: f32,
+    /// Torso tilt: ½[exp(−10(|roll| + |pitch|)) + exp(−20‖g_xy‖)].
+    pub orientation: f32,
+    /// Stepping cycle: mean over feet of 1 (contact as the clock's stance mask) or −0.3.
+    pub contact_pattern: f32,
+    /// exp(−200(h − target)²), h the base over the lower foot origin (0.634 standing).
+    pub base_height: f32,
+    /// Σ (a_t − a_{t−1})² (weight negative).
+    pub action_rate: f32,
+    /// Σ τ² (weight negative).
+    pub torques: f32,
+    /// Joints beyond 95 % of their range, counted (weight negative).
+    pub joint_limits: f32,
+    /// Feet 0.17–0.45 m apart (0.21 standing): ½[exp(−100·max(0.17 − d, 0)) + exp(−100·max(d − 0.45, 0))].
+    pub feet_distance: f32,
+    /// Robot–ball distance d (xy): exp(−d / 2).
+    pub ball_distance: f32,
+    /// Base velocity toward the ball against the approach speed (slowing within 1.4 m):
+    /// exp(−(v* − v·d̂)² / 0.25).
+    pub approach_velocity: f32,
+    /// Facing the ball: exp(−e² / 0.5), e the bearing of the ball from the heading.
+    pub ball_heading: f32,
+    /// 1 while the ball is in the camera's view (active sensing).
+    pub ball_in_view: f32,
+    /// exp(−4·r²) while in view, r the ball's pixel offset from the image centre over the
+    /// half-diagonal (active sensing).
+    pub ball_centered: f32,
+    /// Ball velocity against the command (stage 2): exp(−‖v_cmd − v_ball‖² / 0.25).
+    pub ball_velocity: f32,
+}
+
+impl Default for RewardWeights {
+    fn default() -> Self {
+        Self {
+            ref_joint_pos: 1.6,
+            orientation: 1.0,
+            contact_pattern: 1.2,
+            base_height: 0.5,
+            action_rate: -0.01,
+            torques: -1e-5,
+            joint_limits: -0.5,
+            feet_distance: 0.3,
+            ball_distance: 1.0,
+            approach_velocity: 1.5,
+            ball_heading: 0.5,
+            ball_in_view: 0.5,
+            ball_centered: 0.5,
+            ball_velocity: 0.0,
+        }
+    }
+}
+
+impl RewardWeights {
+    /// The weights in `DRIBBLE.reward_terms` order.
+    #[must_use]
+    pub fn as_array(&self) -> [f32; 14] {
+        [
+            self.ref_joint_pos,
+            self.orientation,
+            self.contact_pattern,
+            self.base_height,
+            self.action_rate,
+            self.torques,
+            self.joint_limits,
+            self.feet_distance,
+            self.ball_distance,
+            self.approach_velocity,
+            self.ball_heading,
+            self.ball_in_view,
+            self.ball_centered,
+            self.ball_velocity,
+        ]
+    }
+}
+
+impl DribbleConfig {
+    /// Appends every value that is not allowed (field, value, what is allowed).
+    pub fn validate(&self, out: &mut Vec<ConfigError>) {
+        let f = |x: f32| f64::from(x);
+        if !(1..=2).contains(&self.stage) {
+            out.push(err("env.dribble.stage", self.stage, "1 or 2"));
+        }
+        check_range(out, "env.dribble.episode_s", f(self.episode_s), 0.1, 3600.0, "0.1 to 3600 s");
+        let c = &self.command;
+        for (field, r) in [("env.dribble.command.vx", c.vx), ("env.dribble.command.vy", c.vy)] {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] && r[0] >= -5.0 && r[1] <= 5.0) {
+                out.push(err(field, format!("{r:?}"), "[low, high] with -5 <= low <= high <= 5 m/s"));
+            }
+        }
+        check_range(out, "env.dribble.command.zero_share", f(c.zero_share), 0.0, 1.0, "0 to 1");
+        check_range(out, "env.dribble.command.resample_s", f(c.resample_s), 0.02, 3600.0, "0.02 to 3600 s");
+        check_range(out, "env.dribble.gait_period_s", f(self.gait_period_s), 0.1, 10.0, "0.1 to 10 s");
+        check_range(out, "env.dribble.gait_amplitude", f(self.gait_amplitude), 0.0, 1.0, "0 to 1 rad");
+        let d = self.ball_distance;
+        if !(d[0].is_finite() && d[1].is_finite() && d[0] >= 0.3 && d[0] <= d[1] && d[1] <= 15.0) {
+            out.push(err("env.dribble.ball_distance", format!("{d:?}"), "[low, high] with 0.3 <= low <= high <= 15 m"));
+        }
+        let b = self.ball_bearing_deg;
+        if !(b[0].is_finite() && b[1].is_finite() && b[0] >= -180.0 && b[0] <= b[1] && b[1] <= 180.0) {
+            out.push(err("env.dribble.ball_bearing_deg", format!("{b:?}"), "[low, high] with -180 <= low <= high <= 180"));
+        }
+        check_range(out, "env.dribble.start_yaw_deg", f(self.start_yaw_deg), 0.0, 180.0, "0 to 180 degrees");
+        let fov = Intrinsics::T1_D455.hfov_deg();
+        check_range(out, "env.dribble.fov_scale", self.fov_scale, 0.1, 180.0 / fov, "0.1 to 2 (the widened angles are capped at 170°)");
+        check_range(out, "env.dribble.camera_range_m", self.camera_range_m, 0.5, 100.0, "0.5 to 100 m");
+        check_range(out, "env.dribble.perception_rate_hz", self.perception_rate_hz, 1.0, 1000.0, "1 to 1000 Hz");
+        check_range(out, "env.dribble.perception_latency_s", self.perception_latency_s, 0.0, 1.0, "0 to 1 s");
+        check_range(out, "env.dribble.perception_noise_m", self.perception_noise_m, 0.0, 1.0, "0 to 1 m");
+        let t = &self.terrain;
+        for (field, v) in [("flat", t.flat), ("rough", t.rough), ("slope", t.slope)] {
+            check_range(out, &format!("env.dribble.terrain.{field}"), f(v), 0.0, 1.0, "a share from 0 to 1");
+        }
+        if t.flat + t.rough + t.slope <= 0.0 {
+            out.push(err("env.dribble.terrain", "all shares 0", "flat + rough + slope > 0"));
+        }
+        check_range(out, "env.dribble.terrain.rough_amplitude_m", f(t.rough_amplitude_m), 0.0, 0.2, "0 to 0.2 m");
+        check_range(out, "env.dribble.terrain.rough_cell_m", f(t.rough_cell_m), 0.05, 5.0, "0.05 to 5 m");
+        check_range(out, "env.dribble.terrain.size_m", f(t.size_m), 5.0, 200.0, "5 to 200 m");
+        check_range(out, "env.dribble.terrain.slope_max_deg", f(t.slope_max_deg), 0.0, 20.0, "0 to 20 degrees");
+        check_range(out, "env.dribble.approach_speed", f(self.approach_speed), 0.0, 3.0, "0 to 3 m/s");
+        check_range(out, "env.dribble.base_height_target", f(self.base_height_target), 0.2, 1.2, "0.2 to 1.2 m");
+        check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
+        check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
+        check_range(out, "env.dribble.reach_distance", f(self.reach_distance), 0.0, 10.0, "0 to 10 m");
+        let names = DRIBBLE.reward_terms;
+        for (name, w) in names.iter().zip(self.rewards.as_array()) {
+            check_range(out, &format!("env.dribble.rewards.{name}"), f(w), -1e3, 1e3, "a finite weight, -1000 to 1000");
+        }
+    }
+
+    /// The perception pipeline's settings (history: the task's 15 steps).
+    #[must_use]
+    pub fn perception(&self) -> PerceptionConfig {
+        PerceptionConfig {
+            rate_hz: self.perception_rate_hz,
+            latency_s: self.perception_latency_s,
+            noise_std: self.perception_noise_m,
+            history: BALL_HISTORY,
+        }
+    }
+
+    /// The virtual camera: the D455 with both angles scaled by `fov_scale`, seeing up to
+    /// `camera_range_m`, at the pose the robot state reports (mount offset included).
+    #[must_use]
+    pub fn camera(&self) -> Camera {
+        let k = if (self.fov_scale - 1.0).abs() < 1e-12 { Intrinsics::T1_D455 } else { Intrinsics::T1_D455.widened(self.fov_scale) };
+        Camera::forward_looking(k, [0.0; 3], self.camera_range_m)
+    }
+}
+
+/// The gait clock: one phase φ = t / period (mod 1), s = sin 2πφ. The left leg swings on the
+/// negative half-wave, the right on the positive one (humanoid-gym's `compute_ref_state`); both
+/// stand while |s| < 0.1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaitClock {
+    /// Period, s.
+    pub period_s: f32,
+    /// Hip-pitch swing at |s| = 1, rad.
+    pub amplitude: f32,
+}
+
+/// |s| below this is double support (no reference swing, both feet in stance).
+pub const DOUBLE_SUPPORT: f32 = 0.1;
+
+impl GaitClock {
+    /// sin 2πφ and cos 2πφ at time `t` s.
+    #[must_use]
+    pub fn sin_cos(&self, t: f32) -> (f32, f32) {
+        let phase = (t / self.period_s).fract();
+        (std::f32::consts::TAU * phase).sin_cos()
+    }
+
+    /// Swing magnitudes (left, right) in [0, 1] at time `t`.
+    #[must_use]
+    pub fn swing(&self, t: f32) -> (f32, f32) {
+        let (s, _) = self.sin_cos(t);
+        if s.abs() < DOUBLE_SUPPORT {
+            (0.0, 0.0)
+        } else {
+            ((-s).max(0.0), s.max(0.0))
+        }
+    }
+
+    /// Which feet should be on the ground (left, right) at time `t`.
+    #[must_use]
+    pub fn stance(&self, t: f32) -> (bool, bool) {
+        let (s, _) = self.sin_cos(t);
+        if s.abs() < DOUBLE_SUPPORT {
+            (true, true)
+        } else {
+            (s >= 0.0, s < 0.0)
+        }
+    }
+
+    /// Reference offsets from the default pose of (hip pitch, knee, ankle pitch) of a leg
+    /// swinging with magnitude `m`: the T1's flexion signs (hip −, knee +, ankle −).
+    #[must_use]
+    pub fn leg_offsets(&self, m: f32) -> [f32; 3] {
+        let a = self.amplitude * m;
+        [-a, 2.0 * a, -a]
+    }
+}
+
+/// ZYX Euler angles (yaw, roll, pitch) of the unit quaternion `q` (xyzw), rad.
+#[must_use]
+pub fn yaw_roll_pitch(q: [f32; 4]) -> [f32; 3] {
+    let [x, y, z, w] = q;
+    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
+    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
+    let yaw = (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z));
+    [yaw, roll, pitch]
+}
+
+/// A world-frame (x, y) vector from `origin` into the heading frame of `yaw` (x forward along
+/// the heading, y left).
+#[must_use]
+pub fn to_heading(origin: [f32; 3], yaw: f32, p: [f32; 3]) -> [f32; 2] {
+    let (dx, dy) = (p[0] - origin[0], p[1] - origin[1]);
+    let (s, c) = yaw.sin_cos();
+    [c * dx + s * dy, -s * dx + c * dy]
+}
+
+/// A world-frame direction (no origin) into the heading frame of `yaw`.
+#[must_use]
+pub fn dir_to_heading(yaw: f32, v: [f32; 3]) -> [f32; 2] {
+    to_heading([0.0; 3], yaw, v)
+}
+
+/// Where the camera sees the ball now: its pixel, or `None` when the ball is outside the view
+/// (behind, beyond range or off the image).
+#[must_use]
+pub fn ball_pixel(camera: &Camera, camera_position: [f32; 3], camera_orientation: [f32; 4], ball: [f32; 3]) -> Option<(f64, f64)> {
+    let pose = isometry(camera_position, camera_orientation);
+    let [x, y, z] = ball.map(f64::from);
+    camera.sees(&pose, &Point3::new(x, y, z)).map(|p| (p.x, p.y))
+}
+
+/// The ball's pixel offset from the image centre over the half-diagonal (0 at the centre, 1
+/// at a corner).
+#[must_use]
+pub fn centre_offset(camera: &Camera, pixel: (f64, f64)) -> f32 {
+    let k = &camera.intrinsics;
+    let (du, dv) = (pixel.0 - k.width / 2.0, pixel.1 - k.height / 2.0);
+    ((du * du + dv * dv).sqrt() / (0.5 * (k.width * k.width + k.height * k.height).sqrt())) as f32
+}
+
+/// The ball as the policy perceives it: detections from the camera at its rate, delivered
+/// after the latency with noise, in the heading frame of the robot at capture; held out of
+/// view; with the last 15 steps of history.
+#[derive(Debug, Clone)]
+pub struct BallSensor {
+    /// The camera.
+    pub camera: Camera,
+    /// The perception pipeline.
+    pub perception: BallPerception,
+}
+
+impl BallSensor {
+    /// A sensor with nothing detected yet (held position 0, not in view).
+    #[must_use]
+    pub fn new(camera: Camera, cfg: PerceptionConfig) -> Self {
+        Self { camera, perception: BallPerception::new(cfg, Vector3::zeros()) }
+    }
+
+    /// Advances to episode time `t` (s). `visible`: whether the camera sees the ball now
+    /// (frames captured since the last call are taken of the present state); `ball_heading`:
+    /// the true ball in the heading frame; `noise` draws standard normals.
+    pub fn step(&mut self, t: f64, visible: bool, ball_heading: [f32; 2], noise: impl FnMut() -> f64) {
+        let b = Vector3::new(f64::from(ball_heading[0]), f64::from(ball_heading[1]), 0.0);
+        let mut noise = noise;
+        self.perception.step(t, |_| visible.then_some(b), || noise());
+    }
+}
+
+/// Everything the dribbling actor observes, raw (the builder applies the table's scales).
+#[derive(Debug, Clone, Copy)]
+pub struct ActorInputs<'a> {
+    /// Target ball velocity, world frame, m/s.
+    pub command: [f32; 2],
+    /// Joint positions minus the default pose, rad.
+    pub joint_pos_rel: &'a [f32],
+    /// Joint velocities, rad/s.
+    pub joint_vel: &'a [f32],
+    /// Base orientation, quaternion xyzw.
+    pub base_orientation: [f32; 4],
+    /// Base angular velocity in the base frame, rad/s.
+    pub base_angvel: [f32; 3],
+    /// The ball as perceived.
+    pub ball: &'a BallPerception,
+    /// Episode time, s (drives the clock).
+    pub t: f32,
+    /// The clock.
+    pub clock: GaitClock,
+    /// The previous action.
+    pub last_action: &'a [f32],
+}
+
+/// Writes the dribbling actor's observation (`DRIBBLE.actor_terms`) into `out`.
+pub fn write_actor_obs(inp: &ActorInputs<'_>, out: &mut [f32]) {
+    let (s, c) = inp.clock.sin_cos(inp.t);
+    let p = inp.ball.position();
+    let mut w = ObsWriter::new(out, DRIBBLE.actor_terms);
+    w.put("command", inp.command);
+    w.put("joint_pos", inp.joint_pos_rel.iter().copied());
+    w.put("joint_vel", inp.joint_vel.iter().copied());
+    w.put("base_euler", yaw_roll_pitch(inp.base_orientation));
+    w.put("base_angvel", inp.base_angvel);
+    w.put("ball_position", [p.x as f32, p.y as f32]);
+    w.put("ball_in_view", [if inp.ball.in_view() { 1.0 } else { 0.0 }]);
+    w.put("ball_history", inp.ball.history().flat_map(|h| [h.x as f32, h.y as f32]));
+    w.put("clock", [s, -s]);
+    w.put("clock_cos", [c]);
+    w.put("last_action", inp.last_action.iter().copied());
+    w.finish();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_config_is_valid_and_bad_values_are_named() {
+        let mut out = Vec::new();
+        DribbleConfig::default().validate(&mut out);
+        assert!(out.is_empty(), "{out:?}");
+        let bad = DribbleConfig { fov_scale: 3.0, ball_distance: [5.0, 2.0], ..DribbleConfig::default() };
+        bad.validate(&mut out);
+        let text: Vec<String> = out.iter().map(ToString::to_string).collect();
+        assert!(text.iter().any(|e| e.contains("env.dribble.fov_scale") && e.contains('3')), "{text:?}");
+        assert!(text.iter().any(|e| e.contains("env.dribble.ball_distance")), "{text:?}");
+    }
+
+    #[test]
+    fn the_reward_weights_are_the_reward_terms_in_order() {
+        let text = toml::to_string(&RewardWeights::default()).expect("toml");
+        let keys: Vec<&str> = text.lines().filter_map(|l| l.split(" = ").next()).collect();
+        assert_eq!(keys, DRIBBLE.reward_terms);
+    }
+
+    #[test]
+    fn the_clock_swings_the_legs_in_turn_and_stands_on_the_other_foot() {
+        let clock = GaitClock { period_s: 0.8, amplitude: 0.17 };
+        // A quarter period: s = 1, the right leg swings, the left stands.
+        assert_eq!(clock.swing(0.2), (0.0, 1.0));
+        assert_eq!(clock.stance(0.2), (true, false));
+        // Three quarters: s = −1, the left swings.
+        let (l, r) = clock.swing(0.6);
+        assert!((l - 1.0).abs() < 1e-5 && r == 0.0);
+        assert_eq!(clock.stance(0.6), (false, true));
+        // Phase 0: double support.
+        assert_eq!(clock.swing(0.0), (0.0, 0.0));
+        assert_eq!(clock.stance(0.8), (true, true));
+        assert_eq!(clock.leg_offsets(1.0), [-0.17, 0.34, -0.17]);
+    }
+
+    #[test]
+    fn euler_angles_and_the_heading_frame() {
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        // 90° yaw: the heading frame's x is world +y.
+        let ypr = yaw_roll_pitch([0.0, 0.0, h, h]);
+        assert!((ypr[0] - std::f32::consts::FRAC_PI_2).abs() < 1e-5 && ypr[1].abs() < 1e-5 && ypr[2].abs() < 1e-5, "{ypr:?}");
+        let p = to_heading([1.0, 1.0, 0.7], ypr[0], [1.0, 3.0, 0.1]);
+        assert!((p[0] - 2.0).abs() < 1e-5 && p[1].abs() < 1e-5, "{p:?}");
+        // Pitch 30° about y.
+        let (s, c) = (15f32.to_radians().sin(), 15f32.to_radians().cos());
+        let ypr = yaw_roll_pitch([0.0, s, 0.0, c]);
+        assert!((ypr[2] - 30f32.to_radians()).abs() < 1e-5, "{ypr:?}");
+    }
+
+    #[test]
+    fn the_actor_observation_follows_the_table() {
+        let cfg = DribbleConfig::default();
+        let mut sensor = BallSensor::new(cfg.camera(), cfg.perception());
+        for k in 0..5 {
+            sensor.step(f64::from(k) * 0.02, true, [2.0, -1.0], || 0.0);
+        }
+        let q = [0.1; 14];
+        let inp = ActorInputs {
+            command: [1.0, 0.0],
+            joint_pos_rel: &q,
+            joint_vel: &q,
+            base_orientation: [0.0, 0.0, 0.0, 1.0],
+            base_angvel: [0.0; 3],
+            ball: &sensor.perception,
+            t: 0.2,
+            clock: GaitClock { period_s: 0.8, amplitude: 0.17 },
+            last_action: &q,
+        };
+        let mut out = vec![0.0; DRIBBLE.obs];
+        write_actor_obs(&inp, &mut out);
+        assert_eq!(DRIBBLE.obs, 86);
+        assert_eq!(&out[..2], &[1.0, 0.0]);
+        // ball_position after command 2, joints 28, euler 3, angvel 3: offset 36, scale 0.2.
+        assert!((out[36] - 0.4).abs() < 1e-6 && (out[37] + 0.2).abs() < 1e-6, "{:?}", &out[36..39]);
+        assert_eq!(out[38], 1.0, "in view");
+        // The clock at a quarter period: sin 1, −sin −1, cos 0.
+        assert!((out[69] - 1.0).abs() < 1e-6 && (out[70] + 1.0).abs() < 1e-6 && out[71].abs() < 1e-6, "{:?}", &out[69..72]);
+    }
+
+    /// A head camera 0.96 m up at the origin, turned by `yaw` and tipped down by `pitch`
+    /// (degrees): position and quaternion xyzw as the robot state reports them.
+    fn head(yaw: f64, pitch: f64) -> ([f32; 3], [f32; 4]) {
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.0, pitch.to_radians(), yaw.to_radians());
+        ([0.0, 0.0, 0.96], [q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+    }
+
+    #[test]
+    fn balls_at_known_places_are_in_or_out_of_both_fields_of_view() {
+        let real = DribbleConfig { fov_scale: 1.0, ..DribbleConfig::default() }.camera();
+        let wide = DribbleConfig::default().camera();
+        let sees = |cam: &Camera, (p, q): ([f32; 3], [f32; 4]), ball: [f32; 3]| ball_pixel(cam, p, q, ball).is_some();
+        // Head level: 3 m ahead is in both; 1 m ahead (43° down) only in the doubled view
+        // (vertical half-angles 29.2° and 58.5°).
+        for (ball, in_real, in_wide) in [
+            ([3.0, 0.0, 0.11], true, true),
+            ([1.0, 0.0, 0.11], false, true),
+            // 60° to the left at 4 m: outside the real 44.8° half-width, inside the 85°.
+            ([2.0, 3.46, 0.11], false, true),
+            // Behind: in neither.
+            ([-3.0, 0.0, 0.11], false, false),
+            // Beyond the 15 m range: in neither.
+            ([16.0, 0.0, 0.11], false, false),
+        ] {
+            assert_eq!(sees(&real, head(0.0, 0.0), ball), in_real, "real D455, ball {ball:?}");
+            assert_eq!(sees(&wide, head(0.0, 0.0), ball), in_wide, "doubled view, ball {ball:?}");
+        }
+        // Active sensing: the ball 1 m ahead enters the real view when the head pitches down
+        // 40°; the ball 60° left when the head turns 50° left; turning away loses it.
+        assert!(sees(&real, head(0.0, 40.0), [1.0, 0.0, 0.11]));
+        assert!(sees(&real, head(50.0, 0.0), [2.0, 3.46, 0.11]));
+        assert!(!sees(&wide, head(180.0, 0.0), [3.0, 0.0, 0.11]));
+        // The image centre: a ball straight down the optical axis is at offset ~0.
+        let px = ball_pixel(&real, [0.0, 0.0, 0.11], head(0.0, 0.0).1, [3.0, 0.0, 0.11]).expect("on the axis");
+        assert!(centre_offset(&real, px) < 0.02, "{px:?}");
+    }
+
+    #[test]
+    fn the_sensor_holds_the_last_detection_out_of_view_and_keeps_a_15_step_history() {
+        let cfg = DribbleConfig { perception_noise_m: 0.0, ..DribbleConfig::default() };
+        let mut sensor = BallSensor::new(cfg.camera(), cfg.perception());
+        assert_eq!(sensor.perception.history().count(), BALL_HISTORY);
+        assert!(!sensor.perception.in_view(), "nothing detected before the first frame");
+        // In view for 0.5 s with the ball moving away along x, then out of view.
+        let x_at = |k: u32| 2.0 + 0.02 * k as f32;
+        let mut last_seen = 0.0;
+        for k in 0..50u32 {
+            let t = f64::from(k) * 0.02;
+            let visible = t < 0.5;
+            sensor.step(t, visible, [x_at(k), 1.0], || 0.0);
+            if sensor.perception.in_view() {
+                // Frames captured in view keep arriving for one latency after the ball left.
+                last_seen = sensor.perception.position().x;
+            }
+            if t > 0.6 {
+                assert!(!sensor.perception.in_view(), "t {t}: the flag drops after the latency");
+                assert_eq!(sensor.perception.position().x, last_seen, "t {t}: held at the last detection");
+                // 0.3 s after the last delivery the whole history is the held value.
+                let full = t > 0.52 + 0.3;
+                assert!(!full || sensor.perception.history().all(|h| h.x == last_seen && h.y == 1.0), "t {t}: the history holds it too");
+            }
+        }
+        assert!(last_seen > 2.0);
+        // The history is oldest first: while the ball moves away, each entry is >= the one before.
+        let mut sensor = BallSensor::new(cfg.camera(), cfg.perception());
+        for k in 0..30u32 {
+            sensor.step(f64::from(k) * 0.02, true, [x_at(k), 0.0], || 0.0);
+        }
+        let h: Vec<f64> = sensor.perception.history().map(|p| p.x).collect();
+        assert_eq!(h.len(), BALL_HISTORY);
+        assert!(h.windows(2).all(|w| w[0] <= w[1]) && h[0] < h[BALL_HISTORY - 1], "{h:?}");
+        assert_eq!(h[BALL_HISTORY - 1], sensor.perception.position().x, "the newest entry is the present observation");
+    }
+
+    #[test]
+    fn detections_come_at_30_hz_with_the_latency() {
+        let cfg = DribbleConfig { perception_noise_m: 0.0, perception_latency_s: 0.06, ..DribbleConfig::default() };
+        let mut sensor = BallSensor::new(cfg.camera(), cfg.perception());
+        let mut changes = 0;
+        let mut prev = f64::NAN;
+        let mut first = None;
+        for k in 0..150u32 {
+            // 3 s of policy steps at 50 Hz, the ball's x the capture time.
+            let t = f64::from(k) * 0.02;
+            sensor.step(t, true, [t as f32, 0.0], || 0.0);
+            let x = sensor.perception.position().x;
+            if sensor.perception.in_view() {
+                first.get_or_insert(t);
+                // What is seen is at least the latency old, at most latency + one frame.
+                let age = t - x;
+                assert!((0.06 - 1e-6..=0.06 + 1.0 / 30.0 + 1e-6).contains(&age), "t {t}: age {age}");
+                if x != prev {
+                    changes += 1;
+                }
+                prev = x;
+            }
+        }
+        assert!(first.is_some_and(|t| (0.06..0.08 + 1e-9).contains(&t)), "first detection at {first:?}");
+        // ~2.9 s of deliveries at 30 Hz: 87 new values (one per frame).
+        assert!((85..=89).contains(&changes), "{changes} updates");
+        assert_eq!(sensor.perception.frames, 90, "frames captured in 3 s");
+        // With noise: positions scatter around the truth with the configured σ.
+        let cfg = DribbleConfig { perception_noise_m: 0.05, ..DribbleConfig::default() };
+        let mut sensor = BallSensor::new(cfg.camera(), cfg.perception());
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut uniform = move || {
+            // SplitMix64.
+            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = state;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut normal = move || (-2.0 * (1.0 - uniform()).ln()).sqrt() * (std::f64::consts::TAU * uniform()).cos();
+        let mut dev = Vec::new();
+        for k in 0..3000u32 {
+            sensor.step(f64::from(k) * 0.02, true, [2.0, 0.0], &mut normal);
+            if sensor.perception.in_view() {
+                dev.push(sensor.perception.position().x - 2.0);
+            }
+        }
+        let sd = (dev.iter().map(|d| d * d).sum::<f64>() / dev.len() as f64).sqrt();
+        assert!((0.04..0.06).contains(&sd), "σ {sd}");
+    }
+}
+

@@ -1,0 +1,777 @@
+//! `dribble`: the paper's task on the T1 (§III-A to III-D). Each scene is a T1 with its 12 leg
+//! and 2 head joints under PD control (the upper body fixed by the model), a size-5 ball and
+//! its own ground (flat, rough or sloped, drawn per scene from `[env.dribble.terrain]`), under
+//! the paper's randomization, 0–20 ms actuation delay and pushes (`crate::t1::RobotScenes`).
+//!
+//! An episode: the robot starts at the origin with a random yaw, the ball `ball_distance` away
+//! at a bearing from `ball_bearing_deg`; a ball-velocity command (world frame) is drawn every
+//! `command.resample_s`; the head camera (`dribble_core::dribble::BallSensor`, the stage's
+//! field of view) delivers the ball at 30 Hz after a latency, with noise, held out of view.
+//! It ends as a fall (base height or trunk tilt) or a time-out (`episode_s`, bootstrapped).
+//!
+//! Observations: `DRIBBLE` in `core/src/task.rs`, built by `dribble_core::dribble::write_actor_obs`
+//! (the deploy process calls the same function). Rewards: one named term per
+//! `RewardWeights` field, each logged weighted as `rewards/<term>`; the raw formulas are
+//! [`raw_terms`], tested on constructed states. Choices and sources: `docs/TASK.md`.
+
+use std::path::Path;
+
+use anyhow::{bail, Result};
+use dribble_core::camera::Camera;
+use dribble_core::config::POLICY_PERIOD_S;
+use dribble_core::dribble::{
+    ball_pixel, centre_offset, dir_to_heading, to_heading, write_actor_obs, yaw_roll_pitch, ActorInputs, BallSensor, DribbleConfig,
+    GaitClock,
+};
+use dribble_core::stages::{Stage, StageTimes};
+use dribble_core::task::{ObsWriter, DRIBBLE};
+use dribble_core::TaskSpec;
+
+use crate::env::{Episodes, StepSlices, VecEnv};
+use crate::pendulum::SplitMix;
+use crate::randomization::Randomization;
+use crate::robot::{Fidelity, Terrain};
+use crate::t1::{RobotScenes, SceneState, ScenesOptions};
+use crate::t1_stand::{rotate_inv, PolicyStep};
+
+/// Joints of the T1 (the action size).
+pub const ACT_DIM: usize = DRIBBLE.act;
+/// Actor observation width.
+pub const OBS_DIM: usize = DRIBBLE.obs;
+/// Critic observation width.
+pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
+/// Reward terms (`DRIBBLE.reward_terms`).
+pub const N_TERMS: usize = 14;
+/// Episode metrics (`DRIBBLE.episode_metrics`).
+pub const N_METRICS: usize = 6;
+const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
+
+/// Where the reward formulas find the joints, by name in the robot config.
+#[derive(Debug, Clone)]
+struct Joints {
+    /// (hip pitch, knee, ankle pitch) of the left and right leg.
+    legs: [[usize; 3]; 2],
+    /// Every leg joint (not the head).
+    leg_all: Vec<usize>,
+    /// Head yaw and pitch.
+    head: Vec<usize>,
+}
+
+impl Joints {
+    fn find(names: &[String]) -> Result<Self> {
+        let at = |n: &str| names.iter().position(|j| j == n).ok_or_else(|| anyhow::anyhow!("the dribble task needs a joint named {n:?}"));
+        let leg = |side: &str| -> Result<[usize; 3]> {
+            Ok([at(&format!("{side}_Hip_Pitch"))?, at(&format!("{side}_Knee_Pitch"))?, at(&format!("{side}_Ankle_Pitch"))?])
+        };
+        let head: Vec<usize> = names.iter().enumerate().filter(|(_, n)| n.contains("Head")).map(|(k, _)| k).collect();
+        let leg_all = (0..names.len()).filter(|k| !head.contains(k)).collect();
+        Ok(Self { legs: [leg("Left")?, leg("Right")?], leg_all, head })
+    }
+}
+
+/// What the reward formulas read of one scene after a step (everything raw, world frame unless
+/// named otherwise), so that tests can construct it.
+#[derive(Debug, Clone, Default)]
+pub struct RewardInputs {
+    /// Base position, m.
+    pub base_position: [f32; 3],
+    /// Base orientation, quaternion xyzw.
+    pub base_orientation: [f32; 4],
+    /// Base linear velocity, m/s.
+    pub base_linvel: [f32; 3],
+    /// Leg joint positions minus their clock reference, rad.
+    pub ref_error: Vec<f32>,
+    /// Foot contacts (left, right).
+    pub contacts: [bool; 2],
+    /// Stance mask of the clock (left, right).
+    pub stance: [bool; 2],
+    /// Lowest foot-origin height, m.
+    pub foot_z: f32,
+    /// Distance between the foot origins (xy), m.
+    pub feet_distance: f32,
+    /// Σ (a_t − a_{t−1})².
+    pub action_rate: f32,
+    /// Σ τ², N²·m².
+    pub torque_sq: f32,
+    /// Joints beyond 95 % of their range.
+    pub joints_at_limit: f32,
+    /// Ball position and velocity, m, m/s.
+    pub ball_position: [f32; 3],
+    /// See `ball_position`.
+    pub ball_linvel: [f32; 3],
+    /// The camera's pixel offset from the centre while the ball is in view (`None` out of view).
+    pub in_view_offset: Option<f32>,
+    /// The command, m/s.
+    pub command: [f32; 2],
+}
+
+/// The raw value of every reward term (`DRIBBLE.reward_terms` order; weights apply after).
+#[must_use]
+pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
+    let [_, roll, pitch] = yaw_roll_pitch(r.base_orientation);
+    let yaw = yaw_roll_pitch(r.base_orientation)[0];
+    let g = rotate_inv(r.base_orientation, [0.0, 0.0, -1.0]);
+    let e = r.ref_error.iter().map(|x| x * x).sum::<f32>().sqrt();
+    let ref_joint_pos = (-2.0 * e).exp() - 0.2 * e.min(0.5);
+    let orientation = 0.5 * ((-10.0 * (roll.abs() + pitch.abs())).exp() + (-20.0 * (g[0] * g[0] + g[1] * g[1]).sqrt()).exp());
+    let contact_pattern = (0..2).map(|k| if r.contacts[k] == r.stance[k] { 1.0 } else { -0.3 }).sum::<f32>() / 2.0;
+    let h = r.base_position[2] - r.foot_z;
+    let base_height = (-200.0 * (h - cfg.base_height_target).powi(2)).exp();
+    let d = r.feet_distance;
+    let feet_distance = 0.5 * ((-100.0 * (0.17 - d).max(0.0)).exp() + (-100.0 * (d - 0.45).max(0.0)).exp());
+    let to_ball = [r.ball_position[0] - r.base_position[0], r.ball_position[1] - r.base_position[1]];
+    let dist = (to_ball[0] * to_ball[0] + to_ball[1] * to_ball[1]).sqrt().max(1e-6);
+    let ball_distance = (-dist / 2.0).exp();
+    let v_to_ball = (r.base_linvel[0] * to_ball[0] + r.base_linvel[1] * to_ball[1]) / dist;
+    let v_target = cfg.approach_speed * ((dist - 0.4) / 1.0).clamp(0.0, 1.0);
+    let approach_velocity = (-(v_target - v_to_ball).powi(2) / 0.25).exp();
+    let hb = to_heading(r.base_position, yaw, r.ball_position);
+    let bearing = hb[1].atan2(hb[0]);
+    let ball_heading = (-bearing * bearing / 0.5).exp();
+    let ball_in_view = if r.in_view_offset.is_some() { 1.0 } else { 0.0 };
+    let ball_centered = r.in_view_offset.map_or(0.0, |o| (-4.0 * o * o).exp());
+    let dv = [r.command[0] - r.ball_linvel[0], r.command[1] - r.ball_linvel[1]];
+    let ball_velocity = (-(dv[0] * dv[0] + dv[1] * dv[1]) / 0.25).exp();
+    [
+        ref_joint_pos,
+        orientation,
+        contact_pattern,
+        base_height,
+        r.action_rate,
+        r.torque_sq,
+        r.joints_at_limit,
+        feet_distance,
+        ball_distance,
+        approach_velocity,
+        ball_heading,
+        ball_in_view,
+        ball_centered,
+        ball_velocity,
+    ]
+}
+
+/// One env's episode beside the physics.
+#[derive(Debug, Clone)]
+struct Episode {
+    sensor: BallSensor,
+    command: [f32; 2],
+    /// Policy steps taken.
+    steps: u32,
+    /// Steps the ball was in the camera's view.
+    visible_steps: u32,
+    /// Σ of the base velocity toward the ball over the steps, m/s.
+    speed_sum: f32,
+    /// The ball's pixel offset from the image centre now, if in view.
+    in_view_offset: Option<f32>,
+}
+
+/// What the task counted since it started (all envs).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DribbleCounters {
+    /// Episodes ended.
+    pub episodes: u64,
+    /// ... of which by a fall.
+    pub falls: u64,
+    /// ... of which within `reach_distance` of the ball.
+    pub reached: u64,
+}
+
+/// M dribbling scenes as a [`VecEnv`].
+pub struct Dribble {
+    scenes: RobotScenes,
+    cfg: DribbleConfig,
+    terrains: Vec<Terrain>,
+    clock: GaitClock,
+    camera: Camera,
+    weights: [f32; N_TERMS],
+    joints: Joints,
+    limits: Vec<[f32; 2]>,
+    episodes: Episodes,
+    runs: Vec<Episode>,
+    states: Vec<SceneState>,
+    last_action: Vec<f32>,
+    applied: Vec<f32>,
+    rng: SplitMix,
+    times: StageTimes,
+    /// What happened so far.
+    pub counters: DribbleCounters,
+}
+
+impl std::fmt::Debug for Dribble {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Dribble").field("scenes", &self.scenes).field("counters", &self.counters).finish_non_exhaustive()
+    }
+}
+
+/// A standard normal from two uniforms (Box–Muller).
+fn normal(rng: &mut SplitMix) -> f64 {
+    let u1 = f64::from(rng.uniform(1e-7, 1.0));
+    let u2 = f64::from(rng.uniform(0.0, 1.0));
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Each scene's ground, drawn from the mix.
+fn draw_terrains(cfg: &DribbleConfig, n: usize, rng: &mut SplitMix) -> Vec<Terrain> {
+    let t = &cfg.terrain;
+    let total = t.flat + t.rough + t.slope;
+    (0..n)
+        .map(|_| {
+            let u = rng.uniform(0.0, total);
+            if u < t.flat {
+                Terrain::Flat
+            } else if u < t.flat + t.rough {
+                Terrain::Rough { amplitude: t.rough_amplitude_m, cell: t.rough_cell_m, size: t.size_m, seed: rng.next_u64() }
+            } else {
+                Terrain::Slope { angle: rng.uniform(-t.slope_max_deg, t.slope_max_deg).to_radians() }
+            }
+        })
+        .collect()
+}
+
+impl Dribble {
+    /// `n` envs of the robot of `robot` stepped by `step`, seeded with `seed`, drawing from
+    /// `randomization` (`None`: none at all), set up by `cfg`.
+    pub fn new(robot: &Path, step: PolicyStep, n: usize, seed: u64, randomization: Option<&Randomization>, cfg: &DribbleConfig) -> Result<Self> {
+        let mut problems = Vec::new();
+        cfg.validate(&mut problems);
+        if !problems.is_empty() {
+            bail!("dribble config: {}", problems.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "));
+        }
+        let mut rng = SplitMix::new(seed ^ 0xD1B5_4A32_D192_ED03);
+        let terrains = draw_terrains(cfg, n, &mut rng);
+        let opts = ScenesOptions {
+            fidelity: Fidelity { dt: step.dt, solver_iterations: 1 },
+            decimation: step.decimation,
+            action_scale: DRIBBLE.action.scale,
+            action_clip: DRIBBLE.action.clip,
+            randomization: randomization.cloned().unwrap_or_else(Randomization::none),
+            seed,
+        };
+        let scenes = RobotScenes::with_terrains(robot, &terrains, opts)?;
+        if scenes.n_joints() != ACT_DIM {
+            bail!("dribble needs a robot with {ACT_DIM} joints; {} has {}", robot.display(), scenes.n_joints());
+        }
+        let joints = Joints::find(&scenes.scene(0).cfg.joints)?;
+        let limits = scenes.scene(0).joint_limits();
+        let mut weights = cfg.rewards.as_array();
+        if !cfg.active_sensing {
+            for name in ["ball_in_view", "ball_centered"] {
+                let k = DRIBBLE.reward_terms.iter().position(|t| *t == name).expect("a reward term");
+                weights[k] = 0.0;
+            }
+        }
+        let camera = cfg.camera();
+        let run = Episode {
+            sensor: BallSensor::new(camera, cfg.perception()),
+            command: [0.0; 2],
+            steps: 0,
+            visible_steps: 0,
+            speed_sum: 0.0,
+            in_view_offset: None,
+        };
+        let mut env = Self {
+            scenes,
+            cfg: cfg.clone(),
+            terrains,
+            clock: GaitClock { period_s: cfg.gait_period_s, amplitude: cfg.gait_amplitude },
+            camera,
+            weights,
+            joints,
+            limits,
+            episodes: Episodes::new(n, (cfg.episode_s / POLICY_PERIOD_S as f32).round() as u32),
+            runs: vec![run; n],
+            states: vec![SceneState::default(); n],
+            last_action: vec![0.0; n * ACT_DIM],
+            applied: vec![0.0; n * ACT_DIM],
+            rng,
+            times: StageTimes::default(),
+            counters: DribbleCounters::default(),
+        };
+        for i in 0..n {
+            env.begin_episode(i);
+        }
+        Ok(env)
+    }
+
+    /// The scenes underneath.
+    #[must_use]
+    pub fn scenes(&self) -> &RobotScenes {
+        &self.scenes
+    }
+
+    /// The scenes underneath, mutably.
+    pub fn scenes_mut(&mut self) -> &mut RobotScenes {
+        &mut self.scenes
+    }
+
+    /// Scene `i`'s ground.
+    #[must_use]
+    pub fn terrain(&self, i: usize) -> &Terrain {
+        &self.terrains[i]
+    }
+
+    /// Scene `i`'s state now.
+    #[must_use]
+    pub fn state(&self, i: usize) -> &SceneState {
+        &self.states[i]
+    }
+
+    /// Scene `i`'s command now, m/s (world frame).
+    #[must_use]
+    pub fn command(&self, i: usize) -> [f32; 2] {
+        self.runs[i].command
+    }
+
+    /// Scene `i`'s ball sensor (what the policy sees of the ball).
+    #[must_use]
+    pub fn sensor(&self, i: usize) -> &BallSensor {
+        &self.runs[i].sensor
+    }
+
+    /// The camera (the stage's field of view).
+    #[must_use]
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    /// The task's config.
+    #[must_use]
+    pub fn config(&self) -> &DribbleConfig {
+        &self.cfg
+    }
+
+    /// Sets scene `i`'s command (tests, evaluation protocols), m/s.
+    pub fn set_command(&mut self, i: usize, command: [f32; 2]) {
+        self.runs[i].command = command;
+    }
+
+    /// Puts scene `i`'s ball at `position` (evaluations, tests) and refreshes its state.
+    pub fn place_ball(&mut self, i: usize, position: [f32; 3]) {
+        self.scenes.place_ball(i, position);
+        self.scenes.state_into(i, &mut self.states[i]);
+    }
+
+    fn sample_command(&mut self) -> [f32; 2] {
+        let c = &self.cfg.command;
+        if self.rng.uniform(0.0, 1.0) < c.zero_share {
+            [0.0; 2]
+        } else {
+            [self.rng.uniform(c.vx[0], c.vx[1]), self.rng.uniform(c.vy[0], c.vy[1])]
+        }
+    }
+
+    /// Starts env `i`'s episode: a fresh randomization draw, the robot at the origin with a
+    /// random yaw, the ball placed, a command, the sensor restarted and its first frame taken.
+    fn begin_episode(&mut self, i: usize) {
+        let yaw = self.rng.uniform(-self.cfg.start_yaw_deg, self.cfg.start_yaw_deg).to_radians();
+        self.scenes.scene_mut(i).start_yaw = yaw;
+        self.scenes.reset(i);
+        let d = self.rng.uniform(self.cfg.ball_distance[0], self.cfg.ball_distance[1]);
+        let bearing = self.rng.uniform(self.cfg.ball_bearing_deg[0], self.cfg.ball_bearing_deg[1]).to_radians() + yaw;
+        let (x, y) = (d * bearing.cos(), d * bearing.sin());
+        let t = &self.terrains[i];
+        let z = t.nominal_height(x, y) + t.bump() + self.scenes.ball(i).params.radius + 0.005;
+        self.scenes.place_ball(i, [x, y, z]);
+        let command = self.sample_command();
+        let r = &mut self.runs[i];
+        r.sensor = BallSensor::new(self.camera, self.cfg.perception());
+        r.command = command;
+        r.steps = 0;
+        r.visible_steps = 0;
+        r.speed_sum = 0.0;
+        self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].fill(0.0);
+        self.scenes.state_into(i, &mut self.states[i]);
+        self.sense(i);
+    }
+
+    /// Takes the camera frames due at env `i`'s present time from its present state.
+    fn sense(&mut self, i: usize) {
+        let s = &self.states[i];
+        let pixel = ball_pixel(&self.camera, s.camera_position, s.camera_orientation, s.ball_position);
+        let yaw = yaw_roll_pitch(s.base_orientation)[0];
+        let heading = to_heading(s.base_position, yaw, s.ball_position);
+        let r = &mut self.runs[i];
+        r.in_view_offset = pixel.map(|p| centre_offset(&self.camera, p));
+        let t = f64::from(r.steps) * POLICY_PERIOD_S;
+        let rng = &mut self.rng;
+        r.sensor.step(t, pixel.is_some(), heading, || normal(rng));
+    }
+
+    fn episode_time(&self, i: usize) -> f32 {
+        self.runs[i].steps as f32 * POLICY_PERIOD_S as f32
+    }
+
+    /// Scene `i`'s actor and critic observations from its state now.
+    fn write_obs(&self, i: usize, obs: &mut [f32], critic: &mut [f32]) {
+        let s = &self.states[i];
+        let r = &self.runs[i];
+        let default = &self.scenes.scene(i).nominal().default_pose;
+        let rel: [f32; ACT_DIM] = std::array::from_fn(|k| s.q[k] - default[k]);
+        let q = s.base_orientation;
+        let inputs = ActorInputs {
+            command: r.command,
+            joint_pos_rel: &rel,
+            joint_vel: &s.qd,
+            base_orientation: q,
+            base_angvel: rotate_inv(q, s.base_angvel),
+            ball: &r.sensor.perception,
+            t: self.episode_time(i),
+            clock: self.clock,
+            last_action: &self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM],
+        };
+        write_actor_obs(&inputs, obs);
+        critic[..OBS_DIM].copy_from_slice(obs);
+        let yaw = yaw_roll_pitch(q)[0];
+        let d = self.scenes.draw(i);
+        let t = &self.terrains[i];
+        let mut w = ObsWriter::new(&mut critic[OBS_DIM..], DRIBBLE.privileged_terms);
+        w.put("ball_position_true", to_heading(s.base_position, yaw, s.ball_position));
+        w.put("ball_velocity_true", dir_to_heading(yaw, s.ball_linvel));
+        w.put("ball_in_view_true", [if r.in_view_offset.is_some() { 1.0 } else { 0.0 }]);
+        w.put("base_linvel", rotate_inv(q, s.base_linvel));
+        w.put("base_height", [s.base_position[2] - t.nominal_height(s.base_position[0], s.base_position[1])]);
+        w.put("foot_contact", s.feet.iter().take(2).map(|f| if f.in_contact { 1.0 } else { 0.0 }));
+        w.put("friction", [d.friction]);
+        w.put("base_mass_delta", [d.base_mass_delta]);
+        w.put("base_com_offset", d.base_com_offset);
+        w.put("kp_scale", d.kp_scale.iter().copied());
+        w.put("kd_scale", d.kd_scale.iter().copied());
+        w.put("delay", [d.delay_s]);
+        w.finish();
+    }
+
+    /// What the reward formulas need of scene `i` after a step with `action`.
+    fn reward_inputs(&self, i: usize, action: &[f32]) -> RewardInputs {
+        let s = &self.states[i];
+        let r = &self.runs[i];
+        let scene = self.scenes.scene(i);
+        let default = &scene.nominal().default_pose;
+        let (sl, sr) = self.clock.swing(self.episode_time(i));
+        let mut reference = default.clone();
+        for (leg, m) in self.joints.legs.iter().zip([sl, sr]) {
+            for (k, off) in leg.iter().zip(self.clock.leg_offsets(m)) {
+                reference[*k] += off;
+            }
+        }
+        let ref_error = self.joints.leg_all.iter().map(|&k| s.q[k] - reference[k]).collect();
+        let (stl, str_) = self.clock.stance(self.episode_time(i));
+        let feet = scene.foot_positions();
+        let (fl, fr) = (feet[0], feet[1]);
+        let last = &self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM];
+        let clip = DRIBBLE.action.clip;
+        let action_rate = action.iter().zip(last).map(|(a, b)| (a.clamp(-clip, clip) - b.clamp(-clip, clip)).powi(2)).sum();
+        let joints_at_limit = s
+            .q
+            .iter()
+            .zip(&self.limits)
+            .filter(|(q, l)| {
+                let margin = 0.025 * (l[1] - l[0]);
+                l[0].is_finite() && l[1].is_finite() && (**q < l[0] + margin || **q > l[1] - margin)
+            })
+            .count() as f32;
+        RewardInputs {
+            base_position: s.base_position,
+            base_orientation: s.base_orientation,
+            base_linvel: s.base_linvel,
+            ref_error,
+            contacts: [s.feet[0].in_contact, s.feet[1].in_contact],
+            stance: [stl, str_],
+            foot_z: fl[2].min(fr[2]),
+            feet_distance: ((fl[0] - fr[0]).powi(2) + (fl[1] - fr[1]).powi(2)).sqrt(),
+            action_rate,
+            torque_sq: s.tau.iter().map(|t| t * t).sum(),
+            joints_at_limit,
+            ball_position: s.ball_position,
+            ball_linvel: s.ball_linvel,
+            in_view_offset: r.in_view_offset,
+            command: r.command,
+        }
+    }
+
+    /// True when scene `i`'s robot has fallen (base too low above the terrain, or too tilted).
+    fn fallen(&self, i: usize) -> bool {
+        let s = &self.states[i];
+        let h = s.base_position[2] - self.terrains[i].nominal_height(s.base_position[0], s.base_position[1]);
+        let g = rotate_inv(s.base_orientation, [0.0, 0.0, -1.0]);
+        h < self.cfg.fall_height || -g[2] < self.cfg.fall_tilt_deg.to_radians().cos()
+    }
+}
+
+impl VecEnv for Dribble {
+    fn spec(&self) -> TaskSpec {
+        DRIBBLE
+    }
+
+    fn num_envs(&self) -> usize {
+        self.runs.len()
+    }
+
+    fn reset_all(&mut self, seed: u64) {
+        self.scenes.reseed(seed);
+        self.rng = SplitMix::new(seed ^ 0xD1B5_4A32_D192_ED03);
+        self.episodes.reset_all();
+        for i in 0..self.num_envs() {
+            self.begin_episode(i);
+        }
+    }
+
+    fn observe(&mut self, out: &mut StepSlices<'_>) {
+        let mut t0 = std::time::Instant::now();
+        for i in 0..self.num_envs() {
+            let o = &mut out.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
+            let c = &mut out.critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
+            self.write_obs(i, o, c);
+        }
+        self.times.lap(Stage::Observe, &mut t0);
+    }
+
+    fn step(&mut self, out: &mut StepSlices<'_>) {
+        let mut t0 = std::time::Instant::now();
+        self.applied.copy_from_slice(out.action);
+        if !self.cfg.active_sensing {
+            // The baseline without active sensing: the head stays at its default pose.
+            for i in 0..self.num_envs() {
+                for &k in &self.joints.head {
+                    self.applied[i * ACT_DIM + k] = 0.0;
+                }
+            }
+        }
+        self.times.lap(Stage::Actions, &mut t0);
+        let broken = self.scenes.step(&self.applied);
+        self.times.add(&self.scenes.times.take());
+        let mut scratch = [0.0; OBS_DIM];
+        let resample = (self.cfg.command.resample_s / POLICY_PERIOD_S as f32).round().max(1.0) as u32;
+        let mut t0 = std::time::Instant::now();
+        for i in 0..self.num_envs() {
+            self.scenes.state_into(i, &mut self.states[i]);
+            self.runs[i].steps += 1;
+            self.sense(i);
+            self.times.lap(Stage::State, &mut t0);
+            let action = &out.action[i * ACT_DIM..(i + 1) * ACT_DIM];
+            let inputs = self.reward_inputs(i, action);
+            let raw = raw_terms(&inputs, &self.cfg);
+            let terms: [f32; N_TERMS] = std::array::from_fn(|k| self.weights[k] * raw[k]);
+            out.reward_terms[i * N_TERMS..(i + 1) * N_TERMS].copy_from_slice(&terms);
+            self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].copy_from_slice(action);
+            let to_ball = [inputs.ball_position[0] - inputs.base_position[0], inputs.ball_position[1] - inputs.base_position[1]];
+            let dist = (to_ball[0] * to_ball[0] + to_ball[1] * to_ball[1]).sqrt();
+            let r = &mut self.runs[i];
+            r.visible_steps += u32::from(r.in_view_offset.is_some());
+            r.speed_sum += (inputs.base_linvel[0] * to_ball[0] + inputs.base_linvel[1] * to_ball[1]) / dist.max(1e-6);
+            self.times.lap(Stage::Reward, &mut t0);
+            let c = &mut out.next_critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
+            self.write_obs(i, &mut scratch, c);
+            self.times.lap(Stage::Observe, &mut t0);
+            let fell = broken.contains(&i) || self.fallen(i);
+            let ended = self.episodes.record(i, terms.iter().sum(), fell, out);
+            let m = &mut out.episode_metrics[i * N_METRICS..(i + 1) * N_METRICS];
+            if ended {
+                let r = &self.runs[i];
+                let steps = r.steps.max(1) as f32;
+                m.copy_from_slice(&[
+                    dist,
+                    if dist < self.cfg.reach_distance { 1.0 } else { 0.0 },
+                    r.visible_steps as f32 / steps,
+                    if fell { 1.0 } else { 0.0 },
+                    r.speed_sum / steps,
+                    r.steps as f32 * POLICY_PERIOD_S as f32,
+                ]);
+                self.counters.episodes += 1;
+                self.counters.falls += u64::from(fell);
+                self.counters.reached += u64::from(dist < self.cfg.reach_distance);
+            } else {
+                m.fill(0.0);
+                if self.runs[i].steps % resample == 0 {
+                    self.runs[i].command = self.sample_command();
+                }
+            }
+            self.times.lap(Stage::Reward, &mut t0);
+            if ended {
+                self.begin_episode(i);
+                self.times.lap(Stage::Reset, &mut t0);
+            }
+        }
+    }
+
+    fn take_stage_times(&mut self) -> StageTimes {
+        self.times.take()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::env::StepBuffers;
+
+    fn t1() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml")
+    }
+
+    fn flat() -> DribbleConfig {
+        let mut cfg = DribbleConfig::default();
+        cfg.terrain.flat = 1.0;
+        cfg.terrain.rough = 0.0;
+        cfg.terrain.slope = 0.0;
+        cfg
+    }
+
+    fn upright_at(x: f32, y: f32) -> RewardInputs {
+        RewardInputs {
+            base_position: [x, y, 0.68],
+            base_orientation: [0.0, 0.0, 0.0, 1.0],
+            ref_error: vec![0.0; 12],
+            contacts: [true, true],
+            stance: [true, true],
+            foot_z: 0.06,
+            feet_distance: 0.25,
+            ball_position: [5.0, 0.0, 0.11],
+            ..RewardInputs::default()
+        }
+    }
+
+    #[test]
+    fn at_the_start_the_ball_is_about_10_m_away_and_the_doubled_view_sees_it() {
+        let cfg = flat();
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 4, 3, None, &cfg).expect("env");
+        for i in 0..4 {
+            let s = env.state(i);
+            let d = ((s.ball_position[0] - s.base_position[0]).powi(2) + (s.ball_position[1] - s.base_position[1]).powi(2)).sqrt();
+            assert!((9.0..=11.0).contains(&d), "ball {d} m away");
+            assert!(env.runs[i].in_view_offset.is_some(), "a ball 10 m away within ±45° is in the doubled view");
+        }
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, 4));
+        for _ in 0..25 {
+            env.observe(&mut b.slices());
+            env.step(&mut b.slices());
+        }
+        let s = env.state(0);
+        let feet = env.scenes().scene(0).foot_positions();
+        println!(
+            "base z {:.3}, feet z {:.3} {:.3}, base over feet {:.3}, feet apart {:.3}",
+            s.base_position[2],
+            feet[0][2],
+            feet[1][2],
+            s.base_position[2] - feet[0][2].min(feet[1][2]),
+            ((feet[0][0] - feet[1][0]).powi(2) + (feet[0][1] - feet[1][1]).powi(2)).sqrt()
+        );
+        assert!(b.reward.iter().all(|r| r.is_finite()));
+        let sum: f32 = b.reward_terms[..N_TERMS].iter().sum();
+        assert!((sum - b.reward[0]).abs() < 1e-4, "the terms add up to the reward");
+        // After half a second the perceived ball is where the true one is (the noise aside).
+        env.observe(&mut b.slices());
+        let (o, c) = (&b.obs[..OBS_DIM], &b.critic_obs[..CRITIC_OBS_DIM]);
+        assert_eq!(o[38], 1.0, "in view");
+        assert!((o[36] - c[OBS_DIM]).abs() < 0.05 && (o[37] - c[OBS_DIM + 1]).abs() < 0.05, "perceived {:?} true {:?}", &o[36..38], &c[OBS_DIM..OBS_DIM + 2]);
+    }
+
+    #[test]
+    fn a_closer_ball_scores_higher_and_so_does_walking_toward_it() {
+        let cfg = DribbleConfig::default();
+        let far = raw_terms(&upright_at(0.0, 0.0), &cfg);
+        let near = raw_terms(&upright_at(4.0, 0.0), &cfg);
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        assert!(near[k("ball_distance")] > far[k("ball_distance")]);
+        let mut walking = upright_at(0.0, 0.0);
+        walking.base_linvel = [0.7, 0.0, 0.0];
+        let mut away = upright_at(0.0, 0.0);
+        away.base_linvel = [-0.7, 0.0, 0.0];
+        let (w, a, still) = (raw_terms(&walking, &cfg), raw_terms(&away, &cfg), far);
+        assert!(w[k("approach_velocity")] > still[k("approach_velocity")] && still[k("approach_velocity")] > a[k("approach_velocity")]);
+        // Facing away from the ball scores lower on heading.
+        let mut turned = upright_at(0.0, 0.0);
+        turned.base_orientation = [0.0, 0.0, 1.0, 0.0];
+        assert!(raw_terms(&turned, &cfg)[k("ball_heading")] < far[k("ball_heading")]);
+    }
+
+    #[test]
+    fn in_view_scores_higher_than_out_of_view_and_centred_higher_than_at_the_edge() {
+        let cfg = DribbleConfig::default();
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        let mut r = upright_at(0.0, 0.0);
+        let out = raw_terms(&r, &cfg);
+        r.in_view_offset = Some(0.9);
+        let edge = raw_terms(&r, &cfg);
+        r.in_view_offset = Some(0.0);
+        let centre = raw_terms(&r, &cfg);
+        assert!(edge[k("ball_in_view")] > out[k("ball_in_view")]);
+        assert!(centre[k("ball_centered")] > edge[k("ball_centered")] && edge[k("ball_centered")] > out[k("ball_centered")]);
+    }
+
+    #[test]
+    fn a_gait_in_phase_with_the_clock_scores_higher_than_against_it() {
+        let cfg = DribbleConfig::default();
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        let mut with = upright_at(0.0, 0.0);
+        // Left swinging (stance right): the left foot is up, the right one down.
+        with.stance = [false, true];
+        with.contacts = [false, true];
+        let mut against = with.clone();
+        against.contacts = [true, false];
+        assert!(raw_terms(&with, &cfg)[k("contact_pattern")] > raw_terms(&against, &cfg)[k("contact_pattern")]);
+        // Tracking the reference beats missing it by 0.3 rad per joint.
+        let mut off = with.clone();
+        off.ref_error = vec![0.3; 12];
+        assert!(raw_terms(&with, &cfg)[k("ref_joint_pos")] > raw_terms(&off, &cfg)[k("ref_joint_pos")]);
+    }
+
+    #[test]
+    fn tilt_height_and_feet_terms_prefer_the_upright_stance() {
+        let cfg = DribbleConfig::default();
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        let up = raw_terms(&upright_at(0.0, 0.0), &cfg);
+        let mut tilted = upright_at(0.0, 0.0);
+        let a = 20f32.to_radians() / 2.0;
+        tilted.base_orientation = [a.sin(), 0.0, 0.0, a.cos()];
+        assert!(raw_terms(&tilted, &cfg)[k("orientation")] < up[k("orientation")]);
+        let mut low = upright_at(0.0, 0.0);
+        low.base_position[2] = 0.5;
+        assert!(raw_terms(&low, &cfg)[k("base_height")] < up[k("base_height")]);
+        let mut crossed = upright_at(0.0, 0.0);
+        crossed.feet_distance = 0.05;
+        assert!(raw_terms(&crossed, &cfg)[k("feet_distance")] < up[k("feet_distance")]);
+        // Penalties are raw magnitudes the (negative) weights turn into costs.
+        let w = cfg.rewards.as_array();
+        assert!(w[k("action_rate")] < 0.0 && w[k("torques")] < 0.0 && w[k("joint_limits")] < 0.0);
+        let mut command = upright_at(0.0, 0.0);
+        command.command = [1.0, 0.0];
+        command.ball_linvel = [1.0, 0.0, 0.0];
+        assert!(raw_terms(&command, &cfg)[k("ball_velocity")] > up[k("ball_velocity")] - 1.0 + 0.5, "tracking the command scores");
+    }
+
+    #[test]
+    fn without_active_sensing_the_head_stays_at_its_default_and_the_camera_terms_are_off() {
+        let mut cfg = flat();
+        cfg.active_sensing = false;
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 3, None, &cfg).expect("env");
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
+        b.action.fill(0.0);
+        b.action[0] = 1.0;
+        b.action[1] = 1.0;
+        for _ in 0..20 {
+            env.step(&mut b.slices());
+        }
+        let s = env.state(0);
+        assert!(s.q[0].abs() < 0.02 && s.q[1].abs() < 0.02, "head at {:?}", &s.q[..2]);
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        assert_eq!((b.reward_terms[k("ball_in_view")], b.reward_terms[k("ball_centered")]), (0.0, 0.0));
+        assert_eq!(b.action[0], 1.0, "the rollout keeps the policy's action");
+    }
+
+    #[test]
+    fn a_fall_terminates_and_reports_the_episode() {
+        let cfg = flat();
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 5, None, &cfg).expect("env");
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
+        let ended = (1..=400).find(|_| {
+            env.step(&mut b.slices());
+            b.terminated[0] == 1.0 || b.truncated[0] == 1.0
+        });
+        let k = ended.expect("zero action falls");
+        assert_eq!(b.terminated[0], 1.0, "a fall, not a time-out, after {k} steps");
+        let m = &b.episode_metrics;
+        assert!(m[0] > 8.0, "still far from the ball: {}", m[0]);
+        assert_eq!((m[1], m[3]), (0.0, 1.0), "not reached, fell");
+        assert!((m[5] - k as f32 * 0.02).abs() < 1e-4, "seconds {}", m[5]);
+        assert_eq!(env.counters.falls, 1);
+    }
+}
