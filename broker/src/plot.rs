@@ -9,23 +9,9 @@ use dribble_core::metrics_csv::Table;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-const FONT_PATHS: &[&str] = &[
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-];
-
 fn register_font() -> Result<()> {
-    for p in FONT_PATHS {
-        if let Ok(bytes) = std::fs::read(p) {
-            let leaked: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-            if plotters::style::register_font("sans-serif", FontStyle::Normal, leaked).is_ok() {
-                return Ok(());
-            }
-        }
-    }
-    bail!("no TrueType font found (looked in {FONT_PATHS:?}); install fonts-dejavu-core")
+    let font = dribble_core::fonts::system_font().map_err(|e| anyhow::anyhow!(e))?;
+    plotters::style::register_font("sans-serif", FontStyle::Normal, font).map_err(|_| anyhow::anyhow!("the system font does not load"))
 }
 
 /// One run's curves to draw.

@@ -28,6 +28,10 @@ pub struct DribbleConfig {
     /// Reference hip-pitch swing at the peak of the clock, rad (knee twice, ankle once).
     /// Default 0.17 (humanoid-gym's target_joint_pos_scale).
     pub gait_amplitude: f32,
+    /// Share of the clock's reference leg motion added to the joint targets, 0 to 1: 0 is the
+    /// paper's formulation (the reference only in the `ref_joint_pos` reward); 1 makes the
+    /// policy's leg actions residuals on the reference gait (ours, `docs/TASK.md`). Default 0.
+    pub gait_feedforward: f32,
     /// Ball spawn distance from the robot, m. Stage 1: [9, 11] ("about 10 m").
     pub ball_distance: [f32; 2],
     /// Ball spawn bearing from the robot's heading, degrees. Default [-45, 45].
@@ -74,6 +78,7 @@ impl Default for DribbleConfig {
             command: CommandConfig::default(),
             gait_period_s: 0.8,
             gait_amplitude: 0.17,
+            gait_feedforward: 0.0,
             ball_distance: [9.0, 11.0],
             ball_bearing_deg: [-45.0, 45.0],
             start_yaw_deg: 180.0,
@@ -240,6 +245,7 @@ impl DribbleConfig {
         check_range(out, "env.dribble.command.resample_s", f(c.resample_s), 0.02, 3600.0, "0.02 to 3600 s");
         check_range(out, "env.dribble.gait_period_s", f(self.gait_period_s), 0.1, 10.0, "0.1 to 10 s");
         check_range(out, "env.dribble.gait_amplitude", f(self.gait_amplitude), 0.0, 1.0, "0 to 1 rad");
+        check_range(out, "env.dribble.gait_feedforward", f(self.gait_feedforward), 0.0, 1.0, "0 (the paper's) to 1");
         let d = self.ball_distance;
         if !(d[0].is_finite() && d[1].is_finite() && d[0] >= 0.3 && d[0] <= d[1] && d[1] <= 15.0) {
             out.push(err("env.dribble.ball_distance", format!("{d:?}"), "[low, high] with 0.3 <= low <= high <= 15 m"));

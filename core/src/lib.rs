@@ -6,6 +6,7 @@ pub mod camera;
 pub mod config;
 pub mod dribble;
 pub mod every;
+pub mod fonts;
 pub mod heartbeat;
 pub mod metrics_csv;
 pub mod randomization;

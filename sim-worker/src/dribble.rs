@@ -191,6 +191,7 @@ pub struct Dribble {
     states: Vec<SceneState>,
     last_action: Vec<f32>,
     applied: Vec<f32>,
+    feedforward: Vec<f32>,
     rng: SplitMix,
     times: StageTimes,
     /// What happened so far.
@@ -283,6 +284,7 @@ impl Dribble {
             states: vec![SceneState::default(); n],
             last_action: vec![0.0; n * ACT_DIM],
             applied: vec![0.0; n * ACT_DIM],
+            feedforward: if cfg.gait_feedforward > 0.0 { vec![0.0; n * ACT_DIM] } else { Vec::new() },
             rng,
             times: StageTimes::default(),
             counters: DribbleCounters::default(),
@@ -440,20 +442,27 @@ impl Dribble {
         w.finish();
     }
 
+    /// The clock's reference offsets from the default pose at time `t` (rad, every joint; 0
+    /// on the head).
+    fn reference_offsets(&self, t: f32) -> [f32; ACT_DIM] {
+        let mut out = [0.0; ACT_DIM];
+        let (sl, sr) = self.clock.swing(t);
+        for (leg, m) in self.joints.legs.iter().zip([sl, sr]) {
+            for (k, off) in leg.iter().zip(self.clock.leg_offsets(m)) {
+                out[*k] = off;
+            }
+        }
+        out
+    }
+
     /// What the reward formulas need of scene `i` after a step with `action`.
     fn reward_inputs(&self, i: usize, action: &[f32]) -> RewardInputs {
         let s = &self.states[i];
         let r = &self.runs[i];
         let scene = self.scenes.scene(i);
         let default = &scene.nominal().default_pose;
-        let (sl, sr) = self.clock.swing(self.episode_time(i));
-        let mut reference = default.clone();
-        for (leg, m) in self.joints.legs.iter().zip([sl, sr]) {
-            for (k, off) in leg.iter().zip(self.clock.leg_offsets(m)) {
-                reference[*k] += off;
-            }
-        }
-        let ref_error = self.joints.leg_all.iter().map(|&k| s.q[k] - reference[k]).collect();
+        let offsets = self.reference_offsets(self.episode_time(i));
+        let ref_error = self.joints.leg_all.iter().map(|&k| s.q[k] - default[k] - offsets[k]).collect();
         let (stl, str_) = self.clock.stance(self.episode_time(i));
         let feet = scene.foot_positions();
         let (fl, fr) = (feet[0], feet[1]);
@@ -536,8 +545,18 @@ impl VecEnv for Dribble {
                 }
             }
         }
+        if !self.feedforward.is_empty() {
+            // The reference at the end of this step, where the rewards compare against it.
+            for i in 0..self.num_envs() {
+                let t = (self.runs[i].steps + 1) as f32 * POLICY_PERIOD_S as f32;
+                let off = self.reference_offsets(t);
+                for (dst, o) in self.feedforward[i * ACT_DIM..(i + 1) * ACT_DIM].iter_mut().zip(off) {
+                    *dst = self.cfg.gait_feedforward * o;
+                }
+            }
+        }
         self.times.lap(Stage::Actions, &mut t0);
-        let broken = self.scenes.step(&self.applied);
+        let broken = self.scenes.step_with_offsets(&self.applied, &self.feedforward);
         self.times.add(&self.scenes.times.take());
         let mut scratch = [0.0; OBS_DIM];
         let resample = (self.cfg.command.resample_s / POLICY_PERIOD_S as f32).round().max(1.0) as u32;
@@ -773,5 +792,29 @@ mod tests {
         assert_eq!((m[1], m[3]), (0.0, 1.0), "not reached, fell");
         assert!((m[5] - k as f32 * 0.02).abs() < 1e-4, "seconds {}", m[5]);
         assert_eq!(env.counters.falls, 1);
+    }
+
+    #[test]
+    fn with_feedforward_the_targets_follow_the_clock_s_reference_under_a_zero_action() {
+        let mut cfg = flat();
+        cfg.gait_feedforward = 1.0;
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 3, None, &cfg).expect("env");
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
+        // 10 steps: t = 0.2 s, a quarter of the 0.8 s period, s = 1: the right leg swings fully.
+        for _ in 0..10 {
+            env.step(&mut b.slices());
+        }
+        let (s, d) = (env.state(0), &env.scenes().scene(0).nominal().default_pose);
+        let [rh, rk, ra] = env.joints.legs[1];
+        let [lh, ..] = env.joints.legs[0];
+        assert!((s.targets[rh] - (d[rh] - 0.17)).abs() < 1e-5, "right hip target {} vs default {}", s.targets[rh], d[rh]);
+        assert!((s.targets[rk] - (d[rk] + 0.34)).abs() < 1e-5 && (s.targets[ra] - (d[ra] - 0.17)).abs() < 1e-5);
+        assert!((s.targets[lh] - d[lh]).abs() < 1e-5, "the left leg stands");
+        // Without feedforward (the paper's), a zero action keeps the default pose.
+        let mut plain = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 3, None, &flat()).expect("env");
+        for _ in 0..10 {
+            plain.step(&mut b.slices());
+        }
+        assert!((plain.state(0).targets[rh] - d[rh]).abs() < 1e-5);
     }
 }

@@ -9,6 +9,13 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use rapier3d::prelude::*;
 
+/// Registers the system font for the frames' and plots' text (call once before drawing).
+pub fn register_font() -> Result<()> {
+    let font = dribble_core::fonts::system_font().map_err(|e| anyhow::anyhow!(e))?;
+    plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, font)
+        .map_err(|_| anyhow::anyhow!("the system font does not load"))
+}
+
 /// Frame size in pixels (two square views side by side).
 pub const FRAME: (u32, u32) = (960, 480);
 /// Half the width of each view, m.
@@ -43,16 +50,30 @@ fn hull(points: &mut Vec<(i32, i32)>) -> Vec<(i32, i32)> {
     lower
 }
 
-/// Draws one view of `world`, centred on `centre`; `axes` picks the two world axes shown.
+/// Marks drawn over a view, in world coordinates: polylines and discs (radius in pixels; a
+/// negative radius draws a ring).
+#[derive(Debug, Clone, Default)]
+pub struct Overlay {
+    /// Polylines with their colours.
+    pub lines: Vec<(Vec<Vector>, RGBColor)>,
+    /// Discs (centre, colour, radius px).
+    pub dots: Vec<(Vector, RGBColor, i32)>,
+    /// Text lines at the view's bottom left.
+    pub notes: Vec<String>,
+}
+
+/// Draws one view of `world`, centred on `centre`, `half` m to each side; `axes` picks the two
+/// world axes shown; `overlay` goes on top.
 fn draw_view(
     area: &DrawingArea<BitMapBackend<'_>, Shift>,
     world: &PhysicsWorld,
-    centre: Vector,
+    (centre, half): (Vector, f32),
     axes: (usize, usize),
     title: &str,
+    overlay: &Overlay,
 ) -> Result<()> {
     let (w, h) = area.dim_in_pixel();
-    let scale = w as f32 / (2.0 * VIEW_HALF);
+    let scale = w as f32 / (2.0 * half);
     let px = |p: Vector| -> (i32, i32) {
         let (a, b) = (p[axes.0] - centre[axes.0], p[axes.1] - centre[axes.1]);
         ((w as f32 / 2.0 + a * scale) as i32, (h as f32 / 2.0 - b * scale) as i32)
@@ -114,14 +135,47 @@ fn draw_view(
             }
         }
     }
+    for (points, colour) in &overlay.lines {
+        area.draw(&PathElement::new(points.iter().map(|p| px(*p)).collect::<Vec<_>>(), colour.stroke_width(2)))?;
+    }
+    for (p, colour, r) in &overlay.dots {
+        if *r < 0 {
+            area.draw(&Circle::new(px(*p), -r, colour.stroke_width(2)))?;
+        } else {
+            area.draw(&Circle::new(px(*p), *r, colour.filled()))?;
+        }
+    }
+    for (k, note) in overlay.notes.iter().enumerate() {
+        let _ = area.draw(&Text::new(note.clone(), (8, h as i32 - 22 * (overlay.notes.len() - k) as i32), ("sans-serif", 16)));
+    }
     Ok(())
 }
 
 /// Draws the side and top views of `world` around `centre` onto `root`.
 pub fn draw_frame(root: &DrawingArea<BitMapBackend<'_>, Shift>, world: &PhysicsWorld, centre: Vector, label: &str) -> Result<()> {
     let (left, right) = root.split_horizontally(FRAME.0 / 2);
-    draw_view(&left, world, centre, (0, 2), &format!("side (x-z)  {label}"))?;
-    draw_view(&right, world, centre, (0, 1), "top (x-y)")?;
+    let none = Overlay::default();
+    draw_view(&left, world, (centre, VIEW_HALF), (0, 2), &format!("side (x-z)  {label}"), &none)?;
+    draw_view(&right, world, (centre, VIEW_HALF), (0, 1), "top (x-y)", &none)?;
+    Ok(())
+}
+
+/// A view's centre, half-width (m) and overlay.
+#[derive(Debug, Clone)]
+pub struct View {
+    /// Centre, world frame.
+    pub centre: Vector,
+    /// Half the shown width, m.
+    pub half: f32,
+    /// What is drawn on top.
+    pub overlay: Overlay,
+}
+
+/// Draws a side view and a top view of `world`, each with its own centre, scale and overlay.
+pub fn draw_frame_views(root: &DrawingArea<BitMapBackend<'_>, Shift>, world: &PhysicsWorld, side: &View, top: &View, label: &str) -> Result<()> {
+    let (left, right) = root.split_horizontally(FRAME.0 / 2);
+    draw_view(&left, world, (side.centre, side.half), (0, 2), &format!("side (x-z)  {label}"), &side.overlay)?;
+    draw_view(&right, world, (top.centre, top.half), (0, 1), &format!("top (x-y), {:.0} m across", 2.0 * top.half), &top.overlay)?;
     Ok(())
 }
 
@@ -129,6 +183,14 @@ pub fn draw_frame(root: &DrawingArea<BitMapBackend<'_>, Shift>, world: &PhysicsW
 pub fn write_png(path: &Path, world: &PhysicsWorld, centre: Vector, label: &str) -> Result<()> {
     let root = BitMapBackend::new(path, FRAME).into_drawing_area();
     draw_frame(&root, world, centre, label)?;
+    root.present()?;
+    Ok(())
+}
+
+/// Writes one PNG of `world` with [`draw_frame_views`].
+pub fn write_png_views(path: &Path, world: &PhysicsWorld, side: &View, top: &View, label: &str) -> Result<()> {
+    let root = BitMapBackend::new(path, FRAME).into_drawing_area();
+    draw_frame_views(&root, world, side, top, label)?;
     root.present()?;
     Ok(())
 }

@@ -305,8 +305,15 @@ impl RobotScenes {
     /// effect after the scene's delay. Pushes fall due here. Broken scenes are reset and
     /// counted; their indices are returned so the task can end those episodes.
     pub fn step(&mut self, actions: &[f32]) -> Vec<usize> {
+        self.step_with_offsets(actions, &[])
+    }
+
+    /// [`Self::step`] with `offsets` (rad, `[m, n_joints]`, or empty for none) added to every
+    /// target after the action: a feedforward motion the policy's action is a residual on.
+    pub fn step_with_offsets(&mut self, actions: &[f32], offsets: &[f32]) -> Vec<usize> {
         let n = self.n_joints();
         assert_eq!(actions.len(), self.scenes.len() * n, "actions: one row of {n} per scene");
+        assert!(offsets.is_empty() || offsets.len() == actions.len(), "offsets: none, or one per action entry");
         let (clip, decimation) = (self.opts.action_clip, self.opts.decimation);
         let mut broken = Vec::new();
         let mut t0 = std::time::Instant::now();
@@ -321,7 +328,8 @@ impl RobotScenes {
                     self.counters.actions_clipped += 1;
                     a = a.clamp(-clip, clip);
                 }
-                self.targets[i * n + k] = self.scenes[i].cfg.default_pose[k] + scale * a;
+                let ff = offsets.get(i * n + k).copied().unwrap_or(0.0);
+                self.targets[i * n + k] = self.scenes[i].cfg.default_pose[k] + scale * a + ff;
             }
             self.push_if_due(i);
             self.times.lap(Stage::Actions, &mut t0);

@@ -214,6 +214,78 @@ critic_hidden = [16, 16]
     assert!(out.join("episode.gif").metadata().expect("gif").len() > 1000);
 }
 
+/// The dribbling task through the whole pipeline: two worker processes with the T1, the ball,
+/// the virtual camera and the gait clock (rough and sloped ground in the mix), the learner on
+/// its 86/130-wide observations; reward terms and episode metrics reach the metrics file, and
+/// the trained actor plays back with the ball, camera cone and perception plot drawn.
+#[test]
+fn the_dribble_task_trains_through_the_pipeline() {
+    let config = r#"
+[run]
+name = "dribble"
+workers = 2
+max_iterations = 3
+learner_threads = 1
+
+[env]
+kind = "dribble"
+envs_per_worker = 3
+horizon = 50
+
+[env.dribble.terrain]
+flat = 1.0
+rough = 1.0
+slope = 1.0
+
+[ppo]
+epochs = 1
+minibatches = 2
+max_policy_lag = 0
+
+[model]
+actor_hidden = [16, 16]
+critic_hidden = [16, 16]
+"#;
+    let fx = Fixture::new(config);
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    b.wait_line("event=done", T);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    assert_eq!(column(&run_dir, "charts/policy_version"), [1.0, 2.0, 3.0]);
+    assert_eq!(column(&run_dir, "env_steps").last(), Some(&(3.0 * 2.0 * 3.0 * 50.0)));
+    assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
+    // Untrained, the T1 falls within 3 s: episodes end, far from the ball spawned ~10 m away.
+    let ends = column(&run_dir, "episode/ball_distance_end");
+    let last = *ends.last().expect("rows");
+    assert!((8.0..=12.0).contains(&last), "robot–ball distance at episode end {ends:?}");
+    assert_eq!(column(&run_dir, "episode/fell").last(), Some(&1.0));
+    let in_view = *column(&run_dir, "episode/in_view_fraction").last().expect("rows");
+    assert!((0.0..=1.0).contains(&in_view) && in_view > 0.3, "the doubled view sees the ball most of the time: {in_view}");
+    // Reward terms: the camera ones positive, stage 2's ball-velocity term at weight 0.
+    for term in ["ball_in_view", "ball_centered", "orientation", "contact_pattern"] {
+        let v = column(&run_dir, &format!("rewards/{term}"));
+        assert!(v.iter().all(|x| *x > 0.0), "{term}: {v:?}");
+    }
+    assert_eq!(column(&run_dir, "rewards/ball_velocity"), [0.0, 0.0, 0.0]);
+    assert!(column(&run_dir, "rewards/action_rate").iter().all(|x| *x <= 0.0));
+    assert!(run_id.leftover_files().is_empty());
+
+    let out = fx.path().join("render");
+    let render = broker_bin().with_file_name("render-episode");
+    let r = Command::new(render)
+        .args(["--seconds", "0.4", "--fps", "25", "--out"])
+        .arg(&out)
+        .arg("--checkpoint")
+        .arg(&run_dir)
+        .output()
+        .expect("run render-episode");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+    assert!(text.contains("playing ") && text.contains("policy: "), "{text}");
+    assert!(out.join("episode.gif").metadata().expect("gif").len() > 1000);
+    assert!(out.join("perception.png").metadata().expect("perception plot").len() > 1000);
+}
+
 #[test]
 fn a_killed_worker_is_restarted_and_training_goes_on() {
     let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 0"));

@@ -1,9 +1,13 @@
 //! Renders an episode of a robot scene to PNG frames and an animated GIF, side and top views of
 //! robot, ball and ground: zero action (default pose under PD) with an optional push, or — with
-//! `--run` — a trained `t1-stand` policy (its mean action) from the run's checkpoint.
+//! `--run` (alias `--checkpoint`: a run directory or a `models/<name>` directory) — a trained
+//! policy (its mean action) from its checkpoint: `t1-stand`, or `dribble`, drawn with the ball,
+//! the command arrow, the camera's view cone and the perceived ball, plus `perception.png`
+//! (what the policy sees of the ball over the episode against the true ball).
 //!
 //! `target/release/render-episode --out runs/render --ankle-kp 400 --push 40`
 //! `target/release/render-episode --out runs/render --run runs/t1-stand-<UTC time> --push 40`
+//! `target/release/render-episode --out runs/render --checkpoint models/dribble-stage1 --seconds 20`
 
 use std::path::PathBuf;
 
@@ -46,8 +50,9 @@ struct Args {
     /// Rough ground with this vertex noise amplitude, m (0 = flat; zero-action mode only).
     #[arg(long, default_value_t = 0.0)]
     rough: f32,
-    /// A `t1-stand` run directory: play its policy (`checkpoints/best`, else the newest).
-    #[arg(long)]
+    /// A `t1-stand` or `dribble` run (or `models/<name>`) directory: play its policy
+    /// (`checkpoints/best`, else the newest).
+    #[arg(long, alias = "checkpoint")]
     run: Option<PathBuf>,
     /// Seed of the played episode's randomization draw (`--run` only).
     #[arg(long, default_value_t = 7)]
@@ -101,6 +106,7 @@ impl Player {
 
 fn main() -> Result<()> {
     let a = Args::parse();
+    dribble_sim_worker::render::register_font()?;
     std::fs::create_dir_all(&a.out)?;
     let frames = (a.seconds * a.fps as f32) as usize;
     let gif_path = a.out.join("episode.gif");
@@ -117,6 +123,10 @@ fn main() -> Result<()> {
     };
     let push = rapier3d::prelude::Vector::new(0.0, a.push, 0.0);
     if let Some(run) = &a.run {
+        if load_config(&run.join("config.toml"))?.env.kind == TaskKind::Dribble {
+            drop(root);
+            return dribble_view::play(&a, run);
+        }
         if !50u32.is_multiple_of(a.fps) {
             bail!("--fps {} is not allowed with --run: a divisor of the policy's 50 Hz", a.fps);
         }
@@ -155,4 +165,190 @@ fn main() -> Result<()> {
     }
     println!("wrote {} and PNG frames in {}", gif_path.display(), a.out.display());
     Ok(())
+}
+
+/// The dribbling task's rendering: ball, command, camera cone, perceived ball; and the
+/// perception plot.
+mod dribble_view {
+    use std::path::Path;
+
+    use anyhow::{bail, Result};
+    use dribble_core::dribble::{to_heading, yaw_roll_pitch};
+    use dribble_core::task::DRIBBLE;
+    use dribble_policy::{find_checkpoint, load_actor};
+    use dribble_sim_worker::dribble::{Dribble, OBS_DIM};
+    use dribble_sim_worker::env::{StepBuffers, VecEnv};
+    use dribble_sim_worker::render::{draw_frame_views, write_png_views, Overlay, View, FRAME};
+    use dribble_sim_worker::t1_stand::{rotate_inv, PolicyStep};
+    use dribble_sim_worker::worker::load_config;
+    use plotters::prelude::*;
+    use rapier3d::prelude::Vector;
+    use tch::Tensor;
+
+    use super::Args;
+
+    const CAMERA: RGBColor = RGBColor(150, 60, 170);
+    const SEEN: RGBColor = RGBColor(20, 150, 60);
+    const HELD: RGBColor = RGBColor(140, 140, 140);
+    const COMMAND: RGBColor = RGBColor(200, 30, 30);
+
+    fn v(p: [f32; 3]) -> Vector {
+        Vector::new(p[0], p[1], p[2])
+    }
+
+    /// `v` rotated by the unit quaternion `q` (xyzw).
+    fn rotate(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
+        rotate_inv([-q[0], -q[1], -q[2], q[3]], v)
+    }
+
+    /// One policy step's record for the perception plot.
+    struct Sample {
+        t: f32,
+        truth: [f32; 2],
+        seen: [f32; 2],
+        in_view: bool,
+    }
+
+    /// The side and top views of env 0 now, with `trail` the base's path so far.
+    fn views(env: &Dribble, trail: &[Vector]) -> (View, View) {
+        let s = env.state(0);
+        let cam = env.camera();
+        let (hfov, vfov) = (cam.intrinsics.hfov_deg().to_radians() as f32 / 2.0, cam.intrinsics.vfov_deg().to_radians() as f32 / 2.0);
+        let q = s.camera_orientation;
+        let (f, l, u) = (rotate(q, [1.0, 0.0, 0.0]), rotate(q, [0.0, 1.0, 0.0]), rotate(q, [0.0, 0.0, 1.0]));
+        let c = v(s.camera_position);
+        let base = v(s.base_position);
+        let ball = v(s.ball_position);
+        let dist = ((ball.x - base.x).powi(2) + (ball.y - base.y).powi(2)).sqrt();
+        let half = (0.5 * dist + 1.0).clamp(2.0, 7.0);
+        let ray = |a: [f32; 3], b: [f32; 3], angle: f32, len: f32| {
+            let (sn, cs) = angle.sin_cos();
+            c + len * Vector::new(cs * a[0] + sn * b[0], cs * a[1] + sn * b[1], cs * a[2] + sn * b[2])
+        };
+        let cone = |a: [f32; 3], b: [f32; 3], angle: f32, len: f32| vec![ray(a, b, angle, len), c, ray(a, b, -angle, len)];
+        // What the policy believes: the held detection (heading frame at capture) placed with
+        // the present pose.
+        let per = &env.sensor(0).perception;
+        let yaw = yaw_roll_pitch(s.base_orientation)[0];
+        let (sy, cy) = yaw.sin_cos();
+        let (hx, hy) = (per.position().x as f32, per.position().y as f32);
+        let believed = Vector::new(base.x + cy * hx - sy * hy, base.y + sy * hx + cy * hy, ball.z);
+        let cmd = env.command(0);
+        let mut top = Overlay::default();
+        top.lines.push((trail.to_vec(), HELD));
+        top.lines.push((cone(f, l, hfov, 2.0 * half), CAMERA));
+        top.lines.push((vec![ball, ball + Vector::new(cmd[0], cmd[1], 0.0)], COMMAND));
+        top.dots.push((ball, RGBColor(230, 120, 30), 5));
+        top.dots.push((believed, if per.in_view() { SEEN } else { HELD }, -8));
+        let hb = to_heading(s.base_position, yaw, s.ball_position);
+        top.notes = vec![
+            format!("command ({:+.2}, {:+.2}) m/s (red arrow, 1 s of it)", cmd[0], cmd[1]),
+            format!("ball {:.2} m away, bearing {:+.0} deg", dist, hb[1].atan2(hb[0]).to_degrees()),
+            format!("perceived: {} (ring)", if per.in_view() { "in view" } else { "held, out of view" }),
+        ];
+        let mut side = Overlay::default();
+        side.lines.push((cone(f, u, vfov, 1.5), CAMERA));
+        let top_centre = Vector::new(0.5 * (base.x + ball.x), 0.5 * (base.y + ball.y), 0.0);
+        (View { centre: Vector::new(base.x, base.y, 0.6), half: 1.2, overlay: side }, View { centre: top_centre, half, overlay: top })
+    }
+
+    /// Plays the dribbling policy of `run` for `a.seconds` and writes the GIF, PNG frames and
+    /// `perception.png`.
+    pub fn play(a: &Args, run: &Path) -> Result<()> {
+        if !50u32.is_multiple_of(a.fps) {
+            bail!("--fps {} is not allowed with --run: a divisor of the policy's 50 Hz", a.fps);
+        }
+        let cfg = load_config(&run.join("config.toml"))?;
+        let weights = find_checkpoint(run)?;
+        let policy = load_actor(&weights)?;
+        if policy.spec.obs_dim != OBS_DIM as i64 {
+            bail!("{}: the actor takes {} observations; dribble has {OBS_DIM}", weights.display(), policy.spec.obs_dim);
+        }
+        println!("playing {}", weights.display());
+        let r = cfg.env.randomize.then_some(&cfg.env.randomization);
+        let mut env = Dribble::new(&cfg.env.robot, PolicyStep::of(&cfg.env), 1, a.seed, r, &cfg.env.dribble)?;
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
+        let gif_path = a.out.join("episode.gif");
+        let root = BitMapBackend::gif(&gif_path, FRAME, 1000 / a.fps)?.into_drawing_area();
+        let frames = (a.seconds * a.fps as f32) as usize;
+        let (mut samples, mut trail) = (Vec::new(), Vec::new());
+        let (mut ret, mut steps, mut ended) = (0.0, 0u32, None);
+        'outer: for f in 0..frames {
+            for _ in 0..50 / a.fps {
+                let mut s = b.slices();
+                env.observe(&mut s);
+                let obs = Tensor::from_slice(s.obs).view([1, OBS_DIM as i64]);
+                let mean = tch::no_grad(|| policy.actor.mean_action(&obs));
+                mean.view([-1]).copy_data(s.action, s.action.len());
+                env.step(&mut s);
+                ret += b.reward[0];
+                steps += 1;
+                if b.terminated[0] == 1.0 || b.truncated[0] == 1.0 {
+                    let d = b.episode_metrics[0];
+                    let how = if b.terminated[0] == 1.0 { "fell" } else { "time-out" };
+                    ended = Some(format!("{how} after {:.2} s, {d:.2} m from the ball", steps as f32 * 0.02));
+                    break 'outer;
+                }
+                let st = env.state(0);
+                let yaw = yaw_roll_pitch(st.base_orientation)[0];
+                let per = &env.sensor(0).perception;
+                samples.push(Sample {
+                    t: steps as f32 * 0.02,
+                    truth: to_heading(st.base_position, yaw, st.ball_position),
+                    seen: [per.position().x as f32, per.position().y as f32],
+                    in_view: per.in_view(),
+                });
+                trail.push(Vector::new(st.base_position[0], st.base_position[1], 0.0));
+            }
+            let (side, top) = views(&env, &trail);
+            let label = format!("t = {:.2} s", steps as f32 * 0.02);
+            draw_frame_views(&root, &env.scenes().scene(0).world, &side, &top, &label)?;
+            root.present()?;
+            if f.is_multiple_of((a.fps as usize).max(1)) {
+                write_png_views(&a.out.join(format!("frame-{f:04}.png")), &env.scenes().scene(0).world, &side, &top, &label)?;
+            }
+        }
+        let verdict = ended.unwrap_or_else(|| {
+            let s = env.state(0);
+            let d = ((s.ball_position[0] - s.base_position[0]).powi(2) + (s.ball_position[1] - s.base_position[1]).powi(2)).sqrt();
+            format!("still going after {:.2} s, {d:.2} m from the ball", steps as f32 * 0.02)
+        });
+        println!("policy: {verdict}, return {ret:.1} over {steps} steps");
+        plot_perception(&a.out.join("perception.png"), &samples)?;
+        println!("wrote {}, {} and PNG frames in {}", gif_path.display(), a.out.join("perception.png").display(), a.out.display());
+        Ok(())
+    }
+
+    /// The ball in the heading frame over the episode: true (lines) against perceived (dots,
+    /// green in view, grey held), x and y, with the in-view flag.
+    fn plot_perception(path: &Path, samples: &[Sample]) -> Result<()> {
+        let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let areas = root.split_evenly((3, 1));
+        let t_end = samples.last().map_or(1.0, |s| s.t).max(0.1);
+        for (k, area) in areas.iter().enumerate().take(2) {
+            let get = |p: [f32; 2]| p[k];
+            let (lo, hi) = samples.iter().flat_map(|s| [get(s.truth), get(s.seen)]).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
+            let (lo, hi) = if lo > hi { (-1.0, 1.0) } else { (lo - 0.2, hi + 0.2) };
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("ball {} in the heading frame, m: true (line), perceived (dots)", ["x (ahead)", "y (left)"][k]), ("sans-serif", 16))
+                .margin(6)
+                .x_label_area_size(24)
+                .y_label_area_size(40)
+                .build_cartesian_2d(0f32..t_end, lo..hi)?;
+            chart.configure_mesh().x_desc("s").draw()?;
+            chart.draw_series(LineSeries::new(samples.iter().map(|s| (s.t, get(s.truth))), BLACK.stroke_width(2)))?;
+            chart.draw_series(samples.iter().map(|s| Circle::new((s.t, get(s.seen)), 2, if s.in_view { SEEN.filled() } else { HELD.filled() })))?;
+        }
+        let mut chart = ChartBuilder::on(&areas[2])
+            .caption("in-view flag the policy observes", ("sans-serif", 16))
+            .margin(6)
+            .x_label_area_size(24)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0f32..t_end, -0.1f32..1.1)?;
+        chart.configure_mesh().x_desc("s").draw()?;
+        chart.draw_series(LineSeries::new(samples.iter().map(|s| (s.t, if s.in_view { 1.0 } else { 0.0 })), SEEN.stroke_width(2)))?;
+        root.present()?;
+        Ok(())
+    }
 }
