@@ -2,25 +2,28 @@
 # The training launch script (the README's main job): sets up on first use, then starts a
 # training run through the broker and renders its learning curves when it ends.
 #
-#   scripts/launch.sh [--name NAME] [--config FILE] [--workers W] [--seed S] [--resume RUN_DIR]
-#                     [-- any other `broker train` flags, e.g. --set ppo.learning_rate=3e-4]
+#   scripts/launch.sh [--pendulum] [--name NAME] [--config FILE] [--workers W] [--seed S]
+#                     [--resume RUN_DIR] [-- any other `broker train` flags, e.g. --set ppo.learning_rate=3e-4]
 #
-# Defaults: configs/pendulum.toml (the check task), its name and worker count.
+# Defaults: configs/dribble-stage1.toml (the paper's stage 1: 30M env steps, hours on 2 cores;
+# Ctrl-C stops it with a checkpoint, --resume goes on); --pendulum: configs/pendulum.toml, the
+# one-minute check that the pipeline trains.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
 
-config=configs/pendulum.toml
+config=configs/dribble-stage1.toml
 args=()
 while [ $# -gt 0 ]; do
   case "$1" in
+    --pendulum) config=configs/pendulum.toml; shift ;;
     --name) args+=(--name "$2"); shift 2 ;;
     --config) config="$2"; shift 2 ;;
     --workers) args+=(--workers "$2"); shift 2 ;;
     --seed) args+=(--seed "$2"); shift 2 ;;
     --resume) args+=(--resume "$2"); shift 2 ;;
     --) shift; args+=("$@"); break ;;
-    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,11p' "$0"; exit 0 ;;
     *) echo "launch.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done

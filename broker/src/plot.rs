@@ -28,7 +28,7 @@ pub struct PlotArgs {
     /// Output file (default `<first run>/curves.png`).
     pub out: Option<PathBuf>,
     /// Metric columns to draw, one panel each (default: return, length, SPS, value loss, KL,
-    /// clip fraction, entropy, learning rate).
+    /// clip fraction, entropy, learning rate, and the task's `episode/*` metrics).
     pub columns: Vec<String>,
     /// Legend labels, one per run (default: the run directories' names).
     pub labels: Vec<String>,
@@ -68,8 +68,13 @@ pub fn plot(args: &PlotArgs) -> Result<PathBuf> {
         }
         series.push(s);
     }
-    let columns: Vec<String> =
-        if args.columns.is_empty() { DEFAULT_PANELS.iter().map(|c| (*c).to_owned()).collect() } else { args.columns.clone() };
+    let columns: Vec<String> = if args.columns.is_empty() {
+        // The defaults, then the task's episode metrics (`episode/<name>`) where it has any.
+        let task = series[0].table.header.iter().filter(|c| c.starts_with("episode/")).cloned();
+        DEFAULT_PANELS.iter().map(|c| (*c).to_owned()).chain(task).collect()
+    } else {
+        args.columns.clone()
+    };
     for c in &columns {
         if series.iter().all(|s| !s.table.header.contains(c)) {
             bail!("--columns: no run has a column {c:?} (see the header of metrics.csv)");

@@ -266,7 +266,9 @@ mod dribble_view {
         }
         println!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
-        let mut env = Dribble::new(&cfg.env.robot, PolicyStep::of(&cfg.env), 1, a.seed, r, &cfg.env.dribble)?;
+        // Start facing +x (the side view looks along y): the yaw draw is the only change.
+        let task = dribble_core::dribble::DribbleConfig { start_yaw_deg: 0.0, ..cfg.env.dribble.clone() };
+        let mut env = Dribble::new(&cfg.env.robot, PolicyStep::of(&cfg.env), 1, a.seed, r, &task)?;
         let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
         let gif_path = a.out.join("episode.gif");
         let root = BitMapBackend::gif(&gif_path, FRAME, 1000 / a.fps)?.into_drawing_area();
