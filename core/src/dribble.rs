@@ -422,8 +422,7 @@ impl BallSensor {
     /// the true ball in the heading frame; `noise` draws standard normals.
     pub fn step(&mut self, t: f64, visible: bool, ball_heading: [f32; 2], noise: impl FnMut() -> f64) {
         let b = Vector3::new(f64::from(ball_heading[0]), f64::from(ball_heading[1]), 0.0);
-        let mut noise = noise;
-        self.perception.step(t, |_| visible.then_some(b), || noise());
+        self.perception.step(t, |_| visible.then_some(b), noise);
     }
 }
 
@@ -677,4 +676,3 @@ mod tests {
         assert!((0.04..0.06).contains(&sd), "σ {sd}");
     }
 }
-

@@ -210,7 +210,8 @@ pub fn disjoint_mut<const N: usize>(payload: &mut [f32], ranges: [std::ops::Rang
 mod tests {
     use super::*;
 
-    const L: RolloutLayout = RolloutLayout { n_steps: 3, n_envs: 2, obs_dim: 4, critic_obs_dim: 5, act_dim: 1, n_reward_terms: 2, n_episode_metrics: 1 };
+    const L: RolloutLayout =
+        RolloutLayout { n_steps: 3, n_envs: 2, obs_dim: 4, critic_obs_dim: 5, act_dim: 1, n_reward_terms: 2, n_episode_metrics: 1 };
 
     #[test]
     fn fields_tile_the_payload_without_overlap() {

@@ -137,11 +137,8 @@ impl EpisodeWindow {
         let ended_rets = Vec::<f32>::try_from(rets.index_select(0, &ended))?;
         let metrics = buffers.get(Field::EpisodeMetrics);
         let width = metrics.size().last().copied().unwrap_or(0);
-        let ended_metrics = if width > 0 {
-            Vec::<f32>::try_from(metrics.reshape([-1, width]).index_select(0, &ended).reshape([-1]))?
-        } else {
-            Vec::new()
-        };
+        let ended_metrics =
+            if width > 0 { Vec::<f32>::try_from(metrics.reshape([-1, width]).index_select(0, &ended).reshape([-1]))? } else { Vec::new() };
         let width = width as usize;
         for (k, (r, l)) in ended_rets.iter().zip(&ended_lens).enumerate() {
             let m = ended_metrics.get(k * width..(k + 1) * width).unwrap_or_default().iter().map(|x| f64::from(*x)).collect();

@@ -232,7 +232,14 @@ fn draw_terrains(cfg: &DribbleConfig, n: usize, rng: &mut SplitMix) -> Vec<Terra
 impl Dribble {
     /// `n` envs of the robot of `robot` stepped by `step`, seeded with `seed`, drawing from
     /// `randomization` (`None`: none at all), set up by `cfg`.
-    pub fn new(robot: &Path, step: PolicyStep, n: usize, seed: u64, randomization: Option<&Randomization>, cfg: &DribbleConfig) -> Result<Self> {
+    pub fn new(
+        robot: &Path,
+        step: PolicyStep,
+        n: usize,
+        seed: u64,
+        randomization: Option<&Randomization>,
+        cfg: &DribbleConfig,
+    ) -> Result<Self> {
         let mut problems = Vec::new();
         cfg.validate(&mut problems);
         if !problems.is_empty() {
@@ -469,15 +476,14 @@ impl Dribble {
         let last = &self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM];
         let clip = DRIBBLE.action.clip;
         let action_rate = action.iter().zip(last).map(|(a, b)| (a.clamp(-clip, clip) - b.clamp(-clip, clip)).powi(2)).sum();
-        let joints_at_limit = s
-            .q
-            .iter()
-            .zip(&self.limits)
-            .filter(|(q, l)| {
-                let margin = 0.025 * (l[1] - l[0]);
-                l[0].is_finite() && l[1].is_finite() && (**q < l[0] + margin || **q > l[1] - margin)
-            })
-            .count() as f32;
+        let joints_at_limit =
+            s.q.iter()
+                .zip(&self.limits)
+                .filter(|(q, l)| {
+                    let margin = 0.025 * (l[1] - l[0]);
+                    l[0].is_finite() && l[1].is_finite() && (**q < l[0] + margin || **q > l[1] - margin)
+                })
+                .count() as f32;
         RewardInputs {
             base_position: s.base_position,
             base_orientation: s.base_orientation,
@@ -600,7 +606,7 @@ impl VecEnv for Dribble {
                 self.counters.reached += u64::from(dist < self.cfg.reach_distance);
             } else {
                 m.fill(0.0);
-                if self.runs[i].steps % resample == 0 {
+                if self.runs[i].steps.is_multiple_of(resample) {
                     self.runs[i].command = self.sample_command();
                 }
             }
@@ -680,7 +686,12 @@ mod tests {
         env.observe(&mut b.slices());
         let (o, c) = (&b.obs[..OBS_DIM], &b.critic_obs[..CRITIC_OBS_DIM]);
         assert_eq!(o[38], 1.0, "in view");
-        assert!((o[36] - c[OBS_DIM]).abs() < 0.05 && (o[37] - c[OBS_DIM + 1]).abs() < 0.05, "perceived {:?} true {:?}", &o[36..38], &c[OBS_DIM..OBS_DIM + 2]);
+        assert!(
+            (o[36] - c[OBS_DIM]).abs() < 0.05 && (o[37] - c[OBS_DIM + 1]).abs() < 0.05,
+            "perceived {:?} true {:?}",
+            &o[36..38],
+            &c[OBS_DIM..OBS_DIM + 2]
+        );
     }
 
     #[test]

@@ -172,7 +172,13 @@ pub struct View {
 }
 
 /// Draws a side view and a top view of `world`, each with its own centre, scale and overlay.
-pub fn draw_frame_views(root: &DrawingArea<BitMapBackend<'_>, Shift>, world: &PhysicsWorld, side: &View, top: &View, label: &str) -> Result<()> {
+pub fn draw_frame_views(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    world: &PhysicsWorld,
+    side: &View,
+    top: &View,
+    label: &str,
+) -> Result<()> {
     let (left, right) = root.split_horizontally(FRAME.0 / 2);
     draw_view(&left, world, (side.centre, side.half), (0, 2), &format!("side (x-z)  {label}"), &side.overlay)?;
     draw_view(&right, world, (top.centre, top.half), (0, 1), &format!("top (x-y), {:.0} m across", 2.0 * top.half), &top.overlay)?;

@@ -675,14 +675,13 @@ impl RobotScene {
         self.feet
             .iter()
             .map(|c| {
-                c.first()
-                    .and_then(|c| self.world.colliders.get(*c))
-                    .and_then(|c| c.parent())
-                    .and_then(|b| self.world.bodies.get(b))
-                    .map_or([f32::NAN; 3], |b| {
+                c.first().and_then(|c| self.world.colliders.get(*c)).and_then(|c| c.parent()).and_then(|b| self.world.bodies.get(b)).map_or(
+                    [f32::NAN; 3],
+                    |b| {
                         let p = b.translation();
                         [p.x, p.y, p.z]
-                    })
+                    },
+                )
             })
             .collect()
     }

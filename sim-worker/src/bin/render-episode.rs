@@ -330,17 +330,23 @@ mod dribble_view {
         let t_end = samples.last().map_or(1.0, |s| s.t).max(0.1);
         for (k, area) in areas.iter().enumerate().take(2) {
             let get = |p: [f32; 2]| p[k];
-            let (lo, hi) = samples.iter().flat_map(|s| [get(s.truth), get(s.seen)]).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
+            let (lo, hi) =
+                samples.iter().flat_map(|s| [get(s.truth), get(s.seen)]).fold((f32::MAX, f32::MIN), |(a, b), x| (a.min(x), b.max(x)));
             let (lo, hi) = if lo > hi { (-1.0, 1.0) } else { (lo - 0.2, hi + 0.2) };
             let mut chart = ChartBuilder::on(area)
-                .caption(format!("ball {} in the heading frame, m: true (line), perceived (dots)", ["x (ahead)", "y (left)"][k]), ("sans-serif", 16))
+                .caption(
+                    format!("ball {} in the heading frame, m: true (line), perceived (dots)", ["x (ahead)", "y (left)"][k]),
+                    ("sans-serif", 16),
+                )
                 .margin(6)
                 .x_label_area_size(24)
                 .y_label_area_size(40)
                 .build_cartesian_2d(0f32..t_end, lo..hi)?;
             chart.configure_mesh().x_desc("s").draw()?;
             chart.draw_series(LineSeries::new(samples.iter().map(|s| (s.t, get(s.truth))), BLACK.stroke_width(2)))?;
-            chart.draw_series(samples.iter().map(|s| Circle::new((s.t, get(s.seen)), 2, if s.in_view { SEEN.filled() } else { HELD.filled() })))?;
+            chart.draw_series(
+                samples.iter().map(|s| Circle::new((s.t, get(s.seen)), 2, if s.in_view { SEEN.filled() } else { HELD.filled() })),
+            )?;
         }
         let mut chart = ChartBuilder::on(&areas[2])
             .caption("in-view flag the policy observes", ("sans-serif", 16))
