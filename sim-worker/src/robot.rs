@@ -631,7 +631,11 @@ impl RobotScene {
             for &c in colliders {
                 for pair in self.world.narrow_phase.contact_pairs_with(c) {
                     let other = if pair.collider1 == c { pair.collider2 } else { pair.collider1 };
-                    if !ground(other) || !pair.has_any_active_contact() {
+                    // rapier's solver contacts include speculative ones up to the prediction
+                    // distance (2 cm): a foot lifted less than that is still "active". Touching
+                    // means a point at or inside the surface, or one that carried an impulse.
+                    let touching_now = pair.manifolds().iter().flat_map(|m| m.points.iter()).any(|p| p.dist <= 0.0 || p.data.impulse > 0.0);
+                    if !ground(other) || !touching_now {
                         continue;
                     }
                     // total_impulse pushes collider2 away from collider1.

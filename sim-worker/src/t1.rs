@@ -484,6 +484,27 @@ mod tests {
     }
 
     #[test]
+    fn a_foot_a_centimetre_above_the_ground_is_not_in_contact() {
+        // rapier keeps speculative contacts up to 2 cm away; they must not read as touching.
+        let opts = ScenesOptions { decimation: 1, ..plain() };
+        let mut scenes = RobotScenes::new(&t1(), 1, &Terrain::Flat, opts).expect("load");
+        let feet_z = |s: &RobotScenes| s.scene(0).foot_positions().iter().map(|p| p[2]).fold(f32::MAX, f32::min);
+        // Standing, the foot origins are 0.028 m up; lower the start so they begin 1 cm above that.
+        let lift = 0.038 - feet_z(&scenes);
+        scenes.scene_mut(0).start_lift = lift;
+        scenes.reset(0);
+        let zero = vec![0.0; scenes.n_joints()];
+        scenes.step(&zero);
+        let s = scenes.state(0);
+        assert!(feet_z(&scenes) > 0.033, "still in the air: {}", feet_z(&scenes));
+        assert!(s.feet.iter().all(|f| !f.in_contact), "{:?}", s.feet);
+        for _ in 0..100 {
+            scenes.step(&zero);
+        }
+        assert!(scenes.state(0).feet.iter().any(|f| f.in_contact), "landed");
+    }
+
+    #[test]
     fn a_standing_robot_carries_its_weight_on_both_feet() {
         let mut scenes = RobotScenes::new(&t1(), 1, &Terrain::Flat, plain()).expect("load");
         stiff_ankles(&mut scenes);
