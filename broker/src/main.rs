@@ -44,7 +44,7 @@ enum Cmd {
         #[arg(long)]
         out: Option<std::path::PathBuf>,
         /// Columns to draw, comma-separated (default: return, length, SPS, value loss, KL,
-        /// clip fraction, entropy, learning rate).
+        /// clip fraction, entropy, learning rate, and the task's `episode/*` metrics).
         #[arg(long, value_delimiter = ',')]
         columns: Vec<String>,
         /// Legend label of each run, in order (repeatable).
