@@ -12,7 +12,9 @@ use crate::camera::{isometry, BallPerception, Camera, Intrinsics, PerceptionConf
 use crate::config::{check_range, err, ConfigError};
 use crate::task::{ObsWriter, BALL_HISTORY, DRIBBLE};
 
-/// The dribbling task's settings (`[env.dribble]`); the defaults are stage 1's.
+/// The dribbling task's settings (`[env.dribble]`). The defaults are the paper's and the peers'
+/// values (stage 1's camera and spawn); `configs/dribble-stage1.toml` is the trained stage-1
+/// recipe (feedforward on, amplitude 0.2, contact_pattern 2.5; `docs/TASK.md`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DribbleConfig {
@@ -146,8 +148,8 @@ impl Default for TerrainMix {
 }
 
 /// One weight per reward term (`DRIBBLE.reward_terms`, the same order); a term's logged value
-/// (`rewards/<term>`) is weight × its raw value, and the reward is their sum. Stage-1 defaults,
-/// from the peers (`docs/TASK.md`).
+/// (`rewards/<term>`) is weight × its raw value, and the reward is their sum. Defaults from the
+/// peers (`docs/TASK.md`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardWeights {
