@@ -229,6 +229,14 @@ impl RewardWeights {
     }
 }
 
+/// Appends an error unless `r` is a finite range `[low, high]` with `bounds[0] <= low <= high <=
+/// bounds[1]`.
+fn check_interval(out: &mut Vec<ConfigError>, field: &str, r: [f32; 2], bounds: [f32; 2], allowed: &str) {
+    if !(r[0].is_finite() && r[1].is_finite() && r[0] >= bounds[0] && r[0] <= r[1] && r[1] <= bounds[1]) {
+        out.push(err(field, format!("{r:?}"), allowed));
+    }
+}
+
 impl DribbleConfig {
     /// Appends every value that is not allowed (field, value, what is allowed).
     pub fn validate(&self, out: &mut Vec<ConfigError>) {
@@ -239,23 +247,16 @@ impl DribbleConfig {
         check_range(out, "env.dribble.episode_s", f(self.episode_s), 0.1, 3600.0, "0.1 to 3600 s");
         let c = &self.command;
         for (field, r) in [("env.dribble.command.vx", c.vx), ("env.dribble.command.vy", c.vy)] {
-            if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] && r[0] >= -5.0 && r[1] <= 5.0) {
-                out.push(err(field, format!("{r:?}"), "[low, high] with -5 <= low <= high <= 5 m/s"));
-            }
+            check_interval(out, field, r, [-5.0, 5.0], "[low, high] with -5 <= low <= high <= 5 m/s");
         }
         check_range(out, "env.dribble.command.zero_share", f(c.zero_share), 0.0, 1.0, "0 to 1");
         check_range(out, "env.dribble.command.resample_s", f(c.resample_s), 0.02, 3600.0, "0.02 to 3600 s");
         check_range(out, "env.dribble.gait_period_s", f(self.gait_period_s), 0.1, 10.0, "0.1 to 10 s");
         check_range(out, "env.dribble.gait_amplitude", f(self.gait_amplitude), 0.0, 1.0, "0 to 1 rad");
         check_range(out, "env.dribble.gait_feedforward", f(self.gait_feedforward), 0.0, 1.0, "0 (the paper's) to 1");
-        let d = self.ball_distance;
-        if !(d[0].is_finite() && d[1].is_finite() && d[0] >= 0.3 && d[0] <= d[1] && d[1] <= 15.0) {
-            out.push(err("env.dribble.ball_distance", format!("{d:?}"), "[low, high] with 0.3 <= low <= high <= 15 m"));
-        }
-        let b = self.ball_bearing_deg;
-        if !(b[0].is_finite() && b[1].is_finite() && b[0] >= -180.0 && b[0] <= b[1] && b[1] <= 180.0) {
-            out.push(err("env.dribble.ball_bearing_deg", format!("{b:?}"), "[low, high] with -180 <= low <= high <= 180"));
-        }
+        check_interval(out, "env.dribble.ball_distance", self.ball_distance, [0.3, 15.0], "[low, high] with 0.3 <= low <= high <= 15 m");
+        let allowed = "[low, high] with -180 <= low <= high <= 180";
+        check_interval(out, "env.dribble.ball_bearing_deg", self.ball_bearing_deg, [-180.0, 180.0], allowed);
         check_range(out, "env.dribble.start_yaw_deg", f(self.start_yaw_deg), 0.0, 180.0, "0 to 180 degrees");
         let fov = Intrinsics::T1_D455.hfov_deg();
         check_range(out, "env.dribble.fov_scale", self.fov_scale, 0.1, 180.0 / fov, "0.1 to 2 (the widened angles are capped at 170°)");

@@ -108,8 +108,7 @@ pub struct RewardInputs {
 /// The raw value of every reward term (`DRIBBLE.reward_terms` order; weights apply after).
 #[must_use]
 pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
-    let [_, roll, pitch] = yaw_roll_pitch(r.base_orientation);
-    let yaw = yaw_roll_pitch(r.base_orientation)[0];
+    let [yaw, roll, pitch] = yaw_roll_pitch(r.base_orientation);
     let g = rotate_inv(r.base_orientation, [0.0, 0.0, -1.0]);
     let e = r.ref_error.iter().map(|x| x * x).sum::<f32>().sqrt();
     let ref_joint_pos = (-2.0 * e).exp() - 0.2 * e.min(0.5);

@@ -276,12 +276,8 @@ impl RobotScenes {
         d.steps_to_push = next_push(&mut d.rng, &self.opts);
         self.scenes[i].apply_randomization(&d.draw);
         self.balls[i].set_params(&mut self.scenes[i].world, d.draw.ball);
-        let ball = self.balls[i];
-        if let Some(b) = self.scenes[i].world.bodies.get_mut(ball.body) {
-            b.set_position(Pose::from_translation(self.ball_start), true);
-            b.set_linvel(Vector::ZERO, true);
-            b.set_angvel(Vector::ZERO, true);
-        }
+        let start = self.ball_start;
+        self.place_ball(i, [start.x, start.y, start.z]);
     }
 
     /// Puts scene `i`'s ball at `position`, at rest.

@@ -53,6 +53,16 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
     Ok(env)
 }
 
+/// One playback step of every env with `actor`'s mean action (evaluation, renders, studies):
+/// observe into `s`, act deterministically, step.
+pub fn step_mean_action(env: &mut dyn VecEnv, actor: &Actor, s: &mut crate::env::StepSlices<'_>) {
+    env.observe(s);
+    let obs = tch::Tensor::from_slice(s.obs).view([env.num_envs() as i64, env.spec().obs as i64]);
+    let mean = tch::no_grad(|| actor.mean_action(&obs));
+    mean.view([-1]).copy_data(s.action, s.action.len());
+    env.step(s);
+}
+
 /// Timing and counters of a worker, printed on exit.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct WorkerStats {

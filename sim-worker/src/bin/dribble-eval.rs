@@ -14,11 +14,10 @@ use dribble_core::task::DRIBBLE;
 use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor};
 use dribble_sim_worker::dribble::{Dribble, N_METRICS, OBS_DIM};
-use dribble_sim_worker::env::{StepBuffers, VecEnv};
+use dribble_sim_worker::env::StepBuffers;
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1_stand::PolicyStep;
-use dribble_sim_worker::worker::load_config;
-use tch::Tensor;
+use dribble_sim_worker::worker::{load_config, step_mean_action};
 
 /// Evaluate a dribble policy.
 #[derive(Parser, Debug)]
@@ -92,14 +91,9 @@ fn main() -> Result<()> {
     let (mut approach, mut approach_steps, mut speed) = (vec![0.0f32; n], vec![0u32; n], vec![0.0f32; n]);
     let max_steps = (d.episode_s / 0.02).round() as u32;
     for k in 1..=max_steps {
-        let mut s = b.slices();
-        env.observe(&mut s);
-        let obs = Tensor::from_slice(s.obs).view([n as i64, OBS_DIM as i64]);
-        let mean = tch::no_grad(|| policy.actor.mean_action(&obs));
-        mean.view([-1]).copy_data(s.action, s.action.len());
         // After an end the env has restarted: the episode's last distance, in-view share and
         // length come from the metrics the step reports.
-        env.step(&mut s);
+        step_mean_action(&mut env, &policy.actor, &mut b.slices());
         for i in 0..n {
             if done[i] {
                 continue;

@@ -16,15 +16,14 @@ use clap::Parser;
 use dribble_core::task::T1_STAND;
 use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
-use dribble_sim_worker::env::{StepBuffers, VecEnv};
+use dribble_sim_worker::env::StepBuffers;
 use dribble_sim_worker::randomization::Randomization;
 use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
 use dribble_sim_worker::t1_stand::{PolicyStep, T1Stand, OBS_DIM};
-use dribble_sim_worker::worker::load_config;
+use dribble_sim_worker::worker::{load_config, step_mean_action};
 use plotters::prelude::*;
-use tch::Tensor;
 
 /// Render a robot episode to images.
 #[derive(Parser, Debug)]
@@ -89,12 +88,7 @@ impl Player {
 
     /// One policy step with the mean action.
     fn step(&mut self) -> Result<()> {
-        let mut s = self.step.slices();
-        self.env.observe(&mut s);
-        let obs = Tensor::from_slice(s.obs).view([1, OBS_DIM as i64]);
-        let mean = tch::no_grad(|| self.policy.actor.mean_action(&obs));
-        mean.view([-1]).copy_data(s.action, s.action.len());
-        self.env.step(&mut s);
+        step_mean_action(&mut self.env, &self.policy.actor, &mut self.step.slices());
         if !self.fell {
             self.ret += self.step.reward[0];
             self.len += 1;
@@ -177,13 +171,12 @@ mod dribble_view {
     use dribble_core::task::DRIBBLE;
     use dribble_policy::{find_checkpoint, load_actor};
     use dribble_sim_worker::dribble::{Dribble, OBS_DIM};
-    use dribble_sim_worker::env::{StepBuffers, VecEnv};
+    use dribble_sim_worker::env::StepBuffers;
     use dribble_sim_worker::render::{draw_frame_views, write_png_views, Overlay, View, FRAME};
     use dribble_sim_worker::t1_stand::{rotate_inv, PolicyStep};
-    use dribble_sim_worker::worker::load_config;
+    use dribble_sim_worker::worker::{load_config, step_mean_action};
     use plotters::prelude::*;
     use rapier3d::prelude::Vector;
-    use tch::Tensor;
 
     use super::Args;
 
@@ -277,12 +270,7 @@ mod dribble_view {
         let (mut ret, mut steps, mut ended) = (0.0, 0u32, None);
         'outer: for f in 0..frames {
             for _ in 0..50 / a.fps {
-                let mut s = b.slices();
-                env.observe(&mut s);
-                let obs = Tensor::from_slice(s.obs).view([1, OBS_DIM as i64]);
-                let mean = tch::no_grad(|| policy.actor.mean_action(&obs));
-                mean.view([-1]).copy_data(s.action, s.action.len());
-                env.step(&mut s);
+                step_mean_action(&mut env, &policy.actor, &mut b.slices());
                 ret += b.reward[0];
                 steps += 1;
                 if b.terminated[0] == 1.0 || b.truncated[0] == 1.0 {

@@ -23,14 +23,13 @@ use dribble_core::task::T1_STAND;
 use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
 use dribble_sim_worker::ball::{Ball, BallParams};
-use dribble_sim_worker::env::{StepBuffers, VecEnv};
+use dribble_sim_worker::env::StepBuffers;
 use dribble_sim_worker::pendulum::SplitMix;
 use dribble_sim_worker::process_cpu_seconds;
 use dribble_sim_worker::robot::{Fidelity, RobotScene};
 use dribble_sim_worker::t1_stand::{PolicyStep, T1Stand, ACT_DIM, MAX_EPISODE_STEPS, OBS_DIM};
-use dribble_sim_worker::worker::load_config;
+use dribble_sim_worker::worker::{load_config, step_mean_action};
 use rapier3d::prelude::Vector;
-use tch::Tensor;
 
 /// Run trained policies at several physics steps and compare their behaviour.
 #[derive(Parser, Debug)]
@@ -129,12 +128,7 @@ fn play(cfg: &TrainConfig, policy: &LoadedActor, dt: f32, a: &Args) -> Result<Pl
                 env.scenes_mut().scene_mut(e).push_base(Vector::new(x, y, 0.0));
             }
         }
-        let mut s = b.slices();
-        env.observe(&mut s);
-        let obs = Tensor::from_slice(s.obs).view([n as i64, OBS_DIM as i64]);
-        let mean = tch::no_grad(|| policy.actor.mean_action(&obs));
-        mean.view([-1]).copy_data(s.action, s.action.len());
-        env.step(&mut s);
+        step_mean_action(&mut env, &policy.actor, &mut b.slices());
         policy_steps += n as u64;
         for e in 0..n {
             if !alive[e] {
