@@ -209,6 +209,32 @@ impl BallPerception {
                 None => self.in_view = false,
             }
         }
+        self.end_step();
+    }
+
+    /// On the robot: takes one delivered camera frame — the ball's position when the frame saw
+    /// it, `None` when it did not (the in-view flag drops, the position is held). Call
+    /// [`Self::end_step`] once per policy step after the frames of that step.
+    pub fn deliver(&mut self, seen: Option<Vector3<f64>>) {
+        self.frames += 1;
+        self.frames_seen += u64::from(seen.is_some());
+        match seen {
+            Some(p) => {
+                self.held = p;
+                self.in_view = true;
+            }
+            None => self.in_view = false,
+        }
+    }
+
+    /// On the robot: no frame for too long (the camera stopped): not in view, position held.
+    pub fn lose_sight(&mut self) {
+        self.in_view = false;
+    }
+
+    /// On the robot: ends a policy step, pushing the held position onto the history (what
+    /// [`Self::step`] does at its end in simulation).
+    pub fn end_step(&mut self) {
         if self.cfg.history > 0 {
             self.history.pop_front();
             self.history.push_back(self.held);

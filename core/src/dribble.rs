@@ -359,6 +359,42 @@ impl GaitClock {
     }
 }
 
+/// The leg joints the gait reference moves, by name in the robot config: (hip pitch, knee,
+/// ankle pitch) of the left and the right leg.
+pub fn gait_legs(names: &[String]) -> Result<[[usize; 3]; 2], String> {
+    let at = |n: &str| names.iter().position(|j| j == n).ok_or_else(|| format!("the dribble task needs a joint named {n:?}"));
+    let leg = |side: &str| -> Result<[usize; 3], String> {
+        Ok([at(&format!("{side}_Hip_Pitch"))?, at(&format!("{side}_Knee_Pitch"))?, at(&format!("{side}_Ankle_Pitch"))?])
+    };
+    Ok([leg("Left")?, leg("Right")?])
+}
+
+/// The clock's reference offsets from the default pose at time `t` into `out` (rad, one per
+/// joint; 0 off the legs `legs`).
+pub fn gait_reference(clock: &GaitClock, legs: &[[usize; 3]; 2], t: f32, out: &mut [f32]) {
+    out.fill(0.0);
+    let (sl, sr) = clock.swing(t);
+    for (leg, m) in legs.iter().zip([sl, sr]) {
+        for (k, off) in leg.iter().zip(clock.leg_offsets(m)) {
+            out[*k] = off;
+        }
+    }
+}
+
+/// `v` rotated by the unit quaternion `q` (xyzw): a body vector in the world frame.
+#[must_use]
+pub fn rotate(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
+    rotate_inv([-q[0], -q[1], -q[2], q[3]], v)
+}
+
+/// `v` rotated by the inverse of the unit quaternion `q` (xyzw): a world vector in the body frame.
+pub fn rotate_inv(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
+    let (x, y, z, w) = (-q[0], -q[1], -q[2], q[3]);
+    // t = 2 · (q_vec × v); v' = v + w·t + q_vec × t
+    let t = [2.0 * (y * v[2] - z * v[1]), 2.0 * (z * v[0] - x * v[2]), 2.0 * (x * v[1] - y * v[0])];
+    [v[0] + w * t[0] + (y * t[2] - z * t[1]), v[1] + w * t[1] + (z * t[0] - x * t[2]), v[2] + w * t[2] + (x * t[1] - y * t[0])]
+}
+
 /// ZYX Euler angles (yaw, roll, pitch) of the unit quaternion `q` (xyzw), rad.
 #[must_use]
 pub fn yaw_roll_pitch(q: [f32; 4]) -> [f32; 3] {

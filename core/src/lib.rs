@@ -10,6 +10,8 @@ pub mod fonts;
 pub mod heartbeat;
 pub mod metrics_csv;
 pub mod randomization;
+pub mod robot_io;
+pub mod robot_model;
 pub mod rollout;
 pub mod run;
 pub mod signals;

@@ -1,2 +1,13 @@
-//! The robot-side 50 Hz control loop over the same transport. Not written yet: this crate is
-//! an empty placeholder until the deploy issue (docs/ARCHITECTURE.md, crate map).
+//! The robot-side controller (`deploy`): the trained policy at its 50 Hz rate over the robot
+//! interface of `dribble_core::robot_io`, with the observation builder of training, a ramp to
+//! the default pose, damping on stale state / E-stop / Ctrl-C, and a per-cycle log.
+//!
+//! - [`controller`]: the decisions (policy, observation, modes, clamps), no I/O;
+//! - [`run`]: the loop over the transport, timing and the log;
+//! - [`operator`]: the operator's command source (keyboard or a scripted file);
+//! - [`plots`]: the PNGs of a deploy run.
+
+pub mod controller;
+pub mod operator;
+pub mod plots;
+pub mod run;

@@ -20,7 +20,7 @@ use anyhow::{bail, Result};
 use dribble_core::camera::Camera;
 use dribble_core::config::POLICY_PERIOD_S;
 use dribble_core::dribble::{
-    ball_pixel, centre_offset, dir_to_heading, to_heading, write_actor_obs, yaw_roll_pitch, ActorInputs, BallSensor, DribbleConfig,
+    ball_pixel, centre_offset, dir_to_heading, gait_legs, gait_reference, to_heading, write_actor_obs, yaw_roll_pitch, ActorInputs, BallSensor, DribbleConfig,
     GaitClock,
 };
 use dribble_core::stages::{Stage, StageTimes};
@@ -59,13 +59,10 @@ struct Joints {
 
 impl Joints {
     fn find(names: &[String]) -> Result<Self> {
-        let at = |n: &str| names.iter().position(|j| j == n).ok_or_else(|| anyhow::anyhow!("the dribble task needs a joint named {n:?}"));
-        let leg = |side: &str| -> Result<[usize; 3]> {
-            Ok([at(&format!("{side}_Hip_Pitch"))?, at(&format!("{side}_Knee_Pitch"))?, at(&format!("{side}_Ankle_Pitch"))?])
-        };
+        let legs = gait_legs(names).map_err(anyhow::Error::msg)?;
         let head: Vec<usize> = names.iter().enumerate().filter(|(_, n)| n.contains("Head")).map(|(k, _)| k).collect();
         let leg_all = (0..names.len()).filter(|k| !head.contains(k)).collect();
-        Ok(Self { legs: [leg("Left")?, leg("Right")?], leg_all, head })
+        Ok(Self { legs, leg_all, head })
     }
 }
 
@@ -204,7 +201,7 @@ impl std::fmt::Debug for Dribble {
 }
 
 /// A standard normal from two uniforms (Box–Muller).
-fn normal(rng: &mut SplitMix) -> f64 {
+pub fn normal(rng: &mut SplitMix) -> f64 {
     let u1 = f64::from(rng.uniform(1e-7, 1.0));
     let u2 = f64::from(rng.uniform(0.0, 1.0));
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
@@ -452,12 +449,7 @@ impl Dribble {
     /// on the head).
     fn reference_offsets(&self, t: f32) -> [f32; ACT_DIM] {
         let mut out = [0.0; ACT_DIM];
-        let (sl, sr) = self.clock.swing(t);
-        for (leg, m) in self.joints.legs.iter().zip([sl, sr]) {
-            for (k, off) in leg.iter().zip(self.clock.leg_offsets(m)) {
-                out[*k] = off;
-            }
-        }
+        gait_reference(&self.clock, &self.joints.legs, t, &mut out);
         out
     }
 

@@ -8,6 +8,7 @@ pub mod pendulum;
 pub mod randomization;
 pub mod render;
 pub mod robot;
+pub mod robot_side;
 pub mod t1;
 pub mod t1_stand;
 pub mod worker;

@@ -369,6 +369,26 @@ impl RobotScene {
         self.apply_targets();
     }
 
+    /// One physics step under targets `q` with the gains `kp`, `kd` (the robot interface's
+    /// joint-target message; kp 0 is damping), running `before` ahead of it (ball losses).
+    /// Returns false, without stepping, when the dynamics are no longer finite.
+    pub fn substep_with_gains(&mut self, q: &[f32], kp: &[f32], kd: &[f32], before: impl FnOnce(&mut PhysicsWorld)) -> bool {
+        if !self.dynamics_finite() {
+            return false;
+        }
+        self.targets.copy_from_slice(q);
+        if let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) {
+            for (k, slot) in self.slots.iter().enumerate() {
+                if let Some(link) = mb.link_mut(slot.link_id) {
+                    link.joint.data.set_motor_position(JointAxis::AngX, q[k], kp[k], kd[k]);
+                }
+            }
+        }
+        before(&mut self.world);
+        self.step();
+        true
+    }
+
     fn apply_targets(&mut self) {
         let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) else { return };
         for (k, slot) in self.slots.iter().enumerate() {

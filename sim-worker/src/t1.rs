@@ -280,6 +280,14 @@ impl RobotScenes {
         self.place_ball(i, [start.x, start.y, start.z]);
     }
 
+    /// One physics step of scene `i` under targets `q` with gains `kp`, `kd` (the real-time
+    /// robot side; the ball's rolling losses apply). False when the dynamics broke.
+    pub fn substep_with_gains(&mut self, i: usize, q: &[f32], kp: &[f32], kd: &[f32]) -> bool {
+        let dt = self.opts.fidelity.dt;
+        let ball = self.balls[i];
+        self.scenes[i].substep_with_gains(q, kp, kd, |world| ball.apply_losses(world, dt))
+    }
+
     /// Puts scene `i`'s ball at `position`, at rest.
     pub fn place_ball(&mut self, i: usize, position: [f32; 3]) {
         let ball = self.balls[i];

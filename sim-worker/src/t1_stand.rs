@@ -18,7 +18,7 @@ use std::path::Path;
 
 use anyhow::{bail, Result};
 use dribble_core::stages::{Stage, StageTimes};
-use dribble_core::task::{ObsWriter, T1_STAND};
+use dribble_core::task::{write_stand_actor_obs, ObsWriter, T1_STAND};
 use dribble_core::TaskSpec;
 
 use crate::env::{Episodes, StepSlices, VecEnv};
@@ -80,13 +80,7 @@ impl std::fmt::Debug for T1Stand {
     }
 }
 
-/// `v` rotated by the inverse of the unit quaternion `q` (xyzw): a world vector in the body frame.
-pub fn rotate_inv(q: [f32; 4], v: [f32; 3]) -> [f32; 3] {
-    let (x, y, z, w) = (-q[0], -q[1], -q[2], q[3]);
-    // t = 2 · (q_vec × v); v' = v + w·t + q_vec × t
-    let t = [2.0 * (y * v[2] - z * v[1]), 2.0 * (z * v[0] - x * v[2]), 2.0 * (x * v[1] - y * v[0])];
-    [v[0] + w * t[0] + (y * t[2] - z * t[1]), v[1] + w * t[1] + (z * t[0] - x * t[2]), v[2] + w * t[2] + (x * t[1] - y * t[0])]
-}
+pub use dribble_core::dribble::rotate_inv;
 
 impl T1Stand {
     /// `n` envs of the T1 of `robot` (its `robot.toml`) stepped by `step`, seeded with `seed`,
@@ -140,13 +134,10 @@ impl T1Stand {
     fn write_obs(&self, i: usize, s: &SceneState, obs: &mut [f32], critic: &mut [f32]) {
         let q = s.base_orientation;
         let default = &self.scenes.scene(i).nominal().default_pose;
-        let mut w = ObsWriter::new(obs, T1_STAND.actor_terms);
-        w.put("gravity", rotate_inv(q, [0.0, 0.0, -1.0]));
-        w.put("base_angvel", rotate_inv(q, s.base_angvel));
-        w.put("joint_pos", s.q.iter().zip(default).map(|(q, d)| q - d));
-        w.put("joint_vel", s.qd.iter().copied());
-        w.put("last_action", self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].iter().copied());
-        w.finish();
+        let rel: [f32; ACT_DIM] = std::array::from_fn(|k| s.q[k] - default[k]);
+        let gravity = rotate_inv(q, [0.0, 0.0, -1.0]);
+        let last = &self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM];
+        write_stand_actor_obs(gravity, rotate_inv(q, s.base_angvel), &rel, &s.qd, last, obs);
         critic[..OBS_DIM].copy_from_slice(obs);
         let mut w = ObsWriter::new(&mut critic[OBS_DIM..], T1_STAND.privileged_terms);
         w.put("base_linvel", rotate_inv(q, s.base_linvel));

@@ -1,0 +1,88 @@
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use clap::Parser;
+use dribble_core::robot_io::{OperatorCommand, RobotLink, RobotMessage, BUTTON_ESTOP};
+use dribble_core::run::RunId;
+use dribble_deploy::operator::{keys, read_script, script_at, Key, RawTerminal};
+
+/// Publishes the operator's ball-velocity command on robot/<name>/command at 20 Hz: from a
+/// scripted file (t_s,vx,vy[,buttons]) or the keyboard (arrows/WASD ±0.1 m/s, x zero, space
+/// E-stop, q quit).
+#[derive(Parser, Debug)]
+#[command(name = "operator")]
+struct Cli {
+    /// Robot name.
+    #[arg(long, default_value = "t1")]
+    robot: String,
+    /// iceoryx2 domain shared with deploy.
+    #[arg(long, default_value = "robot")]
+    domain: String,
+    /// Scripted commands; without it, the keyboard.
+    #[arg(long)]
+    script: Option<PathBuf>,
+    /// Exit this many seconds after the script's last line (script mode).
+    #[arg(long, default_value_t = 1.0)]
+    linger_s: f64,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    tracing_subscriber::fmt().with_writer(std::io::stderr).init();
+    if let Err(e) = run(&cli) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: &Cli) -> Result<()> {
+    let link = RobotLink::open(&RunId::new(&cli.domain)?, &cli.robot, "operator")?;
+    let mut publisher = link.publisher::<OperatorCommand>()?;
+    let period = Duration::from_millis(50);
+    let t0 = Instant::now();
+    let send = |p: &mut dribble_core::robot_io::RobotPublisher<OperatorCommand>, v: [f32; 2], buttons: u32| -> Result<()> {
+        let mut c = OperatorCommand::zeroed();
+        c.vx = v[0];
+        c.vy = v[1];
+        c.buttons = buttons;
+        p.send(c)?;
+        Ok(())
+    };
+    let mut next = t0;
+    if let Some(path) = &cli.script {
+        let script = read_script(path)?;
+        let end = script.last().map_or(0.0, |l| l.t_s) + cli.linger_s;
+        while t0.elapsed().as_secs_f64() < end && !link.termination_requested() {
+            let (v, b) = script_at(&script, t0.elapsed().as_secs_f64());
+            send(&mut publisher, v, b)?;
+            next += period;
+            std::thread::sleep(next.saturating_duration_since(Instant::now()));
+        }
+        return Ok(());
+    }
+    let mut term = RawTerminal::enter()?;
+    eprintln!("operator: arrows/WASD ±0.1 m/s, x zero, space E-stop, q quit");
+    let mut v = [0f32; 2];
+    let mut buttons = 0;
+    loop {
+        for k in keys(&term.read()) {
+            match k {
+                Key::Step(dx, dy) => {
+                    v[0] = (v[0] + dx).clamp(-1.5, 1.5);
+                    v[1] = (v[1] + dy).clamp(-1.5, 1.5);
+                }
+                Key::Zero => v = [0.0; 2],
+                Key::Estop => buttons |= BUTTON_ESTOP,
+                Key::Quit => return Ok(()),
+            }
+            eprint!("\roperator: vx {:+.1} vy {:+.1} m/s{}   ", v[0], v[1], if buttons != 0 { "  E-STOP" } else { "" });
+        }
+        if link.termination_requested() {
+            return Ok(());
+        }
+        send(&mut publisher, v, buttons)?;
+        next += period;
+        std::thread::sleep(next.saturating_duration_since(Instant::now()));
+    }
+}

@@ -1,0 +1,380 @@
+//! The deploy process's loop: robot state in, joint targets out, at the policy's rate.
+//!
+//! Timing: the robot's state stream is the clock. The controller acts on the first state of
+//! each policy period of the robot's clock (slot k = round((stamp − stamp₀) / T)), at once on
+//! arrival — so the sensor-to-action latency is the transport plus one inference, and a robot
+//! that streams faster than the policy rate is decimated. Jitter is the cycle's start against
+//! its absolute deadline stamp₀ + k·T. No new state for `stale_cycles` periods: damping, sent on
+//! the controller's own clock until state returns; then the ramp, then the policy again.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context, Result};
+use dribble_core::robot_io::{
+    monotonic_ns, percentiles, BallDetection, JointTargets, OperatorCommand, RobotLink, RobotPublisher, RobotState, RobotSubscriber, BUTTON_ESTOP,
+};
+use dribble_core::robot_model::RobotModel;
+use dribble_core::run::RunId;
+use serde::Serialize;
+
+use crate::controller::{resolve_checkpoint, Controller, ControllerConfig, Mode, Policy};
+
+/// Command-line settings of `deploy`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DeployArgs {
+    /// The policy: a run directory, `models/<name>`, or a `.safetensors` file in one.
+    #[arg(long)]
+    pub checkpoint: PathBuf,
+    /// Robot config; default: the one the checkpoint was trained with.
+    #[arg(long)]
+    pub robot_config: Option<PathBuf>,
+    /// Robot name: the services are `robot/<name>/…`.
+    #[arg(long, default_value = "t1")]
+    pub robot: String,
+    /// iceoryx2 domain shared with the robot side (isolates robots and tests on one machine).
+    #[arg(long, default_value = "robot")]
+    pub domain: String,
+    /// Where the cycle log and summary go; default `runs/deploy-<time>`.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Seconds from the pose at start to the default pose before the policy takes over.
+    #[arg(long, default_value_t = 2.0)]
+    pub ramp_s: f64,
+    /// Stop after this many seconds (0: until E-stop or Ctrl-C).
+    #[arg(long, default_value_t = 0.0)]
+    pub seconds: f64,
+    /// Periods without fresh state before damping.
+    #[arg(long, default_value_t = 3)]
+    pub stale_cycles: u32,
+    /// Seconds without a camera frame before the ball counts as out of view.
+    #[arg(long, default_value_t = 0.25)]
+    pub camera_timeout_s: f64,
+    /// Seconds to wait for the first state.
+    #[arg(long, default_value_t = 10.0)]
+    pub wait_s: f64,
+    /// Detections below this confidence count as not seen.
+    #[arg(long, default_value_t = 0.3)]
+    pub min_confidence: f32,
+    /// Damping gains = this × the robot config's kd.
+    #[arg(long, default_value_t = 1.0)]
+    pub damping_kd_scale: f32,
+    /// Seconds without an operator command before the command falls back to zero.
+    #[arg(long, default_value_t = 0.5)]
+    pub command_timeout_s: f64,
+}
+
+/// What a deploy run did, written to `summary.toml`.
+#[derive(Debug, Default, Clone, Serialize)]
+pub struct Summary {
+    /// Policy cycles run (ramp and policy).
+    pub cycles: u64,
+    /// Cycles in policy mode.
+    pub policy_cycles: u64,
+    /// Times damping started because the state went stale.
+    pub stale_damping: u64,
+    /// Times the controller recovered from stale damping.
+    pub recoveries: u64,
+    /// Why the run ended.
+    pub exit: String,
+    /// State receive − state stamp, µs: p50, p99, max.
+    pub state_transport_us: [f64; 3],
+    /// Observation + inference + targets, µs: p50, p99, max.
+    pub compute_us: [f64; 3],
+    /// Targets sent − state stamp, µs: p50, p99, max.
+    pub state_to_targets_us: [f64; 3],
+    /// |cycle start − absolute deadline|, µs: p50, p99, max.
+    pub jitter_us: [f64; 3],
+    /// State messages refused (version/size) and missed (sequence gaps).
+    pub state_refused: u64,
+    /// State messages never seen.
+    pub state_missed: u64,
+    /// Detections taken, and refused.
+    pub detections: u64,
+    /// Detections refused for their version.
+    pub detections_refused: u64,
+    /// Target entries clamped to joint limits.
+    pub targets_clamped: u64,
+    /// Action entries clipped to the training clip.
+    pub actions_clipped: u64,
+    /// Non-finite action entries replaced by 0.
+    pub actions_non_finite: u64,
+    /// Times the operator command timed out to zero.
+    pub command_timeouts: u64,
+    /// The output directory.
+    pub out: Option<PathBuf>,
+}
+
+struct Ports {
+    state: RobotSubscriber<RobotState>,
+    ball: RobotSubscriber<BallDetection>,
+    command: RobotSubscriber<OperatorCommand>,
+    targets: RobotPublisher<JointTargets>,
+}
+
+/// Runs deploy until E-stop, Ctrl-C or `--seconds`; returns the summary (also written to the
+/// output directory with the per-cycle log).
+pub fn run(args: &DeployArgs) -> Result<Summary> {
+    // One thread: a 50 Hz single-sample inference gains nothing from more, and the robot side
+    // (or the robot's own processes) need the other cores.
+    tch::set_num_threads(1);
+    let files = resolve_checkpoint(&args.checkpoint)?;
+    let text = std::fs::read_to_string(&files.config).with_context(|| format!("read {}", files.config.display()))?;
+    let mut train_cfg = dribble_core::config::TrainConfig::from_toml(&text)?;
+    train_cfg.resolve_robot_path(files.config.parent(), dribble_core::config::repo_root().as_deref())?;
+    let robot_config = args.robot_config.clone().unwrap_or_else(|| train_cfg.env.robot.clone());
+    let model = RobotModel::load(&robot_config).map_err(anyhow::Error::msg)?;
+    let policy = Policy::load(&files, &model)?;
+    let period = Duration::from_secs_f64(policy.period_s);
+    let damping_kd = model.kd.iter().map(|k| k * args.damping_kd_scale).collect();
+    let mut ctl = Controller::new(policy, model, ControllerConfig { ramp_s: args.ramp_s, damping_kd, min_confidence: args.min_confidence })?;
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/deploy-{}", jiff::Zoned::now().strftime("%Y%m%d-%H%M%S"))));
+    std::fs::create_dir_all(&out).with_context(|| format!("create {}", out.display()))?;
+    let mut log = CycleLog::create(&out.join("cycles.csv"), ctl.model().joints.len())?;
+
+    let domain = RunId::new(&args.domain)?;
+    let link = RobotLink::open(&domain, &args.robot, "deploy")?;
+    let mut p = Ports { state: link.subscriber()?, ball: link.subscriber()?, command: link.subscriber()?, targets: link.publisher()? };
+    tracing::info!(
+        checkpoint = %files.weights.display(), task = %ctl.policy().task, robot = %args.robot, domain = %args.domain,
+        period_ms = period.as_secs_f64() * 1e3, "deploy: waiting for robot state"
+    );
+
+    // The first state.
+    let t_wait = Instant::now();
+    let first = loop {
+        if link.termination_requested() {
+            bail!("interrupted before the robot side published any state");
+        }
+        if let Some(s) = p.state.latest()? {
+            break s;
+        }
+        if t_wait.elapsed().as_secs_f64() > args.wait_s {
+            bail!(
+                "no state on robot/{}/state in domain {:?} after {} s: is the robot side running with the same --robot and --domain?",
+                args.robot,
+                args.domain,
+                args.wait_s
+            );
+        }
+        p.state.wait(Duration::from_millis(100))?;
+    };
+    ctl.start_ramp(&first);
+
+    let t_ns = period.as_nanos() as u64;
+    let stamp0 = first.header.stamp_ns;
+    let mut last_slot: i64 = -1;
+    let mut state = first;
+    let mut pending = Some(first);
+    let mut state_recv = Instant::now();
+    let mut last_detection = Instant::now();
+    let mut command = [0f32; 2];
+    let mut last_command = None::<Instant>;
+    let mut sum = Summary::default();
+    let (mut transport, mut compute, mut to_targets, mut jitter) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let started = Instant::now();
+    let mut stale = false;
+    let mut next_damping_send = Instant::now();
+    let mut states = Vec::new();
+    let mut detections = Vec::new();
+    let mut commands = Vec::new();
+
+    let exit = loop {
+        if link.termination_requested() {
+            break "SIGINT/SIGTERM".to_owned();
+        }
+        if args.seconds > 0.0 && started.elapsed().as_secs_f64() >= args.seconds {
+            break format!("--seconds {} reached", args.seconds);
+        }
+        // Wait for a state of a new slot, or the staleness deadline.
+        let accepted = match pending.take() {
+            Some(s) => Some(s),
+            None => {
+                let stale_at = state_recv + period * args.stale_cycles;
+                let until = if stale { next_damping_send } else { stale_at };
+                p.state.wait_until(until.max(Instant::now()))?;
+                states.clear();
+                if let Err(e) = p.state.drain_into(&mut states) {
+                    tracing::error!("{e}");
+                }
+                let mut take = None;
+                for s in &states {
+                    let slot = ((s.header.stamp_ns as f64 - stamp0 as f64) / t_ns as f64).round() as i64;
+                    if slot > last_slot {
+                        take = Some(*s);
+                    }
+                }
+                take
+            }
+        };
+        let Some(s) = accepted else {
+            let now = Instant::now();
+            if !stale && now >= state_recv + period * args.stale_cycles {
+                stale = true;
+                sum.stale_damping += 1;
+                ctl.damp();
+                next_damping_send = now;
+                tracing::warn!(age_ms = (now - state_recv).as_secs_f64() * 1e3, "deploy: no fresh robot state: damping");
+            }
+            if stale && now >= next_damping_send {
+                let t = ctl.step(&state, command);
+                p.targets.send(t)?;
+                log.row(started, -1, ctl.mode(), &state, &t, [f64::NAN; 3], command, ctl.perception())?;
+                next_damping_send += period;
+            }
+            continue;
+        };
+        let recv = Instant::now();
+        let recv_ns = monotonic_ns();
+        let slot = ((s.header.stamp_ns as f64 - stamp0 as f64) / t_ns as f64).round() as i64;
+        last_slot = slot;
+        state = s;
+        state_recv = recv;
+        if stale {
+            stale = false;
+            sum.recoveries += 1;
+            ctl.start_ramp(&state);
+            tracing::info!("deploy: robot state is back: ramping to the default pose");
+        }
+        // Camera frames and the operator.
+        detections.clear();
+        if let Err(e) = p.ball.drain_into(&mut detections) {
+            tracing::error!("{e}");
+        }
+        for d in &detections {
+            ctl.detection(d, &state);
+            last_detection = recv;
+        }
+        if recv.duration_since(last_detection).as_secs_f64() > args.camera_timeout_s {
+            ctl.camera_silent();
+        }
+        commands.clear();
+        if let Err(e) = p.command.drain_into(&mut commands) {
+            tracing::error!("{e}");
+        }
+        if let Some(c) = commands.last() {
+            command = [c.vx, c.vy];
+            last_command = Some(recv);
+        } else if last_command.is_some_and(|t| recv.duration_since(t).as_secs_f64() > args.command_timeout_s) {
+            command = [0.0, 0.0];
+            last_command = None;
+            sum.command_timeouts += 1;
+        }
+        if commands.iter().any(|c| c.buttons & BUTTON_ESTOP != 0) {
+            break "E-stop".to_owned();
+        }
+        let targets = ctl.step(&state, command);
+        let sent = p.targets.send(targets)?;
+        let done = Instant::now();
+        let stamp = state.header.stamp_ns as f64;
+        let deadline = stamp0 as f64 + slot as f64 * t_ns as f64;
+        let times = [(recv_ns as f64 - stamp) / 1e3, (done - recv).as_secs_f64() * 1e6, (sent.stamp_ns as f64 - stamp) / 1e3];
+        sum.cycles += 1;
+        if ctl.mode() == Mode::Policy {
+            sum.policy_cycles += 1;
+        }
+        // Warm-up (first second) excluded from the statistics: page faults, first inference.
+        if started.elapsed().as_secs_f64() > 1.0 {
+            transport.push(times[0]);
+            compute.push(times[1]);
+            to_targets.push(times[2]);
+            jitter.push(((recv_ns as f64 - deadline) / 1e3).abs());
+        }
+        log.row(started, slot, ctl.mode(), &state, &targets, times, command, ctl.perception())?;
+    };
+
+    // Damping, then exit.
+    tracing::info!(reason = %exit, "deploy: damping, then exit");
+    ctl.damp();
+    for _ in 0..3 {
+        let t = ctl.step(&state, [0.0; 2]);
+        p.targets.send(t)?;
+        log.row(started, -1, Mode::Damping, &state, &t, [f64::NAN; 3], [0.0; 2], ctl.perception())?;
+        std::thread::sleep(period);
+    }
+    log.flush()?;
+    sum.exit = exit;
+    sum.out = Some(out.clone());
+    sum.state_transport_us = percentiles(&transport);
+    sum.compute_us = percentiles(&compute);
+    sum.state_to_targets_us = percentiles(&to_targets);
+    sum.jitter_us = percentiles(&jitter);
+    sum.state_refused = p.state.refused();
+    sum.state_missed = p.state.missed();
+    sum.detections = p.ball.received();
+    sum.detections_refused = p.ball.refused();
+    sum.targets_clamped = ctl.counters.targets_clamped;
+    sum.actions_clipped = ctl.counters.actions_clipped;
+    sum.actions_non_finite = ctl.counters.actions_non_finite;
+    std::fs::write(out.join("summary.toml"), toml::to_string(&sum)?).context("write summary.toml")?;
+    tracing::info!(dir = %out.display(), cycles = sum.cycles, "deploy: wrote cycles.csv and summary.toml");
+    Ok(sum)
+}
+
+/// The per-cycle log (CSV, flushed every cycle after the targets went out: a crash loses at
+/// most the cycle in flight).
+struct CycleLog {
+    w: std::io::BufWriter<std::fs::File>,
+    n: usize,
+}
+
+impl CycleLog {
+    fn create(path: &Path, n: usize) -> Result<Self> {
+        let f = std::fs::File::create(path).with_context(|| format!("create {}", path.display()))?;
+        let mut w = std::io::BufWriter::new(f);
+        write!(w, "t_s,slot,mode,state_seq,state_transport_us,compute_us,state_to_targets_us,cmd_vx,cmd_vy,ball_in_view,ball_x,ball_y")?;
+        for k in 0..n {
+            write!(w, ",q{k}")?;
+        }
+        for k in 0..n {
+            write!(w, ",target{k}")?;
+        }
+        writeln!(w)?;
+        Ok(Self { w, n })
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn row(
+        &mut self,
+        started: Instant,
+        slot: i64,
+        mode: Mode,
+        s: &RobotState,
+        t: &JointTargets,
+        times: [f64; 3],
+        cmd: [f32; 2],
+        ball: &dribble_core::camera::BallPerception,
+    ) -> Result<()> {
+        let b = ball.position();
+        write!(
+            self.w,
+            "{:.4},{slot},{},{},{:.1},{:.1},{:.1},{},{},{},{:.4},{:.4}",
+            started.elapsed().as_secs_f64(),
+            mode.name(),
+            s.header.seq,
+            times[0],
+            times[1],
+            times[2],
+            cmd[0],
+            cmd[1],
+            u8::from(ball.in_view()),
+            b.x,
+            b.y
+        )?;
+        for v in &s.q[..self.n] {
+            write!(self.w, ",{v:.5}")?;
+        }
+        for v in &t.q[..self.n] {
+            write!(self.w, ",{v:.5}")?;
+        }
+        writeln!(self.w)?;
+        self.w.flush()?;
+        Ok(())
+    }
+
+    fn flush(&mut self) -> Result<()> {
+        self.w.flush()?;
+        Ok(())
+    }
+}
