@@ -121,6 +121,8 @@ pub struct ScenesCounters {
     pub pushes: u64,
     /// Drawn delays of a whole policy step (or more), shortened to its last substep.
     pub delays_shortened: u64,
+    /// Target entries clamped to their joint's position limits (as deploy clamps them).
+    pub targets_clamped: u64,
 }
 
 /// One scene's own draws.
@@ -144,6 +146,8 @@ pub struct RobotScenes {
     /// `take`.
     pub times: StageTimes,
     ball_start: Vector,
+    /// Each joint's position limits (policy order): targets are clamped to them.
+    limits: Vec<[f32; 2]>,
     targets: Vec<f32>,
 }
 
@@ -190,8 +194,9 @@ impl RobotScenes {
             })
             .collect();
         let targets = vec![0.0; m * n_joints];
+        let limits = scenes.first().map(RobotScene::joint_limits).unwrap_or_default();
         let mut out =
-            Self { scenes, balls, draws, opts, counters: ScenesCounters::default(), times: StageTimes::default(), ball_start, targets };
+            Self { scenes, balls, draws, opts, counters: ScenesCounters::default(), times: StageTimes::default(), ball_start, targets, limits };
         for i in 0..m {
             out.start_episode(i, false);
         }
@@ -333,7 +338,15 @@ impl RobotScenes {
                     a = a.clamp(-clip, clip);
                 }
                 let ff = offsets.get(i * n + k).copied().unwrap_or(0.0);
-                self.targets[i * n + k] = self.scenes[i].cfg.default_pose[k] + scale * a + ff;
+                let q = self.scenes[i].cfg.default_pose[k] + scale * a + ff;
+                // The robot's safety clamp (deploy's), so that training sees what the robot does.
+                let [lo, hi] = self.limits[k];
+                self.targets[i * n + k] = if q < lo || q > hi {
+                    self.counters.targets_clamped += 1;
+                    q.clamp(lo, hi)
+                } else {
+                    q
+                };
             }
             self.push_if_due(i);
             self.times.lap(Stage::Actions, &mut t0);

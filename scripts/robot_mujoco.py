@@ -1,0 +1,310 @@
+"""The MuJoCo robot side of the robot interface: our MJCF (assets/t1/t1.xml) plus a size-5 ball,
+stepped in wall-clock time as the robot would be, for `deploy` to drive — the paper's and
+booster_gym's sim2sim check, and the proof that another language can take the robot's side.
+
+It speaks core/src/robot_io.rs through scripts/dribble_robot_io.py (iceoryx2 0.10.0's Python
+binding): publishes robot/<name>/state every control period and robot/<name>/ball for each camera
+frame (the head camera through H2 and the calibrated offset, D455 intrinsics, latency, noise,
+drop-outs), applies robot/<name>/joint_targets with the PD law τ = clip(kp·(q* − q) − kd·q̇) of the
+targets' gains at every physics step (kp 0: damping). It mirrors sim-worker's robot-rapier, flag
+for flag (see `target/release/robot-rapier --help`).
+
+  .venv/bin/python scripts/robot_mujoco.py --seconds 20 --ball 1.5,0 --out runs/robot-mujoco
+"""
+import argparse
+import collections
+import math
+import pathlib
+import random
+import signal
+import sys
+import time
+import tomllib
+
+import mujoco
+import numpy as np
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+import dribble_robot_io as rio  # noqa: E402
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+BALL_RADIUS, BALL_MASS = 0.11, 0.43
+# core/src/camera.rs Intrinsics::T1_D455 and MAX_FOV_DEG.
+D455 = dict(width=1280.0, height=720.0, fx=643.898, fy=643.216, cx=649.038, cy=357.21)
+MAX_FOV_DEG = 170.0
+
+
+def intrinsics(fov_scale):
+    """D455 with both field-of-view angles × fov_scale (Intrinsics::widened)."""
+    k = dict(D455)
+    if abs(fov_scale - 1.0) < 1e-12:
+        return k
+    for size, f in (("width", "fx"), ("height", "fy")):
+        fov = 2.0 * math.degrees(math.atan(k[size] / (2.0 * D455[f])))
+        k[f] = k[size] / (2.0 * math.tan(math.radians(min(fov * fov_scale, MAX_FOV_DEG)) / 2.0))
+    return k
+
+
+def window(s):
+    a, b = (float(x) for x in s.split(":"))
+    if not (0 <= a < b):
+        raise argparse.ArgumentTypeError(f"{s!r}: needs 0 <= start < end")
+    return (a, b)
+
+
+def xy(s):
+    a, b = (float(x) for x in s.split(","))
+    return (a, b)
+
+
+def inside(w, t):
+    return w is not None and w[0] <= t < w[1]
+
+
+class Robot:
+    def __init__(self, a):
+        cfg_path = ROOT / a.robot_config
+        self.cfg = tomllib.loads(cfg_path.read_text())
+        xml = (cfg_path.parent / self.cfg["model"]).read_text()
+        bx, by = a.ball if a.ball is not None else (100.0, 100.0)
+        ball = (f'<body name="ball" pos="{bx} {by} {BALL_RADIUS}"><freejoint name="ball"/>'
+                f'<geom name="ball" type="sphere" size="{BALL_RADIUS}" mass="{BALL_MASS}" condim="6" friction="0.6 0.005 0.0005"/></body>')
+        xml = xml.replace("</worldbody>", ball + "</worldbody>", 1)
+        self.m = mujoco.MjModel.from_xml_string(xml)
+        self.m.opt.timestep = a.dt
+        self.d = mujoco.MjData(self.m)
+        m = self.m
+        joints = self.cfg["joints"]
+        self.n = len(joints)
+        self.qadr = np.array([m.jnt_qposadr[m.joint(j).id] for j in joints])
+        self.vadr = np.array([m.jnt_dofadr[m.joint(j).id] for j in joints])
+        self.act = np.array([m.actuator(j).id for j in joints])
+        self.default = np.array(self.cfg["default_pose"], dtype=float)
+        self.limit = np.array(self.cfg["torque_limit"], dtype=float)
+        for k, i in enumerate(self.act):
+            m.actuator_gaintype[i] = mujoco.mjtGain.mjGAIN_FIXED
+            m.actuator_biastype[i] = mujoco.mjtBias.mjBIAS_AFFINE
+            m.actuator_forcelimited[i] = 1
+            m.actuator_forcerange[i] = (-self.limit[k], self.limit[k])
+            m.actuator_ctrllimited[i] = 0
+        self.set_gains(np.array(self.cfg["kp"], float), np.array(self.cfg["kd"], float))
+        self.ball_body = m.body("ball").id
+        cam = self.cfg["camera"]
+        self.cam_body, self.cam_offset = m.body(cam["body"]).id, np.array(cam["offset"], float)
+        self.start_yaw = a.start_yaw
+        self.pin()
+        self.prev_v = np.zeros(3)
+
+    def set_gains(self, kp, kd):
+        for k, i in enumerate(self.act):
+            self.m.actuator_gainprm[i, 0] = kp[k]
+            self.m.actuator_biasprm[i, :3] = (0.0, -kp[k], -kd[k])
+
+    def pin(self):
+        """On the gantry: base at the start pose, joints at the default pose, at rest."""
+        d = self.d
+        d.qpos[:3] = (0.0, 0.0, self.cfg["init_height"])
+        d.qpos[3:7] = (math.cos(self.start_yaw / 2), 0.0, 0.0, math.sin(self.start_yaw / 2))
+        d.qpos[self.qadr] = self.default
+        d.qvel[:6] = 0.0
+        d.qvel[self.vadr] = 0.0
+        d.ctrl[self.act] = self.default
+        mujoco.mj_forward(self.m, d)
+
+    def state(self, dt):
+        d = self.d
+        s = rio.RobotState()
+        s.n_joints = self.n
+        for k in range(self.n):
+            s.q[k] = d.qpos[self.qadr[k]]
+            s.dq[k] = d.qvel[self.vadr[k]]
+            s.tau[k] = d.actuator_force[self.act[k]]
+        w, x, y, z = d.qpos[3:7]
+        s.imu_quat_xyzw[:] = (x, y, z, w)
+        s.imu_gyro[:] = d.qvel[3:6]  # a free joint's angular velocity is in the body frame
+        R = d.xmat[self.m.jnt_bodyid[0]].reshape(3, 3)
+        acc_world = (d.qvel[:3] - self.prev_v) / dt + np.array([0.0, 0.0, 9.81])
+        s.imu_acc[:] = R.T @ acc_world
+        return s
+
+    def camera_sees(self, k, max_range=15.0):
+        """The ball in the optical frame when the head camera sees it, else None."""
+        d = self.d
+        R = d.xmat[self.cam_body].reshape(3, 3)
+        cam = d.xpos[self.cam_body] + R @ self.cam_offset
+        pb = R.T @ (d.xpos[self.ball_body] - cam)
+        p = np.array([-pb[1], -pb[2], pb[0]])  # optical: x right, y down, z forward
+        if p[2] <= 1e-6 or np.linalg.norm(p) > max_range:
+            return None
+        u, v = k["cx"] + k["fx"] * p[0] / p[2], k["cy"] + k["fy"] * p[1] / p[2]
+        return p if (0 <= u <= k["width"] and 0 <= v <= k["height"]) else None
+
+
+def stop_on_sigterm(*_):
+    raise KeyboardInterrupt
+
+
+def main():
+    signal.signal(signal.SIGTERM, stop_on_sigterm)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--robot-config", default="assets/t1/robot.toml")
+    ap.add_argument("--robot", default="t1")
+    ap.add_argument("--domain", default="robot")
+    ap.add_argument("--dt", type=float, default=0.002, help="physics step, s (booster_gym's MuJoCo check: 2 ms)")
+    ap.add_argument("--decimation", type=int, default=10, help="physics steps per state message")
+    ap.add_argument("--seconds", type=float, default=0.0, help="0: until Ctrl-C")
+    ap.add_argument("--ball", type=xy, default=None, help="ball start x,y (m, world)")
+    ap.add_argument("--start-yaw", type=float, default=0.0)
+    ap.add_argument("--fov-scale", type=float, default=1.0)
+    ap.add_argument("--camera-rate", type=float, default=30.0)
+    ap.add_argument("--camera-latency", type=float, default=0.04)
+    ap.add_argument("--camera-noise", type=float, default=0.02)
+    ap.add_argument("--dropout", type=float, default=0.0)
+    ap.add_argument("--blind", type=window, default=None, help="no camera frames in start:end (s)")
+    ap.add_argument("--pause-state", type=window, default=None, help="no state messages in start:end (s)")
+    ap.add_argument("--wait-targets-ms", type=float, default=3.0)
+    ap.add_argument("--out", default=None, help="directory for robot.csv and summary.toml")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--no-gantry", action="store_true", help="start free instead of hanging until the policy takes over")
+    a = ap.parse_args()
+    if not (0 < a.dt <= 0.02 and a.decimation >= 1):
+        sys.exit(f"error: dt = {a.dt}, decimation = {a.decimation}: needs 0 < dt <= 0.02 and decimation >= 1")
+    if not (1.0 <= a.fov_scale <= 3.0):
+        sys.exit(f"error: fov_scale = {a.fov_scale} is not allowed: 1 to 3")
+
+    robot = Robot(a)
+    k = intrinsics(a.fov_scale)
+    rng = random.Random(a.seed)
+    link = rio.RobotLink(a.domain, a.robot, "robot-mujoco")
+    state_pub, ball_pub = link.publisher(rio.RobotState), link.publisher(rio.BallDetection)
+    targets_sub = link.subscriber(rio.JointTargets)
+    out = pathlib.Path(a.out) if a.out else None
+    log = None
+    if out:
+        out.mkdir(parents=True, exist_ok=True)
+        log = open(out / "robot.csv", "w")
+        log.write("t_s,base_x,base_y,base_z,yaw,ball_x,ball_y,mode,latency_us\n")
+    n = robot.n
+    summ = dict(states=0, targets=0, late_targets=0, frames=0, frames_with_ball=0, late_steps=0, last_mode=-1, min_base_height=math.inf)
+    latencies, in_flight = [], collections.deque()
+    on_gantry = not a.no_gantry
+    last_latency = float("nan")
+
+    def apply(tg):
+        if tg.n_joints != n:
+            print(f"robot-mujoco: targets for {tg.n_joints} joints, the robot has {n}: ignored", file=sys.stderr)
+            return
+        robot.d.ctrl[robot.act] = np.array(tg.q[:n])
+        robot.set_gains(np.array(tg.kp[:n]), np.array(tg.kd[:n]))
+        summ["targets"] += 1
+        summ["last_mode"] = tg.mode
+
+    t0 = time.monotonic()
+    step, frames_due, exit_reason = 0, 0, ""
+    try:
+        while True:
+            deadline = t0 + step * a.dt
+            now = time.monotonic()
+            if deadline > now:
+                time.sleep(deadline - now)
+            elif now - deadline > 1e-3:
+                summ["late_steps"] += 1
+            t = time.monotonic() - t0
+            if a.seconds > 0 and t >= a.seconds:
+                exit_reason = f"--seconds {a.seconds} reached"
+                break
+            d = robot.d
+            if step % a.decimation == 0:
+                z = float(d.qpos[2])
+                if not on_gantry and summ["last_mode"] == rio.MODE_POLICY:
+                    summ["min_base_height"] = min(summ["min_base_height"], z)
+                if not inside(a.pause_state, t):
+                    sent = state_pub.send(robot.state(a.dt))
+                    summ["states"] += 1
+                    wait_until = time.monotonic() + a.wait_targets_ms / 1e3
+                    answered = False
+                    while True:
+                        for tg in targets_sub.drain():
+                            apply(tg)
+                            if tg.state_seq == sent.seq:
+                                answered = True
+                                last_latency = (time.monotonic_ns() - tg.state_stamp_ns) / 1e3
+                                if t > 1.0:
+                                    latencies.append(last_latency)
+                        left = wait_until - time.monotonic()
+                        if answered or left <= 0 or not targets_sub.wait(left):
+                            if not answered:
+                                for tg in targets_sub.drain():
+                                    apply(tg)
+                                    answered = answered or tg.state_seq == sent.seq
+                            break
+                    if not answered and summ["targets"] > 0:
+                        summ["late_targets"] += 1
+                if log:
+                    w, x, y, zq = d.qpos[3:7]
+                    yaw = math.atan2(2 * (w * zq + x * y), 1 - 2 * (y * y + zq * zq))
+                    bp = d.xpos[robot.ball_body]
+                    log.write(f"{t:.4f},{d.qpos[0]:.4f},{d.qpos[1]:.4f},{z:.4f},{yaw:.4f},{bp[0]:.4f},{bp[1]:.4f},{summ['last_mode']},{last_latency:.1f}\n")
+            else:
+                for tg in targets_sub.drain():
+                    apply(tg)
+            while frames_due / a.camera_rate <= t:
+                frames_due += 1
+                if inside(a.blind, t):
+                    continue
+                det = rio.BallDetection()
+                det.capture_ns = time.monotonic_ns()
+                p = robot.camera_sees(k)
+                if p is not None and rng.random() >= a.dropout:
+                    det.kind, det.confidence = rio.DETECTION_POSITION, 0.9
+                    det.position[:] = [float(v + a.camera_noise * rng.gauss(0.0, 1.0)) for v in p]
+                else:
+                    det.kind = rio.DETECTION_NONE
+                in_flight.append((time.monotonic() + a.camera_latency, det))
+            while in_flight and in_flight[0][0] <= time.monotonic():
+                _, det = in_flight.popleft()
+                ball_pub.send(det)
+                summ["frames"] += 1
+                summ["frames_with_ball"] += int(det.kind != rio.DETECTION_NONE)
+            if on_gantry and summ["last_mode"] == rio.MODE_POLICY:
+                on_gantry = False
+                print(f"robot-mujoco: the policy took over at {t:.2f} s: off the gantry", file=sys.stderr)
+            robot.prev_v = d.qvel[:3].copy()
+            if on_gantry:
+                robot.pin()
+            else:
+                mujoco.mj_step(robot.m, d)
+                if not np.all(np.isfinite(d.qpos)):
+                    exit_reason = "the physics broke (non-finite state)"
+                    break
+            step += 1
+    except KeyboardInterrupt:
+        exit_reason = "SIGINT/SIGTERM"
+    finally:
+        state_pub = ball_pub = targets_sub = None
+        link.close()
+    lat = sorted(latencies)
+    pct = (lambda p: lat[min(len(lat) - 1, round(p * (len(lat) - 1)))]) if lat else (lambda p: float("nan"))
+    summ["latency_us"] = [pct(0.5), pct(0.99), lat[-1] if lat else float("nan")]
+    summ["final_base_height"] = float(robot.d.qpos[2])
+    summ["exit"] = exit_reason
+    if log:
+        log.close()
+        with open(out / "summary.toml", "w") as f:
+            for key, v in summ.items():
+                if isinstance(v, str):
+                    f.write(f'{key} = "{v}"\n')
+                elif isinstance(v, list):
+                    f.write(f"{key} = [{', '.join(repr(float(x)) if math.isfinite(x) else 'nan' for x in v)}]\n")
+                elif isinstance(v, float) and not math.isfinite(v):
+                    f.write(f"{key} = nan\n")
+                else:
+                    f.write(f"{key} = {v}\n")
+    print(f"robot-mujoco: {summ['states']} states, {summ['targets']} targets ({summ['late_targets']} late), "
+          f"state→targets p50 {summ['latency_us'][0]:.0f} µs p99 {summ['latency_us'][1]:.0f} µs max {summ['latency_us'][2]:.0f} µs; "
+          f"{summ['frames']} frames ({summ['frames_with_ball']} with the ball); base height {summ['final_base_height']:.3f} m "
+          f"(lowest {summ['min_base_height']:.3f}); exit: {exit_reason}")
+
+
+if __name__ == "__main__":
+    main()
