@@ -22,6 +22,11 @@ fi
 if ! .venv/bin/python -c "import numpy, mujoco, tensorboard" 2>/dev/null; then
   .venv/bin/pip install --quiet --disable-pip-version-check numpy mujoco tensorboard
 fi
+# iceoryx2's Python binding for the MuJoCo robot side (scripts/robot_mujoco.py); it must be the
+# Rust crate's version exactly (iceoryx2 refuses to connect other versions).
+if ! .venv/bin/python -c "import importlib.metadata as m, sys; sys.exit(0 if m.version('iceoryx2') == '0.10.0' else 1)" 2>/dev/null; then
+  .venv/bin/pip install --quiet --disable-pip-version-check "iceoryx2==0.10.0"
+fi
 
 echo "setup: building the release binaries"
 cargo build --release --workspace --bins

@@ -466,7 +466,11 @@ impl<M: RobotMessage> RobotSubscriber<M> {
         if left.is_zero() {
             return Ok(false);
         }
-        self.listener.timed_wait(|_| {}, left).map_err(ice("wait on a robot service"))?;
+        match self.listener.timed_wait(|_| {}, left) {
+            // A signal (Ctrl-C) ends the wait early; the caller checks for termination.
+            Ok(_) | Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => {}
+            Err(e) => return Err(ice("wait on a robot service")(e)),
+        }
         self.subscriber.has_samples().map_err(ice("poll a robot subscriber"))
     }
 

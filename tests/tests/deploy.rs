@@ -1,0 +1,232 @@
+//! Multi-process tests of deployment: the real `deploy` binary against the real robot sides —
+//! `robot-rapier` (Rust) and `scripts/robot_mujoco.py` (Python, MuJoCo) — over the robot
+//! interface, each test in its own iceoryx2 domain and temp dir.
+//!
+//! The robot sides run in wall-clock time, so the tests take turns (one lock) and every timing
+//! bound is loose enough for a loaded 2-core machine; nothing asserts a speed. Like the training
+//! tests, they run the binaries `scripts/test.sh` built.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Mutex;
+use std::time::Duration;
+
+use dribble_core::RunId;
+use dribble_tests::Proc;
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+const T: Duration = Duration::from_secs(90);
+const STAND: &str = "models/t1-stand-clamped";
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn bin(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_transport-peer")).with_file_name(name)
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Side {
+    Rapier,
+    Mujoco,
+}
+
+fn robot_side(side: Side, domain: &RunId, out: &Path, extra: &[&str]) -> Proc {
+    let mut cmd = match side {
+        Side::Rapier => Command::new(bin("robot-rapier")),
+        Side::Mujoco => {
+            let mut c = Command::new(repo().join(".venv/bin/python"));
+            c.arg(repo().join("scripts/robot_mujoco.py"));
+            c
+        }
+    };
+    cmd.current_dir(repo()).arg("--domain").arg(domain.as_str()).arg("--out").arg(out).args(extra);
+    Proc::spawn(cmd)
+}
+
+fn deploy(domain: &RunId, checkpoint: &str, out: &Path, extra: &[&str]) -> Proc {
+    let mut cmd = Command::new(bin("deploy"));
+    cmd.current_dir(repo()).arg("--checkpoint").arg(checkpoint).arg("--domain").arg(domain.as_str()).arg("--out").arg(out).arg("--no-plots").args(extra);
+    Proc::spawn(cmd)
+}
+
+/// `key = value` lines of a summary.toml (numbers and strings; arrays as text).
+fn summary(path: &Path) -> HashMap<String, String> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    text.lines().filter_map(|l| l.split_once(" = ")).map(|(k, v)| (k.trim().to_owned(), v.trim().trim_matches('"').to_owned())).collect()
+}
+
+fn num(s: &HashMap<String, String>, key: &str) -> f64 {
+    s.get(key).unwrap_or_else(|| panic!("no {key} in {s:?}")).parse().unwrap_or_else(|_| panic!("{key} = {:?} is not a number", s[key]))
+}
+
+/// A CSV as rows of named fields.
+fn csv(path: &Path) -> Vec<HashMap<String, String>> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    let mut lines = text.lines();
+    let names: Vec<&str> = lines.next().expect("header").split(',').collect();
+    lines.map(|l| names.iter().zip(l.split(',')).map(|(n, v)| ((*n).to_owned(), v.to_owned())).collect()).collect()
+}
+
+fn f(row: &HashMap<String, String>, key: &str) -> f64 {
+    row[key].parse().unwrap_or(f64::NAN)
+}
+
+fn assert_clean(domain: &RunId) {
+    // The last process out removes the domain's management segment; give it a moment.
+    for _ in 0..50 {
+        if domain.leftover_files().is_empty() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    panic!("shared memory left behind: {:?}", domain.leftover_files());
+}
+
+/// The stand policy on one robot side: stands through 10 s of policy; a camera blackout flips
+/// the in-view flag off and back on; a state blackout damps within 3 cycles and recovers.
+fn stand_blind_and_stale(side: Side) {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = RunId::unique("deploy-test");
+    // Robot-side time: the ball 3 m ahead in the D455's view; no camera frames in 5–6 s; no
+    // state in 15–15.5 s (after 10+ s of policy).
+    let mut robot = robot_side(side, &domain, &dir.path().join("robot"), &["--seconds", "19", "--ball", "3,0", "--blind", "5:6", "--pause-state", "15:15.5"]);
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--seconds", "16.5", "--ramp-s", "1"]);
+    let line = dep.wait_line("deploy: ", T);
+    assert!(dep.wait_exit(T).success(), "deploy failed: {line}\n{}", dep.report());
+    let rline = robot.wait_line(&format!("robot-{}", if side == Side::Rapier { "rapier" } else { "mujoco" }), T);
+    assert!(robot.wait_exit(T).success(), "{rline}\n{}", robot.report());
+
+    // Stood: every state before the blackout while the policy drove is upright.
+    let rows = csv(&dir.path().join("robot/robot.csv"));
+    let policy: Vec<_> = rows.iter().filter(|r| r["mode"] == "2" && f(r, "t_s") < 15.0).collect();
+    assert!(policy.len() >= 500, "{side:?}: only {} states under the policy before 15 s (10 s = 500)\n{rline}", policy.len());
+    let lowest = policy.iter().map(|r| f(r, "base_z")).fold(f64::INFINITY, f64::min);
+    assert!(lowest > 0.5, "{side:?}: the base went down to {lowest} m under the policy\n{rline}");
+
+    // The cycle log, on deploy's clock (it started later than the robot side).
+    let cycles = csv(&dir.path().join("deploy/cycles.csv"));
+    let mode = |r: &HashMap<String, String>| r["mode"].clone();
+    // In view, then out (blackout), then in again.
+    let flags: Vec<u8> = cycles.iter().filter(|r| mode(r) == "policy").map(|r| r["ball_in_view"].parse().unwrap_or(9)).collect();
+    let first_in = flags.iter().position(|&v| v == 1).unwrap_or_else(|| panic!("{side:?}: the ball was never in view"));
+    let out_at = first_in + flags[first_in..].iter().position(|&v| v == 0).unwrap_or_else(|| panic!("{side:?}: the blackout never showed"));
+    assert!(flags[out_at..].contains(&1), "{side:?}: the ball never came back into view after the blackout");
+    // Stale state: damping within 3 cycles (60 ms) of the last state, and a recovery.
+    let last_policy = cycles.iter().position(|r| mode(r) == "damping").expect("a damping cycle") - 1;
+    let t_last = f(&cycles[last_policy], "t_s");
+    let t_damp = f(&cycles[last_policy + 1], "t_s");
+    let gap = t_damp - t_last;
+    assert!((0.055..0.25).contains(&gap), "{side:?}: damping came {gap} s after the last state (3 cycles = 0.06 s)");
+    assert!(cycles[last_policy + 1..].iter().any(|r| mode(r) == "policy"), "{side:?}: the policy never took over again after the state returned");
+    let s = summary(&dir.path().join("deploy/summary.toml"));
+    assert_eq!((num(&s, "stale_damping"), num(&s, "recoveries")), (1.0, 1.0), "{s:?}");
+    assert_eq!(num(&s, "state_refused"), 0.0);
+    drop((dep, robot));
+    assert_clean(&domain);
+}
+
+#[test]
+fn on_the_rapier_robot_side_a_stand_policy_stands_sees_and_survives_a_state_blackout() {
+    stand_blind_and_stale(Side::Rapier);
+}
+
+#[test]
+fn on_the_mujoco_robot_side_a_stand_policy_stands_sees_and_survives_a_state_blackout() {
+    stand_blind_and_stale(Side::Mujoco);
+}
+
+#[test]
+fn e_stop_damps_and_exits_and_ctrl_c_leaves_no_shared_memory() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = RunId::unique("deploy-estop");
+    let script = dir.path().join("commands.csv");
+    std::fs::write(&script, "t_s,vx,vy,buttons\n0,0.3,0,0\n4,0,0,1\n").expect("script");
+    let mut robot = robot_side(Side::Rapier, &domain, &dir.path().join("robot"), &[]);
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--ramp-s", "0.5"]);
+    let mut op = Proc::spawn({
+        let mut c = Command::new(bin("operator"));
+        c.arg("--domain").arg(domain.as_str()).arg("--script").arg(&script);
+        c
+    });
+    let line = dep.wait_line("deploy: ", T);
+    assert!(line.contains("exit: E-stop"), "{line}\n{}", dep.report());
+    assert!(dep.wait_exit(T).success(), "{}", dep.report());
+    let cycles = csv(&dir.path().join("deploy/cycles.csv"));
+    assert!(cycles.iter().any(|r| f(r, "cmd_vx") > 0.29), "the operator's command reached deploy");
+    assert_eq!(cycles.last().expect("cycles")["mode"], "damping", "deploy's last targets are damping");
+    assert!(op.wait_exit(T).success(), "{}", op.report());
+    // Ctrl-C on the robot side: a clean exit, nothing left in shared memory.
+    std::thread::sleep(Duration::from_millis(300));
+    robot.signal(libc::SIGINT);
+    let rline = robot.wait_line("robot-rapier:", T);
+    assert!(robot.wait_exit(T).success(), "{rline}");
+    assert!(rline.contains("exit: SIGINT"), "{rline}");
+    let s = summary(&dir.path().join("robot/summary.toml"));
+    assert_eq!(num(&s, "last_mode"), 0.0, "the robot side's last targets were damping: {s:?}");
+    assert_clean(&domain);
+
+    // Ctrl-C on deploy: damping, then a clean exit.
+    let domain = RunId::unique("deploy-sigint");
+    let mut robot = robot_side(Side::Mujoco, &domain, &dir.path().join("robot2"), &[]);
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy2"), &["--ramp-s", "0.5"]);
+    // Wait until it has taken over (the cycle log grows), then interrupt both.
+    let log = dir.path().join("deploy2/cycles.csv");
+    for _ in 0..300 {
+        if std::fs::read_to_string(&log).is_ok_and(|t| t.contains(",policy,")) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    dep.signal(libc::SIGINT);
+    let line = dep.wait_line("deploy: ", T);
+    assert!(line.contains("SIGINT"), "{line}\nrobot side: {}", robot.report());
+    assert!(dep.wait_exit(T).success());
+    robot.signal(libc::SIGINT);
+    assert!(robot.wait_exit(T).success(), "{}", robot.report());
+    assert_clean(&domain);
+}
+
+#[test]
+fn a_robot_side_of_another_interface_version_is_refused_naming_both() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = RunId::unique("deploy-version");
+    // A Python robot side that speaks version 99.
+    let py = format!(
+        "import sys, time; sys.path.insert(0, {scripts:?})\nimport dribble_robot_io as r\nl = r.RobotLink({d:?}, 't1', 'old')\np = l.publisher(r.RobotState)\nt0 = time.time()\nwhile time.time() - t0 < 6:\n    s = r.RobotState(); s.n_joints = 14; p.send(s, version=99); time.sleep(0.02)\np = None\nl.close()\n",
+        scripts = repo().join("scripts").display().to_string(),
+        d = domain.as_str()
+    );
+    let mut robot = Proc::spawn({
+        let mut c = Command::new(repo().join(".venv/bin/python"));
+        c.arg("-c").arg(py);
+        c
+    });
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--wait-s", "3"]);
+    let status = dep.wait_exit(T);
+    assert!(!status.success(), "deploy accepted a robot of another version");
+    let err = dep.stderr_text();
+    assert!(err.contains("version 99") && err.contains("version 1"), "{err}");
+    assert!(robot.wait_exit(T).success(), "{}", robot.report());
+    assert_clean(&domain);
+}
+
+#[test]
+fn a_checkpoint_whose_sizes_do_not_fit_is_refused_naming_both() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    // The stand actor (48 observations) under the dribble task's config (86).
+    let run = dir.path().join("run");
+    std::fs::create_dir_all(run.join("checkpoints")).expect("mkdir");
+    std::fs::copy(repo().join(STAND).join("checkpoints/best.safetensors"), run.join("checkpoints/best.safetensors")).expect("copy");
+    std::fs::copy(repo().join("models/dribble-stage1/config.toml"), run.join("config.toml")).expect("copy");
+    let domain = RunId::unique("deploy-sizes");
+    let mut dep = deploy(&domain, &run.display().to_string(), &dir.path().join("deploy"), &[]);
+    assert!(!dep.wait_exit(T).success());
+    let err = dep.stderr_text();
+    assert!(err.contains("takes 48 observations") && err.contains("builds 86"), "{err}");
+}
