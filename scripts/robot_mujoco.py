@@ -29,6 +29,9 @@ import dribble_robot_io as rio  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 BALL_RADIUS, BALL_MASS = 0.11, 0.43
+# Rolling resistance as sim-worker/src/ball.rs models it (torque μ_r·r·N, grass μ_r = 0.05): MuJoCo's
+# rolling friction coefficient is that length, μ_r·r.
+BALL_ROLLING = 0.05 * BALL_RADIUS
 # core/src/camera.rs Intrinsics::T1_D455 and MAX_FOV_DEG.
 D455 = dict(width=1280.0, height=720.0, fx=643.898, fy=643.216, cx=649.038, cy=357.21)
 MAX_FOV_DEG = 170.0
@@ -68,7 +71,7 @@ class Robot:
         xml = (cfg_path.parent / self.cfg["model"]).read_text()
         bx, by = a.ball if a.ball is not None else (100.0, 100.0)
         ball = (f'<body name="ball" pos="{bx} {by} {BALL_RADIUS}"><freejoint name="ball"/>'
-                f'<geom name="ball" type="sphere" size="{BALL_RADIUS}" mass="{BALL_MASS}" condim="6" friction="0.6 0.005 0.0005"/></body>')
+                f'<geom name="ball" type="sphere" size="{BALL_RADIUS}" mass="{BALL_MASS}" condim="6" friction="0.6 0.005 {BALL_ROLLING}"/></body>')
         xml = xml.replace("</worldbody>", ball + "</worldbody>", 1)
         self.m = mujoco.MjModel.from_xml_string(xml)
         self.m.opt.timestep = a.dt

@@ -18,6 +18,16 @@ struct Cli {
 fn main() {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
+    if let Some(dir) = &cli.args.plot_dir {
+        match dribble_deploy::plots::draw(dir) {
+            Ok(()) => println!("deploy: plots in {}", dir.display()),
+            Err(e) => {
+                eprintln!("error: {e:#}");
+                std::process::exit(1);
+            }
+        }
+        return;
+    }
     match run(&cli.args) {
         Ok(sum) => {
             println!("deploy: {} cycles ({} under the policy); exit: {}", sum.cycles, sum.policy_cycles, sum.exit);

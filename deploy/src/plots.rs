@@ -103,5 +103,42 @@ pub fn draw(dir: &Path) -> Result<()> {
     let mode = table.col("mode")?.iter().map(|m| m / 2.0).collect();
     panel(&root, "ball in view (1) and mode (0 damping, 0.5 ramp, 1 policy)", &t, &[("in view", table.col("ball_in_view")?, BLUE), ("mode", mode, BLACK)])?;
     root.present()?;
+    let robot = dir.join("../robot/robot.csv");
+    if robot.is_file() {
+        track(&CycleTable::read(&robot)?, &dir.join("track.png"))?;
+    }
+    Ok(())
+}
+
+/// The robot side's truth seen from above: base and ball paths (world frame), start and end.
+fn track(t: &CycleTable, path: &Path) -> Result<()> {
+    let (bx, by, lx, ly) = (t.col("base_x")?, t.col("base_y")?, t.col("ball_x")?, t.col("ball_y")?);
+    let all_x = bx.iter().chain(&lx).copied().filter(|v| v.is_finite() && v.abs() < 50.0);
+    let all_y = by.iter().chain(&ly).copied().filter(|v| v.is_finite() && v.abs() < 50.0);
+    let (x0, x1) = all_x.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let (y0, y1) = all_y.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    if !x0.is_finite() || !y0.is_finite() {
+        bail!("robot.csv: no finite positions");
+    }
+    let half = ((x1 - x0).max(y1 - y0) / 2.0 + 0.5).max(1.0);
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let root = BitMapBackend::new(path, (720, 720)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("robot side, seen from above (world frame, m)", ("sans-serif", 16))
+        .margin(10)
+        .x_label_area_size(30)
+        .y_label_area_size(40)
+        .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)?;
+    chart.configure_mesh().label_style(("sans-serif", 11)).draw()?;
+    for (name, xs, ys, colour) in [("base", &bx, &by, BLUE), ("ball", &lx, &ly, RED)] {
+        let pts: Vec<(f64, f64)> = xs.iter().zip(ys.iter()).filter(|(x, y)| x.is_finite() && y.is_finite() && x.abs() < 50.0).map(|(x, y)| (*x, *y)).collect();
+        if let (Some(a), Some(b)) = (pts.first().copied(), pts.last().copied()) {
+            chart.draw_series([Circle::new(a, 5, colour.stroke_width(2)), Circle::new(b, 5, colour.filled())])?;
+        }
+        chart.draw_series(LineSeries::new(pts, colour.stroke_width(2)))?.label(name).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour));
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 11)).draw()?;
+    root.present()?;
     Ok(())
 }

@@ -25,8 +25,12 @@ use crate::controller::{resolve_checkpoint, Controller, ControllerConfig, Mode, 
 #[derive(Debug, Clone, clap::Args)]
 pub struct DeployArgs {
     /// The policy: a run directory, `models/<name>`, or a `.safetensors` file in one.
+    #[arg(long, required_unless_present = "plot_dir")]
+    pub checkpoint: Option<PathBuf>,
+    /// Only draw the plots of an earlier run's output directory (and its robot side's
+    /// `../robot/robot.csv` when there is one), then exit.
     #[arg(long)]
-    pub checkpoint: PathBuf,
+    pub plot_dir: Option<PathBuf>,
     /// Robot config; default: the one the checkpoint was trained with.
     #[arg(long)]
     pub robot_config: Option<PathBuf>,
@@ -119,7 +123,8 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     // One thread: a 50 Hz single-sample inference gains nothing from more, and the robot side
     // (or the robot's own processes) need the other cores.
     tch::set_num_threads(1);
-    let files = resolve_checkpoint(&args.checkpoint)?;
+    let checkpoint = args.checkpoint.as_deref().context("--checkpoint is required")?;
+    let files = resolve_checkpoint(checkpoint)?;
     let text = std::fs::read_to_string(&files.config).with_context(|| format!("read {}", files.config.display()))?;
     let mut train_cfg = dribble_core::config::TrainConfig::from_toml(&text)?;
     train_cfg.resolve_robot_path(files.config.parent(), dribble_core::config::repo_root().as_deref())?;
