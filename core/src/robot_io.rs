@@ -234,6 +234,9 @@ pub enum RobotIoError {
     Version { robot: String, service: &'static str, got: u32, size: u32, expected_size: u32 },
 }
 
+type PubSubPorts<M> = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, M, ()>;
+type EventPorts = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
 fn ice<E: std::fmt::Debug>(op: &'static str) -> impl FnOnce(E) -> TransportError {
     move |e| TransportError::Iceoryx { op, detail: format!("{e:?}") }
 }
@@ -260,7 +263,9 @@ impl RobotLink {
     /// Joins robot `robot` in domain `domain` as node `node_name`.
     pub fn open(domain: &RunId, robot: &str, node_name: &str) -> Result<Self, RobotIoError> {
         if robot.is_empty() || !robot.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'_' || b == b'-') {
-            return Err(TransportError::Name { name: robot.to_owned(), reason: "a robot name is 1+ characters from [A-Za-z0-9_-]".into() }.into());
+            return Err(
+                TransportError::Name { name: robot.to_owned(), reason: "a robot name is 1+ characters from [A-Za-z0-9_-]".into() }.into()
+            );
         }
         Ok(Self { transport: Transport::open(domain, node_name)?, robot: robot.to_owned() })
     }
@@ -282,9 +287,7 @@ impl RobotLink {
         ServiceName::new(&name).map_err(|e| TransportError::Name { name, reason: format!("{e:?}") })
     }
 
-    fn ports<M: RobotMessage>(
-        &self,
-    ) -> Result<(iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, M, ()>, iceoryx2::service::port_factory::event::PortFactory<ipc::Service>), RobotIoError> {
+    fn ports<M: RobotMessage>(&self) -> Result<(PubSubPorts<M>, EventPorts), RobotIoError> {
         let node = self.transport.node();
         let name = self.service_name(M::SERVICE)?;
         let pubsub = node
@@ -334,7 +337,9 @@ fn open_error<M: RobotMessage>(transport: &Transport, robot: &str, name: &Servic
     let mut theirs = None;
     let _ = ipc::Service::list(transport.config(), |s| {
         if s.static_details.name() == name {
-            if let iceoryx2::service::static_config::messaging_pattern::MessagingPattern::PublishSubscribe(p) = s.static_details.messaging_pattern() {
+            if let iceoryx2::service::static_config::messaging_pattern::MessagingPattern::PublishSubscribe(p) =
+                s.static_details.messaging_pattern()
+            {
                 let t = &p.message_type_details().payload;
                 theirs = Some(format!("{} ({} bytes, alignment {})", t.type_name(), t.size(), t.alignment()));
             }

@@ -85,7 +85,9 @@ impl RobotModel {
         let mjcf_path = path.parent().unwrap_or(Path::new(".")).join(&f.model);
         let xml = std::fs::read_to_string(&mjcf_path).map_err(|e| format!("read {}: {e}", mjcf_path.display()))?;
         let n = f.joints.len();
-        for (field, len) in [("default_pose", f.default_pose.len()), ("kp", f.kp.len()), ("kd", f.kd.len()), ("torque_limit", f.torque_limit.len())] {
+        for (field, len) in
+            [("default_pose", f.default_pose.len()), ("kp", f.kp.len()), ("kd", f.kd.len()), ("torque_limit", f.torque_limit.len())]
+        {
             if len != n {
                 return Err(format!("{}: {field} has {len} entries, joints has {n}", path.display()));
             }
@@ -94,8 +96,10 @@ impl RobotModel {
             .joints
             .iter()
             .map(|j| {
-                let range = element_attr(&xml, "joint", j, "range").ok_or_else(|| format!("{}: joint {j:?} has no range", mjcf_path.display()))?;
-                let v = floats(&range, 2).ok_or_else(|| format!("{}: joint {j:?} range {range:?} is not two numbers", mjcf_path.display()))?;
+                let range =
+                    element_attr(&xml, "joint", j, "range").ok_or_else(|| format!("{}: joint {j:?} has no range", mjcf_path.display()))?;
+                let v =
+                    floats(&range, 2).ok_or_else(|| format!("{}: joint {j:?} range {range:?} is not two numbers", mjcf_path.display()))?;
                 Ok([v[0] as f32, v[1] as f32])
             })
             .collect::<Result<Vec<_>, String>>()?;

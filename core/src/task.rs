@@ -145,7 +145,14 @@ pub const T1_STAND: TaskSpec = TaskSpec {
 
 /// Writes the T1 stand actor's observation (`T1_STAND.actor_terms`) into `out`: gravity and
 /// angular velocity in the base frame, joints relative to the default pose, the last action.
-pub fn write_stand_actor_obs(gravity: [f32; 3], base_angvel: [f32; 3], joint_pos_rel: &[f32], joint_vel: &[f32], last_action: &[f32], out: &mut [f32]) {
+pub fn write_stand_actor_obs(
+    gravity: [f32; 3],
+    base_angvel: [f32; 3],
+    joint_pos_rel: &[f32],
+    joint_vel: &[f32],
+    last_action: &[f32],
+    out: &mut [f32],
+) {
     let mut w = ObsWriter::new(out, T1_STAND.actor_terms);
     w.put("gravity", gravity);
     w.put("base_angvel", base_angvel);

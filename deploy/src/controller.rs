@@ -7,8 +7,13 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use dribble_core::camera::BallPerception;
 use dribble_core::config::TrainConfig;
-use dribble_core::dribble::{gait_legs, gait_reference, rotate_inv, to_heading, write_actor_obs, yaw_roll_pitch, ActorInputs, DribbleConfig, GaitClock};
-use dribble_core::robot_io::{BallDetection, JointTargets, RobotMessage, RobotState, DETECTION_PIXEL, DETECTION_POSITION, MAX_JOINTS, MODE_DAMPING, MODE_POLICY, MODE_RAMP};
+use dribble_core::dribble::{
+    gait_legs, gait_reference, rotate_inv, to_heading, write_actor_obs, yaw_roll_pitch, ActorInputs, DribbleConfig, GaitClock,
+};
+use dribble_core::robot_io::{
+    BallDetection, JointTargets, RobotMessage, RobotState, DETECTION_PIXEL, DETECTION_POSITION, MAX_JOINTS, MODE_DAMPING, MODE_POLICY,
+    MODE_RAMP,
+};
 use dribble_core::robot_model::{pixel_to_optical, RobotModel};
 use dribble_core::task::{write_stand_actor_obs, TaskKind};
 use dribble_core::TaskSpec;
@@ -56,7 +61,8 @@ impl Policy {
     /// Loads the actor of `files` and checks it against the task table and `model`: a
     /// checkpoint whose observation or action size does not match is refused, naming both.
     pub fn load(files: &CheckpointFiles, model: &RobotModel) -> Result<Self> {
-        let text = std::fs::read_to_string(&files.config).with_context(|| format!("read the checkpoint's config {}", files.config.display()))?;
+        let text =
+            std::fs::read_to_string(&files.config).with_context(|| format!("read the checkpoint's config {}", files.config.display()))?;
         let cfg = TrainConfig::from_toml(&text).with_context(|| format!("parse {}", files.config.display()))?;
         let task = cfg.env.kind;
         let spec: TaskSpec = task.spec();

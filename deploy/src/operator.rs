@@ -50,7 +50,11 @@ pub fn parse_script(text: &str) -> Result<Vec<ScriptLine>> {
             t_s: num(0, "t_s")?,
             vx: num(1, "vx")? as f32,
             vy: num(2, "vy")? as f32,
-            buttons: if f.len() == 4 { f[3].parse().with_context(|| format!("line {}: buttons = {:?} is not an integer", n + 1, f[3]))? } else { 0 },
+            buttons: if f.len() == 4 {
+                f[3].parse().with_context(|| format!("line {}: buttons = {:?} is not an integer", n + 1, f[3]))?
+            } else {
+                0
+            },
         };
         if let Some(prev) = out.last() {
             if l.t_s < prev.t_s {
@@ -190,6 +194,9 @@ mod tests {
 
     #[test]
     fn arrows_and_letters_step_the_command() {
-        assert_eq!(keys(b"\x1b[Aw d x q"), vec![Key::Step(0.1, 0.0), Key::Step(0.1, 0.0), Key::Estop, Key::Step(0.0, -0.1), Key::Estop, Key::Zero, Key::Estop, Key::Quit]);
+        assert_eq!(
+            keys(b"\x1b[Aw d x q"),
+            vec![Key::Step(0.1, 0.0), Key::Step(0.1, 0.0), Key::Estop, Key::Step(0.0, -0.1), Key::Estop, Key::Zero, Key::Estop, Key::Quit]
+        );
     }
 }

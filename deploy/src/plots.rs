@@ -66,7 +66,10 @@ fn panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, title: &
     for (name, ys, colour) in series {
         let pts: Vec<(f64, f64)> = t.iter().zip(ys).filter(|(_, y)| y.is_finite()).map(|(x, y)| (*x, *y)).collect();
         let c = *colour;
-        chart.draw_series(LineSeries::new(pts, c.stroke_width(2)))?.label(*name).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c));
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c));
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 11)).draw()?;
     Ok(())
@@ -84,7 +87,8 @@ pub fn draw(dir: &Path) -> Result<()> {
     let path = dir.join("targets.png");
     let root = BitMapBackend::new(&path, (1200, 720)).into_drawing_area();
     root.fill(&WHITE)?;
-    let joints = [(0, "head yaw"), (2, "left hip pitch"), (5, "left knee"), (6, "left ankle pitch"), (8, "right hip pitch"), (11, "right knee")];
+    let joints =
+        [(0, "head yaw"), (2, "left hip pitch"), (5, "left knee"), (6, "left ankle pitch"), (8, "right hip pitch"), (11, "right knee")];
     for (area, (k, name)) in root.split_evenly((2, 3)).iter().zip(joints) {
         let (Ok(q), Ok(target)) = (table.col(&format!("q{k}")), table.col(&format!("target{k}"))) else { continue };
         panel(area, &format!("{name} (joint {k}), rad"), &t, &[("target", target, RED), ("measured", q, BLUE)])?;
@@ -95,13 +99,23 @@ pub fn draw(dir: &Path) -> Result<()> {
     root.fill(&WHITE)?;
     let areas = root.split_evenly((2, 1));
     panel(&areas[0], "perceived ball, heading frame, m", &t, &[("x", table.col("ball_x")?, BLUE), ("y", table.col("ball_y")?, GREEN)])?;
-    panel(&areas[1], "command (ball velocity, world frame), m/s", &t, &[("vx", table.col("cmd_vx")?, RED), ("vy", table.col("cmd_vy")?, MAGENTA)])?;
+    panel(
+        &areas[1],
+        "command (ball velocity, world frame), m/s",
+        &t,
+        &[("vx", table.col("cmd_vx")?, RED), ("vy", table.col("cmd_vy")?, MAGENTA)],
+    )?;
     root.present()?;
     let path = dir.join("in_view.png");
     let root = BitMapBackend::new(&path, (1000, 320)).into_drawing_area();
     root.fill(&WHITE)?;
     let mode = table.col("mode")?.iter().map(|m| m / 2.0).collect();
-    panel(&root, "ball in view (1) and mode (0 damping, 0.5 ramp, 1 policy)", &t, &[("in view", table.col("ball_in_view")?, BLUE), ("mode", mode, BLACK)])?;
+    panel(
+        &root,
+        "ball in view (1) and mode (0 damping, 0.5 ramp, 1 policy)",
+        &t,
+        &[("in view", table.col("ball_in_view")?, BLUE), ("mode", mode, BLACK)],
+    )?;
     root.present()?;
     let robot = dir.join("../robot/robot.csv");
     if robot.is_file() {
@@ -132,11 +146,15 @@ fn track(t: &CycleTable, path: &Path) -> Result<()> {
         .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)?;
     chart.configure_mesh().label_style(("sans-serif", 11)).draw()?;
     for (name, xs, ys, colour) in [("base", &bx, &by, BLUE), ("ball", &lx, &ly, RED)] {
-        let pts: Vec<(f64, f64)> = xs.iter().zip(ys.iter()).filter(|(x, y)| x.is_finite() && y.is_finite() && x.abs() < 50.0).map(|(x, y)| (*x, *y)).collect();
+        let pts: Vec<(f64, f64)> =
+            xs.iter().zip(ys.iter()).filter(|(x, y)| x.is_finite() && y.is_finite() && x.abs() < 50.0).map(|(x, y)| (*x, *y)).collect();
         if let (Some(a), Some(b)) = (pts.first().copied(), pts.last().copied()) {
             chart.draw_series([Circle::new(a, 5, colour.stroke_width(2)), Circle::new(b, 5, colour.filled())])?;
         }
-        chart.draw_series(LineSeries::new(pts, colour.stroke_width(2)))?.label(name).legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour));
+        chart
+            .draw_series(LineSeries::new(pts, colour.stroke_width(2)))?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], colour));
     }
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 11)).draw()?;
     root.present()?;

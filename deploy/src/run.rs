@@ -13,7 +13,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use dribble_core::robot_io::{
-    monotonic_ns, percentiles, BallDetection, JointTargets, OperatorCommand, RobotLink, RobotPublisher, RobotState, RobotSubscriber, BUTTON_ESTOP,
+    monotonic_ns, percentiles, BallDetection, JointTargets, OperatorCommand, RobotLink, RobotPublisher, RobotState, RobotSubscriber,
+    BUTTON_ESTOP,
 };
 use dribble_core::robot_model::RobotModel;
 use dribble_core::run::RunId;
@@ -133,7 +134,8 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     let policy = Policy::load(&files, &model)?;
     let period = Duration::from_secs_f64(policy.period_s);
     let damping_kd = model.kd.iter().map(|k| k * args.damping_kd_scale).collect();
-    let mut ctl = Controller::new(policy, model, ControllerConfig { ramp_s: args.ramp_s, damping_kd, min_confidence: args.min_confidence })?;
+    let mut ctl =
+        Controller::new(policy, model, ControllerConfig { ramp_s: args.ramp_s, damping_kd, min_confidence: args.min_confidence })?;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from(format!("runs/deploy-{}", jiff::Zoned::now().strftime("%Y%m%d-%H%M%S"))));
     std::fs::create_dir_all(&out).with_context(|| format!("create {}", out.display()))?;
     let mut log = CycleLog::create(&out.join("cycles.csv"), ctl.model().joints.len())?;

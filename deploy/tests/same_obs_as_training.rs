@@ -42,12 +42,21 @@ fn controller(model_dir: &str) -> (Controller, dribble_core::config::TrainConfig
 
 fn assert_close(what: &str, step: usize, a: &[f32], b: &[f32]) {
     for (k, (x, y)) in a.iter().zip(b).enumerate() {
-        assert!((x - y).abs() <= 2e-4 * (1.0 + y.abs()), "step {step}: {what}[{k}] deploy {x} vs training {y}\n deploy {a:?}\n training {b:?}");
+        assert!(
+            (x - y).abs() <= 2e-4 * (1.0 + y.abs()),
+            "step {step}: {what}[{k}] deploy {x} vs training {y}\n deploy {a:?}\n training {b:?}"
+        );
     }
 }
 
 /// Runs `steps` steps of `env` driven by `ctl`, comparing observations and targets.
-fn lockstep<E: VecEnv>(env: &mut E, ctl: &mut Controller, states: impl Fn(&E) -> SceneState, detect: impl Fn(&SceneState) -> Option<BallDetection>, steps: usize) -> usize {
+fn lockstep<E: VecEnv>(
+    env: &mut E,
+    ctl: &mut Controller,
+    states: impl Fn(&E) -> SceneState,
+    detect: impl Fn(&SceneState) -> Option<BallDetection>,
+    steps: usize,
+) -> usize {
     let spec = env.spec();
     let mut b = StepBuffers::new(&spec.layout(1, 1));
     env.reset_all(5);

@@ -20,8 +20,8 @@ use anyhow::{bail, Result};
 use dribble_core::camera::Camera;
 use dribble_core::config::POLICY_PERIOD_S;
 use dribble_core::dribble::{
-    ball_pixel, centre_offset, dir_to_heading, gait_legs, gait_reference, to_heading, write_actor_obs, yaw_roll_pitch, ActorInputs, BallSensor, DribbleConfig,
-    GaitClock,
+    ball_pixel, centre_offset, dir_to_heading, gait_legs, gait_reference, to_heading, write_actor_obs, yaw_roll_pitch, ActorInputs,
+    BallSensor, DribbleConfig, GaitClock,
 };
 use dribble_core::stages::{Stage, StageTimes};
 use dribble_core::task::{ObsWriter, DRIBBLE};

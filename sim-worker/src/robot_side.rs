@@ -16,7 +16,9 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use dribble_core::camera::{isometry, Camera, Intrinsics};
 use dribble_core::dribble::{rotate_inv, yaw_roll_pitch};
-use dribble_core::robot_io::{monotonic_ns, BallDetection, JointTargets, RobotLink, RobotMessage, RobotState, DETECTION_NONE, DETECTION_POSITION};
+use dribble_core::robot_io::{
+    monotonic_ns, BallDetection, JointTargets, RobotLink, RobotMessage, RobotState, DETECTION_NONE, DETECTION_POSITION,
+};
 use dribble_core::run::RunId;
 use nalgebra::Point3;
 use serde::Serialize;
@@ -33,7 +35,10 @@ impl std::str::FromStr for Window {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let (a, b) = s.split_once(':').ok_or_else(|| format!("{s:?} is not a window start:end (seconds)"))?;
-        let (a, b): (f64, f64) = (a.trim().parse().map_err(|_| format!("{a:?} is not a number"))?, b.trim().parse().map_err(|_| format!("{b:?} is not a number"))?);
+        let (a, b): (f64, f64) = (
+            a.trim().parse().map_err(|_| format!("{a:?} is not a number"))?,
+            b.trim().parse().map_err(|_| format!("{b:?} is not a number"))?,
+        );
         if !(a.is_finite() && b.is_finite() && 0.0 <= a && a < b) {
             return Err(format!("{s:?}: needs 0 <= start < end"));
         }
@@ -216,7 +221,7 @@ pub fn run(a: &RobotSideArgs) -> Result<RobotSideSummary> {
             break format!("--seconds {} reached", a.seconds);
         }
         scenes.state_into(0, &mut s);
-        if step % u64::from(a.decimation) == 0 {
+        if step.is_multiple_of(u64::from(a.decimation)) {
             let z = s.base_position[2];
             if !on_gantry && sum.last_mode == i64::from(dribble_core::robot_io::MODE_POLICY) {
                 sum.min_base_height = sum.min_base_height.min(z);

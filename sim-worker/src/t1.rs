@@ -195,8 +195,17 @@ impl RobotScenes {
             .collect();
         let targets = vec![0.0; m * n_joints];
         let limits = scenes.first().map(RobotScene::joint_limits).unwrap_or_default();
-        let mut out =
-            Self { scenes, balls, draws, opts, counters: ScenesCounters::default(), times: StageTimes::default(), ball_start, targets, limits };
+        let mut out = Self {
+            scenes,
+            balls,
+            draws,
+            opts,
+            counters: ScenesCounters::default(),
+            times: StageTimes::default(),
+            ball_start,
+            targets,
+            limits,
+        };
         for i in 0..m {
             out.start_episode(i, false);
         }

@@ -78,9 +78,14 @@ fn controller(kind: &str, at: &str, cycles: u32) -> Result<()> {
 }
 
 fn robot(kind: &str, cycles: u32) -> Result<Vec<f64>> {
-    let at = if kind == "iceoryx2" { RunId::unique("robot-io-bench").as_str().to_owned() } else { (40000 + std::process::id() % 20000).to_string() };
+    let at = if kind == "iceoryx2" {
+        RunId::unique("robot-io-bench").as_str().to_owned()
+    } else {
+        (40000 + std::process::id() % 20000).to_string()
+    };
     let me = std::env::current_exe()?;
-    let mut child = Command::new(me).args(["--controller", kind, "--at", &at, "--cycles", &cycles.to_string()]).stdout(Stdio::null()).spawn()?;
+    let mut child =
+        Command::new(me).args(["--controller", kind, "--at", &at, "--cycles", &cycles.to_string()]).stdout(Stdio::null()).spawn()?;
     let period = Duration::from_millis(20);
     let mut lat = Vec::with_capacity(cycles as usize);
     if kind == "iceoryx2" {
