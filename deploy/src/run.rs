@@ -70,6 +70,28 @@ pub struct DeployArgs {
     pub command_timeout_s: f64,
 }
 
+impl DeployArgs {
+    /// Refuses out-of-range settings, naming the flag, the value and what is allowed.
+    pub fn validate(&self) -> Result<()> {
+        let checks: [(&str, f64, f64, f64); 8] = [
+            ("--ramp-s", self.ramp_s, 0.0, 60.0),
+            ("--seconds", self.seconds, 0.0, 1e7),
+            ("--stale-cycles", f64::from(self.stale_cycles), 1.0, 1000.0),
+            ("--camera-timeout-s", self.camera_timeout_s, 0.01, 10.0),
+            ("--wait-s", self.wait_s, 0.01, 3600.0),
+            ("--min-confidence", f64::from(self.min_confidence), 0.0, 1.0),
+            ("--command-timeout-s", self.command_timeout_s, 0.01, 60.0),
+            ("--damping-kd-scale", f64::from(self.damping_kd_scale), 0.0, 10.0),
+        ];
+        for (flag, v, lo, hi) in checks {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                bail!("{flag} = {v} is not allowed: {lo} to {hi}");
+            }
+        }
+        Ok(())
+    }
+}
+
 /// What a deploy run did, written to `summary.toml`.
 #[derive(Debug, Default, Clone, Serialize)]
 pub struct Summary {
@@ -124,6 +146,7 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     // One thread: a 50 Hz single-sample inference gains nothing from more, and the robot side
     // (or the robot's own processes) need the other cores.
     tch::set_num_threads(1);
+    args.validate()?;
     let checkpoint = args.checkpoint.as_deref().context("--checkpoint is required")?;
     let files = resolve_checkpoint(checkpoint)?;
     let text = std::fs::read_to_string(&files.config).with_context(|| format!("read {}", files.config.display()))?;

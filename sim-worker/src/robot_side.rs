@@ -153,13 +153,22 @@ pub struct RobotSideSummary {
 /// Runs the robot side until `--seconds` or Ctrl-C.
 pub fn run(a: &RobotSideArgs) -> Result<RobotSideSummary> {
     if !(a.dt > 0.0 && a.dt <= 0.02) || a.decimation == 0 {
-        bail!("dt = {} s, decimation = {}: needs 0 < dt ≤ 0.02 and decimation ≥ 1", a.dt, a.decimation);
+        bail!("--dt = {} s, --decimation = {}: needs 0 < dt ≤ 0.02 and decimation ≥ 1", a.dt, a.decimation);
     }
     if !(a.fov_scale >= 1.0 && a.fov_scale <= 3.0) {
-        bail!("fov_scale = {} is not allowed: 1 to 3", a.fov_scale);
+        bail!("--fov-scale = {} is not allowed: 1 to 3", a.fov_scale);
     }
-    if !(a.camera_rate > 0.0 && a.camera_rate <= 120.0) {
-        bail!("camera_rate = {} is not allowed: 0 < rate ≤ 120 Hz", a.camera_rate);
+    for (flag, v, lo, hi) in [
+        ("--camera-rate", a.camera_rate, 0.1, 120.0),
+        ("--camera-latency", a.camera_latency, 0.0, 1.0),
+        ("--camera-noise", a.camera_noise, 0.0, 1.0),
+        ("--dropout", a.dropout, 0.0, 1.0),
+        ("--wait-targets-ms", a.wait_targets_ms, 0.0, 1000.0),
+        ("--seconds", a.seconds, 0.0, 1e7),
+    ] {
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            bail!("{flag} = {v} is not allowed: {lo} to {hi}");
+        }
     }
     let opts = ScenesOptions {
         fidelity: Fidelity { dt: a.dt, solver_iterations: 1 },

@@ -270,3 +270,20 @@ fn a_checkpoint_whose_sizes_do_not_fit_is_refused_naming_both() {
     let err = dep.stderr_text();
     assert!(err.contains("takes 48 observations") && err.contains("builds 86"), "{err}");
 }
+
+#[test]
+fn bad_flags_are_refused_naming_the_flag_the_value_and_the_range() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = RunId::unique("deploy-flags");
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--ramp-s=-1"]);
+    assert!(!dep.wait_exit(T).success());
+    let err = dep.stderr_text();
+    assert!(err.contains("--ramp-s = -1") && err.contains("0 to 60"), "{err}");
+    let mut robot = robot_side(Side::Rapier, &domain, &dir.path().join("robot"), &["--dropout", "2"]);
+    assert!(!robot.wait_exit(T).success());
+    let err = robot.stderr_text();
+    assert!(err.contains("--dropout = 2") && err.contains("0 to 1"), "{err}");
+    let mut robot = robot_side(Side::Mujoco, &domain, &dir.path().join("robot2"), &["--fov-scale", "9"]);
+    assert!(!robot.wait_exit(T).success());
+    assert!(robot.stderr_text().contains("fov_scale = 9.0 is not allowed"), "{}", robot.stderr_text());
+}
