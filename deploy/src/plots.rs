@@ -55,13 +55,14 @@ fn panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, title: &
     let finite = series.iter().flat_map(|s| s.1.iter().copied()).filter(|v| v.is_finite());
     let (lo, hi) = finite.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     let (lo, hi) = if lo.is_finite() { (lo - 0.05 * (hi - lo + 1e-3), hi + 0.05 * (hi - lo + 1e-3)) } else { (0.0, 1.0) };
-    let t_max = t.last().copied().unwrap_or(1.0).max(1e-3);
+    let t_min = t.first().copied().unwrap_or(0.0);
+    let t_max = t.last().copied().unwrap_or(1.0).max(t_min + 1e-3);
     let mut chart = ChartBuilder::on(area)
         .caption(title, ("sans-serif", 16))
         .margin(8)
         .x_label_area_size(28)
         .y_label_area_size(48)
-        .build_cartesian_2d(0.0..t_max, lo..hi)?;
+        .build_cartesian_2d(t_min..t_max, lo..hi)?;
     chart.configure_mesh().x_desc("s").label_style(("sans-serif", 11)).draw()?;
     for (name, ys, colour) in series {
         let pts: Vec<(f64, f64)> = t.iter().zip(ys).filter(|(_, y)| y.is_finite()).map(|(x, y)| (*x, *y)).collect();
@@ -75,7 +76,8 @@ fn panel(area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, title: &
     Ok(())
 }
 
-/// Draws `targets.png` (four leg joints and the head yaw: target vs measured), `ball.png` (the
+/// Draws `targets.png` (five leg joints and the head yaw, target vs measured, over three seconds
+/// of policy from one second after it took over), `ball.png` (the
 /// perceived ball in the heading frame and the command) and `in_view.png` into `dir`.
 pub fn draw(dir: &Path) -> Result<()> {
     let table = CycleTable::read(&dir.join("cycles.csv"))?;
@@ -89,9 +91,16 @@ pub fn draw(dir: &Path) -> Result<()> {
     root.fill(&WHITE)?;
     let joints =
         [(0, "head yaw"), (2, "left hip pitch"), (5, "left knee"), (6, "left ankle pitch"), (8, "right hip pitch"), (11, "right knee")];
+    // Three seconds of policy, from one second after it took over: single steps stay visible.
+    let mode = table.col("mode")?;
+    let start = t.iter().zip(&mode).find(|(_, m)| **m == 2.0).map_or(0.0, |(t, _)| *t) + 1.0;
+    let keep: Vec<usize> = (0..t.len()).filter(|&i| t[i] >= start && t[i] < start + 3.0).collect();
+    let window = |xs: &[f64]| -> Vec<f64> { keep.iter().map(|&i| xs[i]).collect() };
+    let tw: Vec<f64> = window(&t).iter().map(|x| x - start).collect();
     for (area, (k, name)) in root.split_evenly((2, 3)).iter().zip(joints) {
         let (Ok(q), Ok(target)) = (table.col(&format!("q{k}")), table.col(&format!("target{k}"))) else { continue };
-        panel(area, &format!("{name} (joint {k}), rad"), &t, &[("target", target, RED), ("measured", q, BLUE)])?;
+        let title = format!("{name} (joint {k}), rad");
+        panel(area, &title, &tw, &[("target", window(&target), RED), ("measured", window(&q), BLUE)])?;
     }
     root.present()?;
     let path = dir.join("ball.png");
