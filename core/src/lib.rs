@@ -5,6 +5,7 @@
 pub mod camera;
 pub mod config;
 pub mod dribble;
+pub mod evaluation;
 pub mod every;
 pub mod fonts;
 pub mod heartbeat;
