@@ -47,6 +47,8 @@ pub struct TrainArgs {
     pub set: Vec<String>,
     /// Continue this run directory instead of creating one.
     pub resume: Option<PathBuf>,
+    /// Start a new run from this checkpoint's networks (`run.init_from`; the stage switch).
+    pub init: Option<PathBuf>,
     /// Parent of new run directories.
     pub runs_dir: PathBuf,
 }
@@ -81,6 +83,13 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
     }
     for s in &args.set {
         cfg.set(s).map_err(|e| BadInput(e.to_string()))?;
+    }
+    if let Some(init) = &args.init {
+        if args.resume.is_some() {
+            return Err(BadInput("--init starts a new run from another run's networks; --resume continues a run: give one".into()).into());
+        }
+        let abs = init.canonicalize().map_err(|e| BadInput(format!("--init {}: {e}", init.display())))?;
+        cfg.run.init_from = abs.display().to_string();
     }
     let errors = cfg.validate();
     if !errors.is_empty() {

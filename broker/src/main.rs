@@ -31,6 +31,12 @@ enum Cmd {
         /// Continue an existing run directory from its newest checkpoint.
         #[arg(long)]
         resume: Option<std::path::PathBuf>,
+        /// Start a new run from another run's networks (a run directory, `models/<name>` or a
+        /// weights file): actor, critic and normalisers, fresh optimizer — the stage switch, e.g.
+        /// `--config configs/dribble-stage2.toml --init models/dribble-stage1`. `--set
+        /// run.init_std=0.5` also resets the policy's standard deviation.
+        #[arg(long)]
+        init: Option<std::path::PathBuf>,
         /// Where new run directories are created.
         #[arg(long, default_value = "runs")]
         runs_dir: std::path::PathBuf,
@@ -57,8 +63,8 @@ fn main() {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     let result = match cli.command {
-        Cmd::Train { config, name, workers, seed, set, resume, runs_dir } => {
-            dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, runs_dir })
+        Cmd::Train { config, name, workers, seed, set, resume, init, runs_dir } => {
+            dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, init, runs_dir })
         }
         Cmd::Plot { runs, out, columns, labels } => {
             dribble_broker::plot::plot(&dribble_broker::plot::PlotArgs { runs, out, columns, labels })

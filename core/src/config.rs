@@ -56,6 +56,14 @@ pub struct RunConfig {
     /// cores the learner — the one every worker waits for — gets the CPU it asks for and the
     /// workers fill the rest (docs/BENCHMARKS.md, "Pipeline"). Default 10; 0 = as the broker.
     pub worker_nice: i32,
+    /// Start from this checkpoint's networks — a run directory or `models/<name>` (its `best`
+    /// checkpoint, else the newest) or a weights file: actor, critic and both normalisers; a fresh optimizer, iteration 0 (the manual
+    /// stage switch, `broker train --init`). "" (the default): from scratch. Ignored once the run
+    /// has checkpoints of its own (a resume goes on from those).
+    pub init_from: String,
+    /// With `init_from`: the policy's standard deviation after loading, every action (the new
+    /// stage's exploration); 0 (the default) keeps the checkpoint's.
+    pub init_std: f64,
 }
 
 impl Default for RunConfig {
@@ -73,6 +81,8 @@ impl Default for RunConfig {
             crash_loop_exits: 5,
             crash_loop_window_s: 300.0,
             worker_nice: 10,
+            init_from: String::new(),
+            init_std: 0.0,
         }
     }
 }
@@ -403,6 +413,9 @@ impl TrainConfig {
         check_range(&mut out, "run.crash_loop_window_s", r.crash_loop_window_s, 1.0, 86_400.0, "1 to 86400 s");
         if !(0..=19).contains(&r.worker_nice) {
             out.push(err("run.worker_nice", r.worker_nice, "0 to 19"));
+        }
+        if !(r.init_std == 0.0 || (r.init_std.is_finite() && (0.01..=3.0).contains(&r.init_std))) {
+            out.push(err("run.init_std", r.init_std, "0 (keep the checkpoint's) or 0.01 to 3"));
         }
         let e = &self.env;
         if e.kind.spec().uses_robot {

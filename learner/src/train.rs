@@ -209,6 +209,43 @@ pub struct Runner {
     started: Instant,
 }
 
+/// Loads another run's networks (actor, critic, normalisers) for a new run: `run.init_from`
+/// (the stage switch). The optimizer and the iteration count start afresh; `run.init_std`, when
+/// set, replaces the policy's standard deviation.
+fn init_from_checkpoint(ppo: &mut Ppo, spec: &ModelSpec, cfg: &TrainConfig) -> Result<()> {
+    let src = Path::new(&cfg.run.init_from);
+    let weights = if src.is_dir() {
+        dribble_policy::find_checkpoint(src).map_err(|e| BadInput(format!("run.init_from = {}: {e:#}", src.display())))?
+    } else {
+        src.to_owned()
+    };
+    let meta = checkpoint::read_meta(&weights.with_extension("msgpack"))
+        .map_err(|e| BadInput(format!("run.init_from = {}: {e:#}", src.display())))?;
+    if meta.model != *spec {
+        return Err(BadInput(format!(
+            "run.init_from = {}: its networks are {:?}, this run's config asks for {:?} (the task, robot and widths must match)",
+            weights.display(),
+            meta.model,
+            spec
+        ))
+        .into());
+    }
+    ppo.vs.load(&weights).with_context(|| format!("load {}", weights.display()))?;
+    if cfg.run.init_std > 0.0 {
+        tch::no_grad(|| {
+            let _ = ppo.actor.log_std.fill_(cfg.run.init_std.ln());
+        });
+    }
+    tracing::info!(from = %weights.display(), iteration = meta.iteration, "initialised the networks from another run");
+    println!(
+        "initialised from={} iteration={} std={}",
+        weights.display(),
+        meta.iteration,
+        f64::try_from(ppo.actor.log_std.exp().mean(tch::Kind::Float))?
+    );
+    Ok(())
+}
+
 impl Runner {
     /// Loads the run's config, resumes from the newest checkpoint if there is one, joins the
     /// run's transport and publishes the starting weights.
@@ -240,6 +277,8 @@ impl Runner {
             };
             tracing::info!(meta.iteration, meta.policy_version, meta.env_steps, "resumed from {}", weights.display());
             println!("resumed iteration={} policy_version={}", meta.iteration, meta.policy_version);
+        } else if !cfg.run.init_from.is_empty() {
+            init_from_checkpoint(&mut ppo, &spec, &cfg)?;
         }
 
         let run = RunId::new(&args.run_id)?;

@@ -150,6 +150,35 @@ fn a_short_run_trains_checkpoints_and_resumes_where_it_stopped() {
     assert!(b.wait_exit(T).success(), "{}", b.report());
     let iters = column(&run_dir, "iteration");
     assert_eq!(iters[11..], [12.0, 13.0, 14.0, 15.0], "{iters:?}");
+
+    // The stage switch: a new run from this run's networks, counting from 1, a new std.
+    let mut b = fx.broker(&[
+        "--runs-dir",
+        "runs",
+        "--name",
+        "next",
+        "--init",
+        &dir_arg,
+        "--set",
+        "run.max_iterations=2",
+        "--set",
+        "run.init_std=0.5",
+    ]);
+    let (next_dir, _) = run_of(&mut b, fx.path());
+    b.wait_line("event=done", T);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    let out = std::fs::read_to_string(next_dir.join("logs/learner.out")).expect("learner.out");
+    // A run directory gives its `best` checkpoint (else the newest), as for playing it.
+    assert!(out.contains("initialised from=") && out.contains("checkpoints/best.safetensors") && out.contains("std=0.5"), "{out}");
+    assert_eq!(column(&next_dir, "iteration"), [1.0, 2.0]);
+    let std = column(&next_dir, "charts/action_std");
+    assert!((std[0] - 0.5).abs() < 0.1, "the new std took: {std:?}");
+    // Networks of other widths are refused, naming both.
+    let mut b = fx.broker(&["--runs-dir", "runs", "--init", &dir_arg, "--set", "model.actor_hidden=[8]"]);
+    let status = b.wait_exit(T);
+    assert!(!status.success(), "a run with other widths accepted the networks");
+    let err = b.stderr_text();
+    assert!(err.contains("run.init_from") && err.contains("actor_hidden: [8]") && err.contains("actor_hidden: [16, 16]"), "{err}");
 }
 
 /// The humanoid through the whole pipeline: the T1 stand task (rapier multibody, randomization,
