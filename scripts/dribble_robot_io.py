@@ -196,11 +196,15 @@ class RobotLink:
         cfg = self.cfg
         self.node = None
         gc.collect()
-        try:
-            alive = iox2.Node.list(iox2.ServiceType.Ipc, cfg)
-        except Exception:  # noqa: BLE001 - listing is best effort
-            alive = [None]
-        if not alive:
+        # Listing can fail while another node of the domain is being created or removed: retry.
+        alive = None
+        for _ in range(20):
+            try:
+                alive = [n for n in iox2.Node.list(iox2.ServiceType.Ipc, cfg) if type(n).__name__ == "Alive"]
+                break
+            except Exception:  # noqa: BLE001 - listing is best effort
+                time.sleep(0.05)
+        if alive == []:
             for name in os.listdir("/dev/shm"):
                 if name.startswith(self.prefix) and name.endswith("global_mgmt"):
                     try:
