@@ -31,4 +31,4 @@ wait $robot
 tail -n 1 "$out.robot.log"
 echo "robot side: $(grep -E '^(states|targets|late_targets|latency_us) ' "$out/robot/summary.toml" | tr '\n' ' ')"
 echo "deploy: $(grep -E '^(cycles|policy_cycles|compute_us|jitter_us|state_transport_us) ' "$out/deploy/summary.toml" | tr '\n' ' ')"
-target/release/robot-io-bench --cycles 3000
+target/release/robot-io-bench --cycles 2000

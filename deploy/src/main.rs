@@ -32,7 +32,7 @@ fn main() {
         Ok(sum) => {
             println!("deploy: {} cycles ({} under the policy); exit: {}", sum.cycles, sum.policy_cycles, sum.exit);
             println!(
-                "deploy: state→targets p50 {:.0} µs p99 {:.0} µs max {:.0} µs; jitter p99 {:.0} µs; inference+obs p50 {:.0} µs",
+                "deploy: state→targets p50 {:.0} µs p99 {:.0} µs max {:.0} µs; jitter p99 {:.0} µs; observation + inference p50 {:.0} µs",
                 sum.state_to_targets_us[0], sum.state_to_targets_us[1], sum.state_to_targets_us[2], sum.jitter_us[1], sum.compute_us[0]
             );
             if !cli.no_plots {

@@ -107,7 +107,7 @@ pub struct Summary {
     pub exit: String,
     /// State receive − state stamp, µs: p50, p99, max.
     pub state_transport_us: [f64; 3],
-    /// Observation + inference + targets, µs: p50, p99, max.
+    /// The controller's step alone (observation, actor inference, action map), µs: p50, p99, max.
     pub compute_us: [f64; 3],
     /// Targets sent − state stamp, µs: p50, p99, max.
     pub state_to_targets_us: [f64; 3],
@@ -294,12 +294,13 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
         if commands.iter().any(|c| c.buttons & BUTTON_ESTOP != 0) {
             break "E-stop".to_owned();
         }
+        let infer_start = Instant::now();
         let targets = ctl.step(&state, command);
+        let infer = infer_start.elapsed();
         let sent = p.targets.send(targets)?;
-        let done = Instant::now();
         let stamp = state.header.stamp_ns as f64;
         let deadline = stamp0 as f64 + slot as f64 * t_ns as f64;
-        let times = [(recv_ns as f64 - stamp) / 1e3, (done - recv).as_secs_f64() * 1e6, (sent.stamp_ns as f64 - stamp) / 1e3];
+        let times = [(recv_ns as f64 - stamp) / 1e3, infer.as_secs_f64() * 1e6, (sent.stamp_ns as f64 - stamp) / 1e3];
         sum.cycles += 1;
         if ctl.mode() == Mode::Policy {
             sum.policy_cycles += 1;
