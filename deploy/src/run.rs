@@ -239,6 +239,18 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
             }
         };
         let Some(s) = accepted else {
+            // The E-stop works without robot state too.
+            commands.clear();
+            if let Err(e) = p.command.drain_into(&mut commands) {
+                tracing::error!("{e}");
+            }
+            if commands.iter().any(|c| c.buttons & BUTTON_ESTOP != 0) {
+                break "E-stop".to_owned();
+            }
+            if let Some(c) = commands.last() {
+                command = [c.vx, c.vy];
+                last_command = Some(Instant::now());
+            }
             let now = Instant::now();
             if !stale && now >= state_recv + period * args.stale_cycles {
                 stale = true;
