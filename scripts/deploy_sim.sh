@@ -44,7 +44,8 @@ fov=$(sed -n 's/^fov_scale = \([0-9.]*\)/\1/p' "$checkpoint/config.toml" | head 
 fov="${fov:-1.0}"
 domain="sim-$$"
 pids=()
-cleanup() { for p in "${pids[@]}"; do kill -INT "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
+# SIGTERM: background jobs of a script ignore SIGINT; both robot sides and operator stop cleanly on it.
+cleanup() { for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done; wait 2>/dev/null || true; }
 trap cleanup EXIT INT TERM
 
 robot_args=(--domain "$domain" --seconds "$((seconds + 5))" --ball "$ball" --fov-scale "$fov" --out "$out/robot" "${extra[@]}")

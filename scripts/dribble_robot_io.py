@@ -130,7 +130,11 @@ class Subscriber:
         if self.sub.has_samples():
             return True
         if seconds > 0:
-            self.listener.timed_wait(iox2.Duration.from_secs_f64(seconds))
+            try:
+                self.listener.timed_wait(iox2.Duration.from_secs_f64(seconds))
+            except iox2.ListenerWaitError:
+                # A signal (Ctrl-C) interrupted the wait: Python raises KeyboardInterrupt next.
+                pass
         return self.sub.has_samples()
 
 

@@ -143,12 +143,19 @@ class Robot:
         return p if (0 <= u <= k["width"] and 0 <= v <= k["height"]) else None
 
 
-def stop_on_sigterm(*_):
-    raise KeyboardInterrupt
+STOP = []
+
+
+def request_stop(signum, _frame):
+    STOP.append(signum)
 
 
 def main():
-    signal.signal(signal.SIGTERM, stop_on_sigterm)
+    # SIGINT and SIGTERM end the loop at the top of a step (not as an exception wherever it is:
+    # a sample held by an interrupted frame would keep the node, and its files, alive). SIGINT is
+    # honoured even when started in the background of a script (which ignores it).
+    signal.signal(signal.SIGTERM, request_stop)
+    signal.signal(signal.SIGINT, request_stop)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--robot-config", default="assets/t1/robot.toml")
     ap.add_argument("--robot", default="t1")
@@ -206,6 +213,9 @@ def main():
     step, frames_due, exit_reason = 0, 0, ""
     try:
         while True:
+            if STOP:
+                exit_reason = "SIGINT/SIGTERM"
+                break
             deadline = t0 + step * a.dt
             now = time.monotonic()
             if deadline > now:
