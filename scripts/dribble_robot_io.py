@@ -7,6 +7,11 @@ same sizes and offsets.
     pub = link.publisher(RobotState); sub = link.subscriber(JointTargets)
     s = RobotState(); s.n_joints = 14; ...; pub.send(s)
     for t in sub.drain(): ...
+    link.close()   # the last node out also removes the domain's management segment
+
+Stop a client on a flag set by signal handlers (as scripts/robot_mujoco.py does), not by a
+KeyboardInterrupt raised inside an iceoryx2 call: a sample held by the interrupted frame keeps the
+node, and its files in /dev/shm, alive until the process dies.
 """
 import ctypes
 import time
