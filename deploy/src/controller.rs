@@ -33,6 +33,17 @@ pub struct CheckpointFiles {
     pub config: PathBuf,
 }
 
+impl CheckpointFiles {
+    /// The run's config, its robot path resolved as the broker would.
+    pub fn read_config(&self) -> Result<TrainConfig> {
+        let text =
+            std::fs::read_to_string(&self.config).with_context(|| format!("read the checkpoint's config {}", self.config.display()))?;
+        let mut cfg = TrainConfig::from_toml(&text).with_context(|| format!("parse {}", self.config.display()))?;
+        cfg.resolve_robot_path(self.config.parent(), dribble_core::config::repo_root().as_deref())?;
+        Ok(cfg)
+    }
+}
+
 /// Finds the weights and config of `path`: a run directory or `models/<name>` (its
 /// `checkpoints/best`, else the newest), or a `.safetensors` file inside one.
 pub fn resolve_checkpoint(path: &Path) -> Result<CheckpointFiles> {
@@ -58,12 +69,10 @@ pub struct Policy {
 }
 
 impl Policy {
-    /// Loads the actor of `files` and checks it against the task table and `model`: a
+    /// Loads the actor of `files` (trained with `cfg`, the run's config) and checks it against
+    /// the task table and `model`: a
     /// checkpoint whose observation or action size does not match is refused, naming both.
-    pub fn load(files: &CheckpointFiles, model: &RobotModel) -> Result<Self> {
-        let text =
-            std::fs::read_to_string(&files.config).with_context(|| format!("read the checkpoint's config {}", files.config.display()))?;
-        let cfg = TrainConfig::from_toml(&text).with_context(|| format!("parse {}", files.config.display()))?;
+    pub fn load(files: &CheckpointFiles, cfg: TrainConfig, model: &RobotModel) -> Result<Self> {
         let task = cfg.env.kind;
         let spec: TaskSpec = task.spec();
         if !spec.uses_robot {

@@ -133,6 +133,33 @@ pub struct Summary {
     pub out: Option<PathBuf>,
 }
 
+/// The operator's newest command: zero again once none came for `timeout`.
+struct Operator {
+    command: [f32; 2],
+    last: Option<Instant>,
+    timeout: Duration,
+    buf: Vec<OperatorCommand>,
+}
+
+impl Operator {
+    /// Takes the commands queued by `now`; true when one pressed the E-stop.
+    fn poll(&mut self, sub: &mut RobotSubscriber<OperatorCommand>, now: Instant, sum: &mut Summary) -> Result<bool> {
+        self.buf.clear();
+        if let Err(e) = sub.drain_into(&mut self.buf) {
+            tracing::error!("{e}");
+        }
+        if let Some(c) = self.buf.last() {
+            self.command = [c.vx, c.vy];
+            self.last = Some(now);
+        } else if self.last.is_some_and(|t| now.duration_since(t) > self.timeout) {
+            self.command = [0.0, 0.0];
+            self.last = None;
+            sum.command_timeouts += 1;
+        }
+        Ok(self.buf.iter().any(|c| c.buttons & BUTTON_ESTOP != 0))
+    }
+}
+
 struct Ports {
     state: RobotSubscriber<RobotState>,
     ball: RobotSubscriber<BallDetection>,
@@ -149,12 +176,10 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     args.validate()?;
     let checkpoint = args.checkpoint.as_deref().context("--checkpoint is required")?;
     let files = resolve_checkpoint(checkpoint)?;
-    let text = std::fs::read_to_string(&files.config).with_context(|| format!("read {}", files.config.display()))?;
-    let mut train_cfg = dribble_core::config::TrainConfig::from_toml(&text)?;
-    train_cfg.resolve_robot_path(files.config.parent(), dribble_core::config::repo_root().as_deref())?;
+    let train_cfg = files.read_config()?;
     let robot_config = args.robot_config.clone().unwrap_or_else(|| train_cfg.env.robot.clone());
     let model = RobotModel::load(&robot_config).map_err(anyhow::Error::msg)?;
-    let policy = Policy::load(&files, &model)?;
+    let policy = Policy::load(&files, train_cfg, &model)?;
     let period = Duration::from_secs_f64(policy.period_s);
     let damping_kd = model.kd.iter().map(|k| k * args.damping_kd_scale).collect();
     let mut ctl =
@@ -199,8 +224,7 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     let mut pending = Some(first);
     let mut state_recv = Instant::now();
     let mut last_detection = Instant::now();
-    let mut command = [0f32; 2];
-    let mut last_command = None::<Instant>;
+    let mut op = Operator { command: [0.0; 2], last: None, timeout: Duration::from_secs_f64(args.command_timeout_s), buf: Vec::new() };
     let mut sum = Summary::default();
     let (mut transport, mut compute, mut to_targets, mut jitter) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let started = Instant::now();
@@ -208,7 +232,6 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     let mut next_damping_send = Instant::now();
     let mut states = Vec::new();
     let mut detections = Vec::new();
-    let mut commands = Vec::new();
 
     let exit = loop {
         if link.termination_requested() {
@@ -240,16 +263,8 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
         };
         let Some(s) = accepted else {
             // The E-stop works without robot state too.
-            commands.clear();
-            if let Err(e) = p.command.drain_into(&mut commands) {
-                tracing::error!("{e}");
-            }
-            if commands.iter().any(|c| c.buttons & BUTTON_ESTOP != 0) {
+            if op.poll(&mut p.command, Instant::now(), &mut sum)? {
                 break "E-stop".to_owned();
-            }
-            if let Some(c) = commands.last() {
-                command = [c.vx, c.vy];
-                last_command = Some(Instant::now());
             }
             let now = Instant::now();
             if !stale && now >= state_recv + period * args.stale_cycles {
@@ -260,9 +275,9 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
                 tracing::warn!(age_ms = (now - state_recv).as_secs_f64() * 1e3, "deploy: no fresh robot state: damping");
             }
             if stale && now >= next_damping_send {
-                let t = ctl.step(&state, command);
+                let t = ctl.step(&state, op.command);
                 p.targets.send(t)?;
-                log.row(started, -1, ctl.mode(), &state, &t, [f64::NAN; 3], command, ctl.perception())?;
+                log.row(started, -1, ctl.mode(), &state, &t, [f64::NAN; 3], op.command, ctl.perception())?;
                 next_damping_send += period;
             }
             continue;
@@ -291,23 +306,11 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
         if recv.duration_since(last_detection).as_secs_f64() > args.camera_timeout_s {
             ctl.camera_silent();
         }
-        commands.clear();
-        if let Err(e) = p.command.drain_into(&mut commands) {
-            tracing::error!("{e}");
-        }
-        if let Some(c) = commands.last() {
-            command = [c.vx, c.vy];
-            last_command = Some(recv);
-        } else if last_command.is_some_and(|t| recv.duration_since(t).as_secs_f64() > args.command_timeout_s) {
-            command = [0.0, 0.0];
-            last_command = None;
-            sum.command_timeouts += 1;
-        }
-        if commands.iter().any(|c| c.buttons & BUTTON_ESTOP != 0) {
+        if op.poll(&mut p.command, recv, &mut sum)? {
             break "E-stop".to_owned();
         }
         let infer_start = Instant::now();
-        let targets = ctl.step(&state, command);
+        let targets = ctl.step(&state, op.command);
         let infer = infer_start.elapsed();
         let sent = p.targets.send(targets)?;
         let stamp = state.header.stamp_ns as f64;
@@ -324,7 +327,7 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
             to_targets.push(times[2]);
             jitter.push(((recv_ns as f64 - deadline) / 1e3).abs());
         }
-        log.row(started, slot, ctl.mode(), &state, &targets, times, command, ctl.perception())?;
+        log.row(started, slot, ctl.mode(), &state, &targets, times, op.command, ctl.perception())?;
     };
 
     // Damping, then exit.

@@ -13,7 +13,7 @@ fn repo() -> PathBuf {
 fn controller(model: &str, ramp_s: f64) -> Controller {
     let files = resolve_checkpoint(&repo().join(model)).expect("checkpoint");
     let robot = RobotModel::load(&repo().join("assets/t1/robot.toml")).expect("robot");
-    let policy = Policy::load(&files, &robot).expect("policy");
+    let policy = Policy::load(&files, files.read_config().expect("config"), &robot).expect("policy");
     let kd = robot.kd.iter().map(|k| 2.0 * k).collect();
     Controller::new(policy, robot, ControllerConfig { ramp_s, damping_kd: kd, min_confidence: 0.3 }).expect("controller")
 }

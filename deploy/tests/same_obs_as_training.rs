@@ -34,7 +34,7 @@ fn robot_state(s: &SceneState, seq: u64) -> RobotState {
 fn controller(model_dir: &str) -> (Controller, dribble_core::config::TrainConfig) {
     let files = resolve_checkpoint(&repo().join(model_dir)).expect("checkpoint");
     let model = RobotModel::load(&repo().join("assets/t1/robot.toml")).expect("model");
-    let policy = Policy::load(&files, &model).expect("policy");
+    let policy = Policy::load(&files, files.read_config().expect("config"), &model).expect("policy");
     let cfg = policy.cfg.clone();
     let kd = model.kd.clone();
     (Controller::new(policy, model, ControllerConfig { ramp_s: 0.0, damping_kd: kd, min_confidence: 0.3 }).expect("controller"), cfg)

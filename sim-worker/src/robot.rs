@@ -168,6 +168,16 @@ impl Terrain {
     }
 }
 
+/// Sets every actuated joint's motor to PD-track `targets` (policy order) with gains `kp`, `kd`.
+fn set_motors(world: &mut PhysicsWorld, multibody: MultibodyJointHandle, slots: &[JointSlot], targets: &[f32], kp: &[f32], kd: &[f32]) {
+    let Some((mb, _)) = world.multibody_joints.get_mut(multibody) else { return };
+    for (k, slot) in slots.iter().enumerate() {
+        if let Some(link) = mb.link_mut(slot.link_id) {
+            link.joint.data.set_motor_position(JointAxis::AngX, targets[k], kp[k], kd[k]);
+        }
+    }
+}
+
 /// Where one actuated joint lives in the multibody.
 #[derive(Debug, Clone, Copy)]
 struct JointSlot {
@@ -377,25 +387,14 @@ impl RobotScene {
             return false;
         }
         self.targets.copy_from_slice(q);
-        if let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) {
-            for (k, slot) in self.slots.iter().enumerate() {
-                if let Some(link) = mb.link_mut(slot.link_id) {
-                    link.joint.data.set_motor_position(JointAxis::AngX, q[k], kp[k], kd[k]);
-                }
-            }
-        }
+        set_motors(&mut self.world, self.multibody, &self.slots, q, kp, kd);
         before(&mut self.world);
         self.step();
         true
     }
 
     fn apply_targets(&mut self) {
-        let Some((mb, _)) = self.world.multibody_joints.get_mut(self.multibody) else { return };
-        for (k, slot) in self.slots.iter().enumerate() {
-            if let Some(link) = mb.link_mut(slot.link_id) {
-                link.joint.data.set_motor_position(JointAxis::AngX, self.targets[k], self.cfg.kp[k], self.cfg.kd[k]);
-            }
-        }
+        set_motors(&mut self.world, self.multibody, &self.slots, &self.targets, &self.cfg.kp, &self.cfg.kd);
     }
 
     /// One policy step: `decimation` physics steps, the new `targets` taking effect at substep
