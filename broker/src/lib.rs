@@ -49,6 +49,8 @@ pub struct TrainArgs {
     pub resume: Option<PathBuf>,
     /// Start a new run from this checkpoint's networks (`run.init_from`; the stage switch).
     pub init: Option<PathBuf>,
+    /// Overrides `curriculum.start_stage`.
+    pub stage: Option<u32>,
     /// Parent of new run directories.
     pub runs_dir: PathBuf,
 }
@@ -90,7 +92,27 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
         }
         let abs = init.canonicalize().map_err(|e| BadInput(format!("--init {}: {e}", init.display())))?;
         cfg.run.init_from = abs.display().to_string();
+    } else if !cfg.run.init_from.is_empty() && Path::new(&cfg.run.init_from).is_relative() {
+        // A config's own `run.init_from` (configs/dribble-stage2.toml): from the current
+        // directory, else the repository.
+        let rel = PathBuf::from(&cfg.run.init_from);
+        let found = std::env::current_dir()
+            .ok()
+            .map(|d| d.join(&rel))
+            .filter(|p| p.exists())
+            .or_else(|| dribble_core::config::repo_root().map(|r| r.join(&rel)).filter(|p| p.exists()));
+        let abs = found.ok_or_else(|| {
+            BadInput(format!("run.init_from = {:?}: no such directory or file here or in the repository", cfg.run.init_from))
+        })?;
+        cfg.run.init_from = abs.canonicalize()?.display().to_string();
     }
+    if let Some(stage) = args.stage {
+        if args.resume.is_some() {
+            return Err(BadInput("--stage sets where a new run starts; a resumed run goes on in the stage it reached".into()).into());
+        }
+        cfg.curriculum.start_stage = stage;
+    }
+    read_stage2_config(&mut cfg, config_dir.as_deref())?;
     let errors = cfg.validate();
     if !errors.is_empty() {
         let lines: Vec<String> = errors.iter().map(ToString::to_string).collect();
@@ -101,6 +123,30 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
     let config_dir = config_dir.filter(|d| !d.as_os_str().is_empty()).or_else(|| std::env::current_dir().ok());
     cfg.resolve_robot_path(config_dir.as_deref(), dribble_core::config::repo_root().as_deref()).map_err(|e| BadInput(e.to_string()))?;
     Ok(cfg)
+}
+
+/// `curriculum.stage2_config` → `curriculum.stage2` (that file's `[env.dribble]`), so the run
+/// directory's config holds both stages. A relative path: beside the config file, else in the
+/// current directory, else in the repository. A config that already has the table keeps it.
+fn read_stage2_config(cfg: &mut TrainConfig, config_dir: Option<&Path>) -> Result<()> {
+    let c = &cfg.curriculum;
+    if c.stage2_config.is_empty() || c.stage2.is_some() {
+        return Ok(());
+    }
+    let rel = PathBuf::from(&c.stage2_config);
+    let candidates = [
+        config_dir.map(|d| d.join(&rel)),
+        std::env::current_dir().ok().map(|d| d.join(&rel)),
+        dribble_core::config::repo_root().map(|r| r.join(&rel)),
+    ];
+    let path = if rel.is_absolute() { Some(rel.clone()) } else { candidates.into_iter().flatten().find(|p| p.is_file()) };
+    let path = path.ok_or_else(|| {
+        BadInput(format!("curriculum.stage2_config = {:?}: no such file beside the config, here or in the repository", c.stage2_config))
+    })?;
+    let text = fs::read_to_string(&path).map_err(|e| BadInput(format!("curriculum.stage2_config = {}: {e}", path.display())))?;
+    let stage2 = TrainConfig::from_toml(&text).map_err(|e| BadInput(format!("curriculum.stage2_config = {}: {e}", path.display())))?;
+    cfg.curriculum.stage2 = Some(stage2.env.dribble);
+    Ok(())
 }
 
 /// The UTC time as `YYYYmmdd-HHMMSS`, for run directory names.

@@ -37,6 +37,11 @@ enum Cmd {
         /// run.init_std=0.5` also resets the policy's standard deviation.
         #[arg(long)]
         init: Option<std::path::PathBuf>,
+        /// Curriculum stage to start in (curriculum.start_stage): 2 collects with the stage-2
+        /// task of `curriculum.stage2_config` from the first iteration — with `--init <stage-1
+        /// checkpoint>` the paper's manual switch.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=2))]
+        stage: Option<u32>,
         /// Where new run directories are created.
         #[arg(long, default_value = "runs")]
         runs_dir: std::path::PathBuf,
@@ -63,8 +68,8 @@ fn main() {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     let result = match cli.command {
-        Cmd::Train { config, name, workers, seed, set, resume, init, runs_dir } => {
-            dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, init, runs_dir })
+        Cmd::Train { config, name, workers, seed, set, resume, init, stage, runs_dir } => {
+            dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, init, stage, runs_dir })
         }
         Cmd::Plot { runs, out, columns, labels } => {
             dribble_broker::plot::plot(&dribble_broker::plot::PlotArgs { runs, out, columns, labels })

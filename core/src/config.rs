@@ -20,6 +20,8 @@ pub struct TrainConfig {
     pub ppo: PpoConfig,
     /// Network shapes.
     pub model: ModelConfig,
+    /// The two-stage curriculum (`dribble` only): start stage, stage-2 task, automatic switch.
+    pub curriculum: crate::curriculum::CurriculumConfig,
 }
 
 /// Run-level settings.
@@ -364,7 +366,7 @@ impl TrainConfig {
             .unwrap_or_else(|| toml::Value::String(value.to_owned()));
         let mut sec: &mut toml::Table = match doc.get_mut(path[0]) {
             Some(toml::Value::Table(t)) => t,
-            _ => return Err(err("--set", key, "a section among run, env, ppo, model")),
+            _ => return Err(err("--set", key, "a section among run, env, ppo, model, curriculum")),
         };
         // Nested tables, e.g. env.randomization.kp_scale.
         for part in &path[1..path.len() - 1] {
@@ -467,6 +469,7 @@ impl TrainConfig {
             }
         }
         check_range(&mut out, "model.init_log_std", m.init_log_std, -20.0, 5.0, "-20 to 5");
+        self.curriculum.validate(e.kind == TaskKind::Dribble, &mut out);
         out
     }
 }

@@ -68,6 +68,9 @@ pub struct DribbleConfig {
     pub fall_tilt_deg: f32,
     /// An episode ends within this robot–ball distance counts as `reached`, m. Default 0.5.
     pub reach_distance: f32,
+    /// The episode ends (terminated, not bootstrapped) when the ball is farther than this from
+    /// the robot, m: the ball is lost. 0 turns the rule off (stage 1). Stage 2: 4.
+    pub ball_lost_distance: f32,
     /// Reward weights, one per term.
     pub rewards: RewardWeights,
 }
@@ -96,6 +99,7 @@ impl Default for DribbleConfig {
             fall_height: 0.45,
             fall_tilt_deg: 60.0,
             reach_distance: 0.5,
+            ball_lost_distance: 0.0,
             rewards: RewardWeights::default(),
         }
     }
@@ -183,6 +187,16 @@ pub struct RewardWeights {
     pub ball_centered: f32,
     /// Ball velocity against the command (stage 2): exp(−‖v_cmd − v_ball‖² / 0.25).
     pub ball_velocity: f32,
+    /// The paper's "projected ball velocity" (stage 2): the ball's velocity along the command
+    /// direction ĉ against the command's speed, exp(−(v_ball·ĉ − ‖v_cmd‖)² / 0.25); for a zero
+    /// command exp(−‖v_ball‖² / 0.25).
+    pub ball_velocity_projected: f32,
+    /// Ball speed against the command's (DribbleBot's vel_norm): exp(−2(‖v_cmd‖ − ‖v_ball‖)²).
+    pub ball_speed: f32,
+    /// The robot behind the ball, facing the command (DribbleBot's robot_ball_yaw):
+    /// exp(−2[(1 − d̂·ĉ) + (1 − d̂·ĥ)]), d̂ the unit vector robot → ball, ĥ the heading; for a
+    /// zero command ĉ is taken as ĥ (face the ball).
+    pub behind_ball: f32,
 }
 
 impl Default for RewardWeights {
@@ -202,6 +216,9 @@ impl Default for RewardWeights {
             ball_in_view: 0.5,
             ball_centered: 0.5,
             ball_velocity: 0.0,
+            ball_velocity_projected: 0.0,
+            ball_speed: 0.0,
+            behind_ball: 0.0,
         }
     }
 }
@@ -209,7 +226,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 14] {
+    pub fn as_array(&self) -> [f32; 17] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -225,6 +242,9 @@ impl RewardWeights {
             self.ball_in_view,
             self.ball_centered,
             self.ball_velocity,
+            self.ball_velocity_projected,
+            self.ball_speed,
+            self.behind_ball,
         ]
     }
 }
@@ -280,6 +300,7 @@ impl DribbleConfig {
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
         check_range(out, "env.dribble.reach_distance", f(self.reach_distance), 0.0, 10.0, "0 to 10 m");
+        check_range(out, "env.dribble.ball_lost_distance", f(self.ball_lost_distance), 0.0, 100.0, "0 (off) to 100 m");
         let names = DRIBBLE.reward_terms;
         for (name, w) in names.iter().zip(self.rewards.as_array()) {
             check_range(out, &format!("env.dribble.rewards.{name}"), f(w), -1e3, 1e3, "a finite weight, -1000 to 1000");

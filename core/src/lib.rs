@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod config;
+pub mod curriculum;
 pub mod dribble;
 pub mod evaluation;
 pub mod every;

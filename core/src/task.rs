@@ -210,7 +210,17 @@ pub const DRIBBLE: TaskSpec = TaskSpec {
     actor_terms: DRIBBLE_ACTOR,
     privileged_terms: DRIBBLE_PRIVILEGED,
     action: ActionMap { scale: 0.4, clip: 1.0 },
-    episode_metrics: &["ball_distance_end", "reached", "in_view_fraction", "fell", "speed_to_ball", "seconds"],
+    episode_metrics: &[
+        "ball_distance_end",
+        "reached",
+        "in_view_fraction",
+        "fell",
+        "speed_to_ball",
+        "seconds",
+        "ball_distance_start",
+        "ball_lost",
+        "ball_velocity_error",
+    ],
 };
 
 /// The dribbling task's reward terms, in the order of `dribble::RewardWeights`' fields.
@@ -229,6 +239,9 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "ball_in_view",
     "ball_centered",
     "ball_velocity",
+    "ball_velocity_projected",
+    "ball_speed",
+    "behind_ball",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

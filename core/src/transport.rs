@@ -387,7 +387,7 @@ impl Transport {
             .create()
             .map_err(ice("create the weights notifier"))?;
         let epoch = (unix_ns() as u32) ^ std::process::id().rotate_left(16) | 1;
-        Ok(WeightsPublisher { service, publisher, notifier, spec: spec.clone(), epoch, subscribers_seen: 0 })
+        Ok(WeightsPublisher { service, publisher, notifier, spec: spec.clone(), epoch, subscribers_seen: 0, task_stage: 1 })
     }
 
     /// A weights subscriber; it receives the newest weights at once if any were published.
@@ -677,9 +677,15 @@ pub struct WeightsPublisher {
     spec: WeightsSpec,
     epoch: u32,
     subscribers_seen: usize,
+    task_stage: u32,
 }
 
 impl WeightsPublisher {
+    /// The curriculum stage written into every broadcast from now on (1 at the start).
+    pub fn set_task_stage(&mut self, stage: u32) {
+        self.task_stage = stage;
+    }
+
     /// Connects newly arrived subscribers and hands them the newest weights (history). Call it
     /// regularly while idle: iceoryx2 runs no background thread, so a late joiner is served here
     /// or at the next publication.
@@ -709,6 +715,8 @@ impl WeightsPublisher {
             policy_version,
             payload_len: self.spec.len as u64,
             published_unix_ns: unix_ns(),
+            task_stage: self.task_stage,
+            reserved: 0,
         };
         let n = sample.send().map_err(ice("send weights"))?;
         self.notifier.notify().map_err(ice("notify weight subscribers"))?;

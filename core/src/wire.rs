@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of every header in this module. Bump it whenever a field is added, removed, moved or
 /// changes meaning; receivers refuse samples whose version differs.
-pub const WIRE_VERSION: u32 = 3;
+pub const WIRE_VERSION: u32 = 4;
 
 /// Header of one rollout chunk: `n_steps` steps of `env_count` environments from one worker.
 ///
@@ -43,8 +43,8 @@ pub struct RolloutHeader {
     pub checksum: u64,
     /// Bit set of `ROLLOUT_FLAG_*`.
     pub flags: u32,
-    /// Reserved, 0.
-    pub reserved: u32,
+    /// The curriculum stage the chunk was collected in (`WeightsHeader::task_stage`).
+    pub task_stage: u32,
     /// Nanoseconds the worker spent on this chunk per stage, indexed by
     /// `crate::stages::Stage as usize` (the wait for weights before it included).
     pub stage_ns: [u64; crate::stages::Stage::COUNT],
@@ -71,10 +71,15 @@ pub struct WeightsHeader {
     pub payload_len: u64,
     /// Publication time in nanoseconds since the Unix epoch (for latency measurements).
     pub published_unix_ns: u64,
+    /// The curriculum stage the workers must collect in (`dribble_core::curriculum`; 1 for
+    /// tasks without stages).
+    pub task_stage: u32,
+    /// Zero.
+    pub reserved: u32,
 }
 
 const _: () = assert!(core::mem::size_of::<RolloutHeader>() == 80 + 8 * crate::stages::Stage::COUNT);
-const _: () = assert!(core::mem::size_of::<WeightsHeader>() == 40);
+const _: () = assert!(core::mem::size_of::<WeightsHeader>() == 48);
 
 /// FNV-1a over a sequence of byte strings; the one hash used for layouts and payload checksums.
 #[must_use]

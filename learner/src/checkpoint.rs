@@ -41,6 +41,10 @@ pub struct CheckpointMeta {
     pub config_toml: String,
     /// Note: Adam moments are not saved (tch has no API for it); a resume restarts them.
     pub optimizer_state_saved: bool,
+    /// The curriculum stage the run was in (`None` in checkpoints from before stages: the
+    /// config's start stage).
+    #[serde(default)]
+    pub task_stage: Option<u32>,
 }
 
 /// A checkpoint in memory: the weights as safetensors bytes and the metadata.

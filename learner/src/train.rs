@@ -15,11 +15,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use dribble_core::config::TrainConfig;
+use dribble_core::curriculum::{StageMetrics, SwitchRule};
 use dribble_core::every::Every;
 use dribble_core::heartbeat::Heartbeat;
 use dribble_core::rollout::{Field, RolloutLayout};
 use dribble_core::stages::{Stage, StageTimes};
-use dribble_core::{RunId, Transport};
+use dribble_core::{RunId, TaskKind, Transport};
 use dribble_policy::{actor_variables, flatten_into, weights_spec};
 use tch::{Device, Kind, Tensor};
 
@@ -116,6 +117,8 @@ struct Progress {
     /// Training seconds before this process started (from the checkpoint).
     wall_before_s: f64,
     best_return: f64,
+    /// The curriculum stage (`dribble_core::curriculum`; 1 without stages).
+    stage: u32,
 }
 
 /// The last 20 finished episodes, for the mean return, length and the task's episode metrics.
@@ -207,6 +210,12 @@ pub struct Runner {
     episodes: EpisodeWindow,
     stale_chunks: u64,
     started: Instant,
+    /// The automatic stage switch (it stays, its count frozen, once it fired).
+    switch: Option<SwitchRule>,
+    /// The highest curriculum stage among the chunks of the batch.
+    batch_stage: u32,
+    /// The stage switched: the next batch starts the episode window again.
+    restart_window: bool,
 }
 
 /// Loads another run's networks (actor, critic, normalisers) for a new run: `run.init_from`
@@ -255,7 +264,15 @@ impl Runner {
         tch::manual_seed(cfg.run.seed as i64);
         let spec = ModelSpec::for_config(&cfg);
         let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
-        let mut progress = Progress { iteration: 0, policy_version: 0, env_steps: 0, wall_before_s: 0.0, best_return: f64::NEG_INFINITY };
+        let start_stage = if cfg.env.kind == TaskKind::Dribble { cfg.curriculum.start_stage } else { 1 };
+        let mut progress = Progress {
+            iteration: 0,
+            policy_version: 0,
+            env_steps: 0,
+            wall_before_s: 0.0,
+            best_return: f64::NEG_INFINITY,
+            stage: start_stage,
+        };
         if let Some((weights, meta)) = checkpoint::latest(&args.run_dir.join("checkpoints"))? {
             if meta.model != spec {
                 return Err(BadInput(format!(
@@ -274,6 +291,7 @@ impl Runner {
                 env_steps: meta.env_steps,
                 wall_before_s: meta.wall_time_s,
                 best_return: meta.best_return,
+                stage: meta.task_stage.unwrap_or(start_stage),
             };
             tracing::info!(meta.iteration, meta.policy_version, meta.env_steps, "resumed from {}", weights.display());
             println!("resumed iteration={} policy_version={}", meta.iteration, meta.policy_version);
@@ -287,7 +305,10 @@ impl Runner {
         let rollouts = transport.rollout_subscriber(&cfg.rollout_spec())?;
         let actor_vars = actor_variables(&ppo.vs, "actor.");
         let mut weights = transport.weights_publisher(&weights_spec(&actor_vars, &cfg))?;
+        weights.set_task_stage(progress.stage);
         weights.publish(progress.policy_version, |dst| flatten_into(&actor_vars, dst))?;
+        let switch =
+            (cfg.env.kind == TaskKind::Dribble && cfg.curriculum.auto_switch && progress.stage == 1).then(|| cfg.curriculum.rule());
         let buffers = BatchBuffers::new(&layout, cfg.run.workers);
         let writer = DiskWriter::start(&args.run_dir, progress.iteration)?;
         let heartbeat = Heartbeat::new(&run, "learner");
@@ -308,6 +329,9 @@ impl Runner {
             episodes: EpisodeWindow::default(),
             stale_chunks: 0,
             started: Instant::now(),
+            switch,
+            batch_stage: progress.stage,
+            restart_window: false,
         })
     }
 
@@ -316,6 +340,12 @@ impl Runner {
         while !self.done() {
             let Some(collected) = self.collect()? else { break };
             let learned = self.update();
+            if std::mem::take(&mut self.restart_window) {
+                // The first batch after a stage switch: stage 1's episodes leave the window.
+                self.episodes = EpisodeWindow::default();
+            }
+            self.episodes.add_ended(&self.buffers)?;
+            self.curriculum()?;
             self.publish()?;
             let mean_return = self.log(collected, learned)?;
             self.checkpoint(mean_return)?;
@@ -333,6 +363,7 @@ impl Runner {
         let t0 = Instant::now();
         let (mut filled, mut lag_sum) = (0usize, 0u64);
         let (mut stages, mut wait_max_s) = (StageTimes::default(), 0.0f64);
+        self.batch_stage = 0;
         let mut report = Every::after(Duration::from_secs(10));
         while filled < self.cfg.run.workers {
             self.heartbeat.beat();
@@ -366,6 +397,7 @@ impl Runner {
                 continue;
             }
             lag_sum += self.progress.policy_version.saturating_sub(v);
+            self.batch_stage = self.batch_stage.max(sample.header().task_stage);
             let chunk_stages = StageTimes { ns: sample.header().stage_ns };
             wait_max_s = wait_max_s.max(chunk_stages.seconds(Stage::Wait));
             stages.add(&chunk_stages);
@@ -382,6 +414,52 @@ impl Runner {
         let heartbeat = &mut self.heartbeat;
         let stats = self.ppo.update(&self.buffers.batch(), || heartbeat.beat());
         Learned { stats, seconds: t0.elapsed().as_secs_f64() }
+    }
+
+    /// The automatic stage switch: the stage-1 thresholds on the recent episodes; when it
+    /// fires, the weights about to be published carry stage 2 (so the next batch is collected
+    /// in it), the episode window (from the next batch) and the best return start again, and
+    /// `switch_std` applies.
+    fn curriculum(&mut self) -> Result<()> {
+        if self.progress.stage != 1 {
+            return Ok(());
+        }
+        let Some(rule) = &mut self.switch else { return Ok(()) };
+        let (_, mean_length) = self.episodes.means();
+        let spec = self.cfg.env.kind.spec();
+        let metric = |name: &str| spec.episode_metrics.iter().position(|m| *m == name).map_or(f64::NAN, |k| self.episodes.metric_mean(k));
+        let max_steps = f64::from(self.cfg.env.dribble.episode_s) / dribble_core::config::POLICY_PERIOD_S;
+        let m = StageMetrics {
+            episode_fraction: mean_length / max_steps,
+            end_distance: metric("ball_distance_end"),
+            in_view_fraction: metric("in_view_fraction"),
+        };
+        if !rule.update(&m) {
+            return Ok(());
+        }
+        let held = rule.held();
+        self.progress.stage = 2;
+        self.weights.set_task_stage(2);
+        self.restart_window = true;
+        self.progress.best_return = f64::NEG_INFINITY;
+        let std = self.cfg.curriculum.switch_std;
+        if std > 0.0 {
+            tch::no_grad(|| {
+                let _ = self.ppo.actor.log_std.fill_(std.ln());
+            });
+        }
+        tracing::info!(iteration = self.progress.iteration + 1, ?m, held, "curriculum: stage 1 -> 2");
+        let line = format!(
+            "event=stage_switch from=1 to=2 iteration={} episode_fraction={:.3} end_distance={:.3} in_view_fraction={:.3} held={held}",
+            self.progress.iteration + 1,
+            m.episode_fraction,
+            m.end_distance,
+            m.in_view_fraction
+        );
+        // To the run's terminal and learner.log (stderr) and to learner.out.
+        eprintln!("{line}");
+        println!("{line}");
+        Ok(())
     }
 
     /// The new weights to every worker.
@@ -401,7 +479,6 @@ impl Runner {
     /// One metrics row (CSV and TensorBoard, by the writer) and the progress line; returns the
     /// mean return of the recent episodes.
     fn log(&mut self, c: Collected, l: Learned) -> Result<f64> {
-        self.episodes.add_ended(&self.buffers)?;
         let (mean_return, mean_length) = self.episodes.means();
         let s = l.stats;
         let p = self.progress;
@@ -447,6 +524,10 @@ impl Runner {
         }
         let metrics = self.cfg.env.kind.spec().episode_metrics;
         row.extend(metrics.iter().enumerate().map(|(k, name)| (format!("episode/{name}"), self.episodes.metric_mean(k))));
+        if self.cfg.env.kind == TaskKind::Dribble {
+            row.push(("curriculum/stage".to_owned(), f64::from(self.batch_stage)));
+            row.push(("curriculum/switch_held".to_owned(), self.switch.as_ref().map_or(f64::NAN, |r| f64::from(r.held()))));
+        }
         eprintln!(
             "it {:>5} | steps {:>9} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s | worker µs/step physics {:.0} infer {:.0} rest {beside:.0} wait {:.0}",
             p.iteration,
@@ -481,6 +562,7 @@ impl Runner {
             model: self.spec.clone(),
             config_toml: self.cfg.to_toml(),
             optimizer_state_saved: false,
+            task_stage: Some(self.progress.stage),
         }
     }
 

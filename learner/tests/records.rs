@@ -26,6 +26,7 @@ fn meta(iteration: u64, mean_return: f64) -> CheckpointMeta {
         model: spec(),
         config_toml: String::new(),
         optimizer_state_saved: false,
+        task_stage: Some(1),
     }
 }
 

@@ -7,7 +7,8 @@
 //! at a bearing from `ball_bearing_deg`; a ball-velocity command (world frame) is drawn every
 //! `command.resample_s`; the head camera (`dribble_core::dribble::BallSensor`, the stage's
 //! field of view) delivers the ball at 30 Hz after a latency, with noise, held out of view.
-//! It ends as a fall (base height or trunk tilt) or a time-out (`episode_s`, bootstrapped).
+//! It ends as a fall (base height or trunk tilt), with the ball lost (farther than
+//! `ball_lost_distance`, when set; stage 2) or a time-out (`episode_s`, bootstrapped).
 //!
 //! Observations: `DRIBBLE` in `core/src/task.rs`, built by `dribble_core::dribble::write_actor_obs`
 //! (the deploy process calls the same function). Rewards: one named term per
@@ -41,9 +42,9 @@ pub const OBS_DIM: usize = DRIBBLE.obs;
 /// Critic observation width.
 pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 14;
+pub const N_TERMS: usize = 17;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
-pub const N_METRICS: usize = 6;
+pub const N_METRICS: usize = 9;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
 
 /// Where the reward formulas find the joints, by name in the robot config.
@@ -128,6 +129,20 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let ball_centered = r.in_view_offset.map_or(0.0, |o| (-4.0 * o * o).exp());
     let dv = [r.command[0] - r.ball_linvel[0], r.command[1] - r.ball_linvel[1]];
     let ball_velocity = (-(dv[0] * dv[0] + dv[1] * dv[1]) / 0.25).exp();
+    let c_speed = r.command[0].hypot(r.command[1]);
+    let ball_speed_now = r.ball_linvel[0].hypot(r.ball_linvel[1]);
+    let heading = [yaw.cos(), yaw.sin()];
+    let c_hat = if c_speed > 1e-3 { [r.command[0] / c_speed, r.command[1] / c_speed] } else { heading };
+    let ball_velocity_projected = if c_speed > 1e-3 {
+        let along = r.ball_linvel[0] * c_hat[0] + r.ball_linvel[1] * c_hat[1];
+        (-(along - c_speed).powi(2) / 0.25).exp()
+    } else {
+        (-ball_speed_now * ball_speed_now / 0.25).exp()
+    };
+    let ball_speed = (-2.0 * (c_speed - ball_speed_now).powi(2)).exp();
+    let d_hat = [to_ball[0] / dist, to_ball[1] / dist];
+    let behind = (1.0 - (d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1])) + (1.0 - (d_hat[0] * heading[0] + d_hat[1] * heading[1]));
+    let behind_ball = (-2.0 * behind).exp();
     [
         ref_joint_pos,
         orientation,
@@ -143,6 +158,9 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         ball_in_view,
         ball_centered,
         ball_velocity,
+        ball_velocity_projected,
+        ball_speed,
+        behind_ball,
     ]
 }
 
@@ -159,6 +177,10 @@ struct Episode {
     speed_sum: f32,
     /// The ball's pixel offset from the image centre now, if in view.
     in_view_offset: Option<f32>,
+    /// Robot–ball distance (xy) when the episode began, m.
+    start_distance: f32,
+    /// Σ of ‖v_cmd − v_ball‖ over the steps, m/s (DexDribbler's tracking error).
+    velocity_error_sum: f32,
 }
 
 /// What the task counted since it started (all envs).
@@ -170,6 +192,10 @@ pub struct DribbleCounters {
     pub falls: u64,
     /// ... of which within `reach_distance` of the ball.
     pub reached: u64,
+    /// ... of which with the ball lost (farther than `ball_lost_distance`).
+    pub lost: u64,
+    /// Episodes cut short, unreported, by a change of task settings (a stage switch).
+    pub restarted: u64,
 }
 
 /// M dribbling scenes as a [`VecEnv`].
@@ -225,6 +251,18 @@ fn draw_terrains(cfg: &DribbleConfig, n: usize, rng: &mut SplitMix) -> Vec<Terra
         .collect()
 }
 
+/// The reward weights `cfg` asks for (the camera terms off without active sensing).
+fn weights_of(cfg: &DribbleConfig) -> [f32; N_TERMS] {
+    let mut weights = cfg.rewards.as_array();
+    if !cfg.active_sensing {
+        for name in ["ball_in_view", "ball_centered"] {
+            let k = DRIBBLE.reward_terms.iter().position(|t| *t == name).expect("a reward term");
+            weights[k] = 0.0;
+        }
+    }
+    weights
+}
+
 impl Dribble {
     /// `n` envs of the robot of `robot` stepped by `step`, seeded with `seed`, drawing from
     /// `randomization` (`None`: none at all), set up by `cfg`.
@@ -257,13 +295,7 @@ impl Dribble {
         }
         let joints = Joints::find(&scenes.scene(0).cfg.joints)?;
         let limits = scenes.scene(0).joint_limits();
-        let mut weights = cfg.rewards.as_array();
-        if !cfg.active_sensing {
-            for name in ["ball_in_view", "ball_centered"] {
-                let k = DRIBBLE.reward_terms.iter().position(|t| *t == name).expect("a reward term");
-                weights[k] = 0.0;
-            }
-        }
+        let weights = weights_of(cfg);
         let camera = cfg.camera();
         let run = Episode {
             sensor: BallSensor::new(camera, cfg.perception()),
@@ -272,6 +304,8 @@ impl Dribble {
             visible_steps: 0,
             speed_sum: 0.0,
             in_view_offset: None,
+            start_distance: 0.0,
+            velocity_error_sum: 0.0,
         };
         let mut env = Self {
             scenes,
@@ -345,6 +379,38 @@ impl Dribble {
         &self.cfg
     }
 
+    /// Takes new task settings (a curriculum stage): spawn, camera, gait, rewards, commands,
+    /// terminations; every episode starts afresh (the episodes in progress are not reported;
+    /// counted in `counters.restarted`). The terrain mix is drawn when the scenes are built
+    /// and must stay as it is.
+    pub fn apply_task(&mut self, cfg: &DribbleConfig) -> Result<()> {
+        let mut problems = Vec::new();
+        cfg.validate(&mut problems);
+        if !problems.is_empty() {
+            bail!("dribble config: {}", problems.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "));
+        }
+        if cfg.terrain != self.cfg.terrain {
+            bail!(
+                "env.dribble.terrain: a stage switch cannot change the terrain mix (drawn when the scenes are built): {:?} → {:?}",
+                self.cfg.terrain,
+                cfg.terrain
+            );
+        }
+        self.cfg = cfg.clone();
+        self.clock = GaitClock { period_s: cfg.gait_period_s, amplitude: cfg.gait_amplitude };
+        self.camera = cfg.camera();
+        self.weights = weights_of(cfg);
+        let n = self.num_envs();
+        self.episodes.set_time_limit((cfg.episode_s / POLICY_PERIOD_S as f32).round() as u32);
+        self.feedforward = if cfg.gait_feedforward > 0.0 { vec![0.0; n * ACT_DIM] } else { Vec::new() };
+        for i in 0..n {
+            self.episodes.restart(i);
+            self.begin_episode(i);
+        }
+        self.counters.restarted += n as u64;
+        Ok(())
+    }
+
     /// Sets scene `i`'s command (tests, evaluation protocols), m/s.
     pub fn set_command(&mut self, i: usize, command: [f32; 2]) {
         self.runs[i].command = command;
@@ -384,8 +450,11 @@ impl Dribble {
         r.steps = 0;
         r.visible_steps = 0;
         r.speed_sum = 0.0;
+        r.velocity_error_sum = 0.0;
         self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].fill(0.0);
         self.scenes.state_into(i, &mut self.states[i]);
+        let s = &self.states[i];
+        self.runs[i].start_distance = (s.ball_position[0] - s.base_position[0]).hypot(s.ball_position[1] - s.base_position[1]);
         self.sense(i);
     }
 
@@ -574,12 +643,14 @@ impl VecEnv for Dribble {
             let r = &mut self.runs[i];
             r.visible_steps += u32::from(r.in_view_offset.is_some());
             r.speed_sum += (inputs.base_linvel[0] * to_ball[0] + inputs.base_linvel[1] * to_ball[1]) / dist.max(1e-6);
+            r.velocity_error_sum += (inputs.command[0] - inputs.ball_linvel[0]).hypot(inputs.command[1] - inputs.ball_linvel[1]);
             self.times.lap(Stage::Reward, &mut t0);
             let c = &mut out.next_critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
             self.write_obs(i, &mut scratch, c);
             self.times.lap(Stage::Observe, &mut t0);
             let fell = broken.contains(&i) || self.fallen(i);
-            let ended = self.episodes.record(i, terms.iter().sum(), fell, out);
+            let lost = !fell && self.cfg.ball_lost_distance > 0.0 && dist > self.cfg.ball_lost_distance;
+            let ended = self.episodes.record(i, terms.iter().sum(), fell || lost, out);
             let m = &mut out.episode_metrics[i * N_METRICS..(i + 1) * N_METRICS];
             if ended {
                 let r = &self.runs[i];
@@ -591,9 +662,13 @@ impl VecEnv for Dribble {
                     if fell { 1.0 } else { 0.0 },
                     r.speed_sum / steps,
                     r.steps as f32 * POLICY_PERIOD_S as f32,
+                    r.start_distance,
+                    if lost { 1.0 } else { 0.0 },
+                    r.velocity_error_sum / steps,
                 ]);
                 self.counters.episodes += 1;
                 self.counters.falls += u64::from(fell);
+                self.counters.lost += u64::from(lost);
                 self.counters.reached += u64::from(dist < self.cfg.reach_distance);
             } else {
                 m.fill(0.0);
@@ -611,6 +686,10 @@ impl VecEnv for Dribble {
 
     fn take_stage_times(&mut self) -> StageTimes {
         self.times.take()
+    }
+
+    fn switch_stage(&mut self, stage: u32, cfg: &dribble_core::config::TrainConfig) -> Result<()> {
+        self.apply_task(cfg.curriculum.task(stage, &cfg.env.dribble))
     }
 }
 
@@ -757,6 +836,110 @@ mod tests {
         command.command = [1.0, 0.0];
         command.ball_linvel = [1.0, 0.0, 0.0];
         assert!(raw_terms(&command, &cfg)[k("ball_velocity")] > up[k("ball_velocity")] - 1.0 + 0.5, "tracking the command scores");
+    }
+
+    #[test]
+    fn the_projected_ball_velocity_scores_the_ball_moving_along_the_command_at_its_speed() {
+        let cfg = DribbleConfig::default();
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        let p = k("ball_velocity_projected");
+        let with = |cmd: [f32; 2], v: [f32; 2]| {
+            let mut r = upright_at(0.0, 0.0);
+            r.command = cmd;
+            r.ball_linvel = [v[0], v[1], 0.0];
+            raw_terms(&r, &cfg)
+        };
+        // Along the command at its speed: 1; the formula exp(−(v·ĉ − ‖c‖)²/0.25) elsewhere.
+        assert!((with([1.0, 0.0], [1.0, 0.0])[p] - 1.0).abs() < 1e-6);
+        assert!((with([0.0, 1.0], [0.3, 1.0])[p] - 1.0).abs() < 1e-6, "a sideways part does not count in the projection");
+        let half = with([1.0, 0.0], [0.5, 0.0])[p];
+        assert!((half - (-0.25f32 / 0.25).exp()).abs() < 1e-6, "{half}");
+        assert!(with([1.0, 0.0], [-1.0, 0.0])[p] < 1e-6, "against the command");
+        // The command's direction is what counts, not its frame: a diagonal command.
+        let s = std::f32::consts::FRAC_1_SQRT_2;
+        assert!((with([s, s], [s, s])[p] - 1.0).abs() < 1e-6);
+        // A zero command asks the ball to rest.
+        assert!((with([0.0, 0.0], [0.0, 0.0])[p] - 1.0).abs() < 1e-6 && with([0.0, 0.0], [0.5, 0.0])[p] < 0.4);
+        // Ball speed: the norm against the command's.
+        assert!((with([0.0, 1.0], [1.0, 0.0])[k("ball_speed")] - 1.0).abs() < 1e-6);
+        assert!(with([1.0, 0.0], [0.0, 0.0])[k("ball_speed")] < 0.2);
+    }
+
+    #[test]
+    fn behind_the_ball_facing_the_command_scores_highest() {
+        let cfg = DribbleConfig::default();
+        let b = DRIBBLE.reward_terms.iter().position(|t| *t == "behind_ball").expect("term");
+        // The ball at (5, 0); the robot at the origin facing +x.
+        let at = |x: f32, y: f32, yaw: f32, cmd: [f32; 2]| {
+            let mut r = upright_at(x, y);
+            r.base_orientation = [0.0, 0.0, (yaw / 2.0).sin(), (yaw / 2.0).cos()];
+            r.command = cmd;
+            raw_terms(&r, &cfg)[b]
+        };
+        assert!((at(0.0, 0.0, 0.0, [1.0, 0.0]) - 1.0).abs() < 1e-5, "behind, facing +x, command +x");
+        assert!(at(0.0, 0.0, 0.0, [-1.0, 0.0]) < 0.05, "on the wrong side for a −x command");
+        assert!(at(0.0, 0.0, std::f32::consts::PI, [1.0, 0.0]) < 0.05, "behind but facing away");
+        assert!(at(5.0, -5.0, std::f32::consts::FRAC_PI_2, [0.0, 1.0]) > 0.99, "behind for +y");
+        assert!((at(0.0, 0.0, 0.0, [0.0, 0.0]) - 1.0).abs() < 1e-5, "zero command: facing the ball");
+    }
+
+    #[test]
+    fn the_stage_2_config_moves_the_ball_close_narrows_the_view_and_changes_the_rewards() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/dribble-stage2.toml");
+        let mut cfg = dribble_core::config::TrainConfig::from_toml(&std::fs::read_to_string(path).expect("stage-2 config")).expect("parse");
+        let stage2 = cfg.env.dribble.clone();
+        cfg.env.dribble = DribbleConfig { terrain: stage2.terrain.clone(), ..DribbleConfig::default() };
+        cfg.curriculum.stage2 = Some(stage2.clone());
+        let n = 6;
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&cfg.env), n, 3, None, &cfg.env.dribble).expect("env");
+        let far = (0..n).map(|i| env.runs[i].start_distance).fold(f32::INFINITY, f32::min);
+        assert!(far >= 9.0, "stage 1 spawns ~10 m away: {far}");
+        let wide = env.camera().intrinsics.hfov_deg();
+        env.switch_stage(2, &cfg).expect("switch");
+        for i in 0..n {
+            let d = env.runs[i].start_distance;
+            assert!((0.49..=2.01).contains(&d), "stage 2 spawns within 2 m: {d}");
+            assert_eq!(env.episodes.steps(i), 0, "every episode starts afresh");
+        }
+        let fov = env.camera().intrinsics.hfov_deg();
+        assert!((fov - dribble_core::camera::Intrinsics::T1_D455.hfov_deg()).abs() < 1e-9 && wide > fov + 40.0, "{wide} → {fov}");
+        assert_eq!(env.weights, stage2.rewards.as_array());
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        assert_eq!(env.weights[k("ref_joint_pos")], 0.0, "the reference-motion reward is removed");
+        assert!(env.weights[k("ball_velocity_projected")] > 0.0);
+        assert_eq!(env.counters.restarted, n as u64);
+        assert_eq!(env.config().ball_lost_distance, 4.0);
+        // And back (stage 1 is `env.dribble`); a terrain change is refused by name.
+        env.switch_stage(1, &cfg).expect("switch back");
+        assert!(env.runs[0].start_distance >= 9.0);
+        let mut other = stage2;
+        other.terrain.flat = 0.9;
+        let e = env.apply_task(&other).expect_err("terrain");
+        assert!(e.to_string().contains("env.dribble.terrain"), "{e}");
+        // Tasks without stages refuse one.
+        let mut p = crate::pendulum::Pendulum::new(1, 1);
+        assert!(VecEnv::switch_stage(&mut p, 2, &cfg).expect_err("pendulum").to_string().contains("no curriculum stages"));
+    }
+
+    #[test]
+    fn a_ball_farther_than_the_lost_distance_ends_the_episode_as_lost() {
+        let mut cfg = flat();
+        cfg.ball_distance = [3.0, 3.0];
+        cfg.ball_lost_distance = 2.5;
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 5, None, &cfg).expect("env");
+        assert!((env.runs[0].start_distance - 3.0).abs() < 0.01);
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
+        env.step(&mut b.slices());
+        assert_eq!(b.terminated[0], 1.0, "3 m > 2.5 m: lost at once");
+        let m = &b.episode_metrics;
+        assert_eq!((m[3], m[7]), (0.0, 1.0), "not a fall, lost");
+        assert!((m[6] - 3.0).abs() < 0.01, "start distance {}", m[6]);
+        assert_eq!((env.counters.lost, env.counters.falls), (1, 0));
+        // Off (0) in stage 1: the same start runs on.
+        cfg.ball_lost_distance = 0.0;
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 5, None, &cfg).expect("env");
+        env.step(&mut b.slices());
+        assert_eq!(b.terminated[0], 0.0);
     }
 
     #[test]

@@ -28,6 +28,12 @@ pub trait VecEnv {
     fn take_stage_times(&mut self) -> StageTimes {
         StageTimes::default()
     }
+    /// Switches to curriculum stage `stage` (`dribble_core::curriculum`), its settings from
+    /// `cfg`, and starts every episode afresh. Only the dribbling task has stages.
+    fn switch_stage(&mut self, stage: u32, cfg: &dribble_core::config::TrainConfig) -> anyhow::Result<()> {
+        let _ = cfg;
+        anyhow::bail!("env {} has no curriculum stages (stage {stage} asked for)", self.spec().name)
+    }
 }
 
 /// Per-env episode length and return, and the end-of-episode fields of a step.
@@ -55,6 +61,17 @@ impl Episodes {
     #[must_use]
     pub fn steps(&self, i: usize) -> u32 {
         self.steps[i]
+    }
+
+    /// Forgets env `i`'s episode so far (it starts again without being reported).
+    pub fn restart(&mut self, i: usize) {
+        self.steps[i] = 0;
+        self.returns[i] = 0.0;
+    }
+
+    /// Sets the time limit, steps.
+    pub fn set_time_limit(&mut self, steps: u32) {
+        self.time_limit = steps;
     }
 
     /// Records env `i`'s step with `reward`, `terminated` or not, and writes `reward`,

@@ -44,7 +44,8 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
         TaskKind::Dribble => {
             let step = crate::t1_stand::PolicyStep::of(&cfg.env);
             let n = cfg.env.envs_per_worker;
-            Box::new(crate::dribble::Dribble::new(&cfg.env.robot, step, n, seed, randomization, &cfg.env.dribble)?)
+            let task = cfg.curriculum.task(cfg.curriculum.start_stage, &cfg.env.dribble);
+            Box::new(crate::dribble::Dribble::new(&cfg.env.robot, step, n, seed, randomization, task)?)
         }
     };
     if env.spec() != cfg.env.kind.spec() {
@@ -170,6 +171,8 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let mut weights = transport.weights_subscriber(&weights_spec(&vars, &cfg))?;
 
     let mut env = make_env(&cfg, seed)?;
+    // The stage the env collects in (the weights tell which one the learner is in).
+    let mut stage = if cfg.env.kind == TaskKind::Dribble { cfg.curriculum.start_stage } else { 1 };
     let (e, od, cd, ad) = (layout.n_envs, layout.obs_dim, layout.critic_obs_dim, layout.act_dim);
     let env_begin = args.worker_id * e as u32;
     let mut version: Option<(u32, u64)> = None;
@@ -200,6 +203,13 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
                     version = Some(id);
                     chunks_on_version = 0;
                 }
+                let s = w.header().task_stage;
+                if s != stage {
+                    // The learner moved the curriculum on: collect with the new stage's task.
+                    env.switch_stage(s, &cfg)?;
+                    println!("event=stage_switch worker={} from={stage} to={s} policy_version={}", args.worker_id, id.1);
+                    stage = s;
+                }
             }
             if version.is_some() && chunks_on_version <= cfg.ppo.max_policy_lag {
                 break;
@@ -223,6 +233,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
         let h = loan.header_mut();
         h.stage_ns = times.ns;
         h.policy_version = policy_version;
+        h.task_stage = stage;
         h.env_begin = env_begin;
         h.env_count = e as u32;
         h.n_steps = layout.n_steps as u32;

@@ -247,6 +247,125 @@ critic_hidden = [16, 16]
 /// the virtual camera and the gait clock (rough and sloped ground in the mix), the learner on
 /// its 86/130-wide observations; reward terms and episode metrics reach the metrics file, and
 /// the trained actor plays back with the ball, camera cone and perception plot drawn.
+/// A dribble run with short episodes (0.4 s, so every batch ends some) and a stage 2 that
+/// spawns the ball within 1.5 m, sees it with the real field of view and weights the
+/// ball-velocity rewards.
+const STAGED: &str = r#"
+[run]
+name = "staged"
+workers = 2
+max_iterations = 5
+checkpoint_every = 5
+learner_threads = 1
+
+[env]
+kind = "dribble"
+envs_per_worker = 3
+horizon = 50
+
+[env.dribble]
+episode_s = 0.4
+
+[env.dribble.terrain]
+flat = 1.0
+rough = 0.0
+slope = 0.0
+
+[env.dribble.rewards]
+ball_velocity_projected = 0.0
+
+[ppo]
+epochs = 1
+minibatches = 2
+max_policy_lag = 0
+
+[model]
+actor_hidden = [16, 16]
+critic_hidden = [16, 16]
+
+[curriculum]
+auto_switch = true
+min_episode_fraction = 0.5
+max_end_distance = 100.0
+min_in_view_fraction = 0.0
+sustain_iterations = 2
+
+[curriculum.stage2]
+stage = 2
+episode_s = 0.4
+ball_distance = [0.5, 1.5]
+fov_scale = 1.0
+
+[curriculum.stage2.terrain]
+flat = 1.0
+rough = 0.0
+slope = 0.0
+
+[curriculum.stage2.rewards]
+ref_joint_pos = 0.0
+ball_velocity_projected = 3.0
+"#;
+
+#[test]
+fn the_automatic_switch_moves_a_run_to_stage_2_once_its_thresholds_held() {
+    let fx = Fixture::new(STAGED);
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    b.wait_line("event=done", T);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    // Held after iterations 1 and 2 (every batch meets the thresholds): the weights of
+    // iteration 2 carry stage 2, so the batches from iteration 3 on are collected in it.
+    assert_eq!(column(&run_dir, "curriculum/stage"), [1.0, 1.0, 2.0, 2.0, 2.0], "{}", logs_of(&run_dir));
+    assert_eq!(column(&run_dir, "curriculum/switch_held"), [1.0, 2.0, 2.0, 2.0, 2.0]);
+    let start = column(&run_dir, "episode/ball_distance_start");
+    assert!(start[..2].iter().all(|d| (9.0..=11.0).contains(d)), "stage 1 spawns ~10 m away: {start:?}");
+    assert!(start[2..].iter().all(|d| (0.5..=1.5).contains(d)), "stage 2 within 1.5 m (the window restarts at the switch): {start:?}");
+    let projected = column(&run_dir, "rewards/ball_velocity_projected");
+    assert!(projected[..2].iter().all(|x| *x == 0.0) && projected[2..].iter().all(|x| *x > 0.0), "{projected:?}");
+    let reference = column(&run_dir, "rewards/ref_joint_pos");
+    assert!(reference[..2].iter().all(|x| *x > 0.0) && reference[2..].iter().all(|x| *x == 0.0), "{reference:?}");
+    let logs = std::fs::read_to_string(run_dir.join("logs/learner.log")).unwrap_or_default()
+        + &std::fs::read_to_string(run_dir.join("logs/learner.out")).unwrap_or_default();
+    assert!(logs.contains("event=stage_switch from=1 to=2 iteration=2"), "{logs}");
+    for w in ["worker-0", "worker-1"] {
+        let text = std::fs::read_to_string(run_dir.join(format!("logs/{w}.log"))).unwrap_or_default()
+            + &std::fs::read_to_string(run_dir.join(format!("logs/{w}.out"))).unwrap_or_default();
+        assert!(text.contains("event=stage_switch") && text.contains("from=1 to=2 policy_version=2"), "{w}: {text}");
+    }
+    // The run directory's config holds stage 2's settings (a resume needs nothing else).
+    let resolved = std::fs::read_to_string(run_dir.join("config.toml")).expect("config");
+    assert!(resolved.contains("[curriculum.stage2]"), "{resolved}");
+    assert!(run_id.leftover_files().is_empty());
+
+    // The manual switch: a new run in stage 2 from the first iteration, from this run's networks.
+    let dir_arg = run_dir.display().to_string();
+    let mut m = fx.broker(&[
+        "--runs-dir",
+        "runs",
+        "--stage",
+        "2",
+        "--init",
+        &dir_arg,
+        "--set",
+        "run.max_iterations=2",
+        "--set",
+        "curriculum.auto_switch=false",
+    ]);
+    let (manual_dir, _) = run_of(&mut m, fx.path());
+    m.wait_line("event=done", T);
+    assert!(m.wait_exit(T).success(), "{}", m.report());
+    assert_eq!(column(&manual_dir, "curriculum/stage"), [2.0, 2.0]);
+    let start = column(&manual_dir, "episode/ball_distance_start");
+    assert!(start.iter().all(|d| (0.5..=1.5).contains(d)), "{start:?}");
+    assert!(column(&manual_dir, "rewards/ball_velocity_projected").iter().all(|x| *x > 0.0));
+    // Stage 2 without its settings is refused by name.
+    let plain = fx.path().join("plain.toml");
+    std::fs::write(&plain, STAGED.split("[curriculum.stage2]").next().expect("head")).expect("write");
+    let out = Command::new(broker_bin()).current_dir(fx.path()).args(["train", "--config", "plain.toml"]).output().expect("broker");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("curriculum.stage2") && err.contains("stage2_config"), "{err}");
+}
+
 #[test]
 fn the_dribble_task_trains_through_the_pipeline() {
     let config = r#"
