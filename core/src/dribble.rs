@@ -117,11 +117,19 @@ pub struct CommandConfig {
     pub zero_share: f32,
     /// Resampling period, s. Default 4 (the paper's).
     pub resample_s: f32,
+    /// 0 (the default): commands uniform in `vx` × `vy`. Otherwise the command's direction is
+    /// the robot → ball direction at the time of drawing turned by up to ±this, degrees, and
+    /// its speed uniform in `speed` (still a world-frame ball velocity): a command curriculum
+    /// in which walking through the ball already moves it roughly the commanded way (ours,
+    /// `docs/TASK.md`).
+    pub toward_ball_deg: f32,
+    /// With `toward_ball_deg`: the speed range, m/s. Default [0.3, 1.0].
+    pub speed: [f32; 2],
 }
 
 impl Default for CommandConfig {
     fn default() -> Self {
-        Self { vx: [-1.0, 1.0], vy: [-1.0, 1.0], zero_share: 0.1, resample_s: 4.0 }
+        Self { vx: [-1.0, 1.0], vy: [-1.0, 1.0], zero_share: 0.1, resample_s: 4.0, toward_ball_deg: 0.0, speed: [0.3, 1.0] }
     }
 }
 
@@ -271,6 +279,8 @@ impl DribbleConfig {
         }
         check_range(out, "env.dribble.command.zero_share", f(c.zero_share), 0.0, 1.0, "0 to 1");
         check_range(out, "env.dribble.command.resample_s", f(c.resample_s), 0.02, 3600.0, "0.02 to 3600 s");
+        check_range(out, "env.dribble.command.toward_ball_deg", f(c.toward_ball_deg), 0.0, 180.0, "0 (off) to 180 degrees");
+        check_interval(out, "env.dribble.command.speed", c.speed, [0.0, 5.0], "[low, high] with 0 <= low <= high <= 5 m/s");
         check_range(out, "env.dribble.gait_period_s", f(self.gait_period_s), 0.1, 10.0, "0.1 to 10 s");
         check_range(out, "env.dribble.gait_amplitude", f(self.gait_amplitude), 0.0, 1.0, "0 to 1 rad");
         check_range(out, "env.dribble.gait_feedforward", f(self.gait_feedforward), 0.0, 1.0, "0 (the paper's) to 1");

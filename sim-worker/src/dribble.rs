@@ -422,10 +422,18 @@ impl Dribble {
         self.scenes.state_into(i, &mut self.states[i]);
     }
 
-    fn sample_command(&mut self) -> [f32; 2] {
+    /// A command for scene `i` (its state now: `toward_ball_deg` draws around the robot → ball
+    /// direction).
+    fn sample_command(&mut self, i: usize) -> [f32; 2] {
         let c = &self.cfg.command;
         if self.rng.uniform(0.0, 1.0) < c.zero_share {
             [0.0; 2]
+        } else if c.toward_ball_deg > 0.0 {
+            let s = &self.states[i];
+            let toward = (s.ball_position[1] - s.base_position[1]).atan2(s.ball_position[0] - s.base_position[0]);
+            let angle = toward + self.rng.uniform(-c.toward_ball_deg, c.toward_ball_deg).to_radians();
+            let speed = self.rng.uniform(c.speed[0], c.speed[1]);
+            [speed * angle.cos(), speed * angle.sin()]
         } else {
             [self.rng.uniform(c.vx[0], c.vx[1]), self.rng.uniform(c.vy[0], c.vy[1])]
         }
@@ -443,7 +451,8 @@ impl Dribble {
         let t = &self.terrains[i];
         let z = t.nominal_height(x, y) + t.bump() + self.scenes.ball(i).params.radius + 0.005;
         self.scenes.place_ball(i, [x, y, z]);
-        let command = self.sample_command();
+        self.scenes.state_into(i, &mut self.states[i]);
+        let command = self.sample_command(i);
         let r = &mut self.runs[i];
         r.sensor = BallSensor::new(self.camera, self.cfg.perception());
         r.command = command;
@@ -452,7 +461,6 @@ impl Dribble {
         r.speed_sum = 0.0;
         r.velocity_error_sum = 0.0;
         self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].fill(0.0);
-        self.scenes.state_into(i, &mut self.states[i]);
         let s = &self.states[i];
         self.runs[i].start_distance = (s.ball_position[0] - s.base_position[0]).hypot(s.ball_position[1] - s.base_position[1]);
         self.sense(i);
@@ -673,7 +681,7 @@ impl VecEnv for Dribble {
             } else {
                 m.fill(0.0);
                 if self.runs[i].steps.is_multiple_of(resample) {
-                    self.runs[i].command = self.sample_command();
+                    self.runs[i].command = self.sample_command(i);
                 }
             }
             self.times.lap(Stage::Reward, &mut t0);
@@ -919,6 +927,27 @@ mod tests {
         // Tasks without stages refuse one.
         let mut p = crate::pendulum::Pendulum::new(1, 1);
         assert!(VecEnv::switch_stage(&mut p, 2, &cfg).expect_err("pendulum").to_string().contains("no curriculum stages"));
+    }
+
+    #[test]
+    fn toward_ball_commands_point_from_the_robot_through_the_ball_within_their_angle() {
+        let mut cfg = flat();
+        cfg.ball_distance = [1.0, 2.0];
+        cfg.command.zero_share = 0.0;
+        cfg.command.toward_ball_deg = 30.0;
+        cfg.command.speed = [0.4, 0.8];
+        let n = 16;
+        let env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), n, 9, None, &cfg).expect("env");
+        let mut widest = 0.0f32;
+        for i in 0..n {
+            let (s, c) = (env.state(i), env.command(i));
+            let toward = (s.ball_position[1] - s.base_position[1]).atan2(s.ball_position[0] - s.base_position[0]);
+            let off = dribble_core::evaluation::angle_diff(f64::from(c[1].atan2(c[0])), f64::from(toward)).abs().to_degrees() as f32;
+            let speed = c[0].hypot(c[1]);
+            assert!(off <= 30.01 && (0.4..=0.8).contains(&speed), "command {c:?}: {off}° off the ball's direction, {speed} m/s");
+            widest = widest.max(off);
+        }
+        assert!(widest > 10.0, "the angle is drawn, not fixed: widest {widest}°");
     }
 
     #[test]
