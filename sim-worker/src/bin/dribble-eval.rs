@@ -1,20 +1,29 @@
-//! Evaluates a `dribble` policy (its mean action) over N seeded episodes, one per env, with the
+//! Evaluates a `dribble` policy (its mean action).
+//!
+//! `--protocol episodes` (the default): N seeded training episodes, one per env, with the
 //! run's randomization, terrain mix and camera: how many end within `reach_distance` of the
 //! ball, how fast the robot closes on it, how often it falls and keeps the ball in view. Writes
 //! `episodes.csv` (one row per episode) and `summary.md` into `--out`.
 //!
+//! `--protocol turn|target|obstacle|ate|all`: the paper's evaluations in rapier
+//! (`dribble_sim_worker::protocols`): the turn test (20 roll-outs), dribble to three targets and
+//! obstacle avoidance (15 trials each), the ball-velocity tracking error on straight commands;
+//! a Markdown table, a CSV and a PNG of the ball tracks each, and `protocols.md` with all tables.
+//!
 //! `target/release/dribble-eval --checkpoint models/dribble-stage1 --episodes 50 --out runs/eval-s1`
+//! `target/release/dribble-eval --checkpoint models/dribble-stage2 --protocol all --out runs/eval-s2`
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use anyhow::{bail, Result};
-use clap::Parser;
+use clap::{Parser, ValueEnum};
 use dribble_core::task::DRIBBLE;
 use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor};
 use dribble_sim_worker::dribble::{Dribble, N_METRICS, OBS_DIM};
 use dribble_sim_worker::env::StepBuffers;
+use dribble_sim_worker::protocols::{self, Bench, Mark};
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1_stand::PolicyStep;
 use dribble_sim_worker::worker::{load_config, step_mean_action};
@@ -34,6 +43,36 @@ struct Args {
     /// Output directory.
     #[arg(long, default_value = "runs/dribble-eval")]
     out: PathBuf,
+    /// What to run: training-like episodes, or one of the paper's protocols (or all of them).
+    #[arg(long, value_enum, default_value_t = Protocol::Episodes)]
+    protocol: Protocol,
+    /// Protocols: trials per case / target (default the paper's: 5 per turn, 15 per target, 15
+    /// obstacle trials, 5 per ATE speed).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=200))]
+    trials: Option<u32>,
+    /// Protocols: draw the run's domain randomization per trial (default: the nominal robot).
+    #[arg(long)]
+    randomize: bool,
+    /// Protocols: the turn test fits its second line from this long after the turn on, s.
+    #[arg(long, default_value_t = 1.0)]
+    settle_s: f64,
+}
+
+/// The evaluations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Protocol {
+    /// Episodes as in training (`--episodes`).
+    Episodes,
+    /// The turn test (paper §IV-A).
+    Turn,
+    /// Dribble to a target (§IV-B).
+    Target,
+    /// Obstacle avoidance (§IV-B).
+    Obstacle,
+    /// Ball-velocity tracking error on straight commands (DexDribbler's ATE).
+    Ate,
+    /// Turn, target, obstacle and ATE.
+    All,
 }
 
 /// One episode's outcome.
@@ -68,6 +107,9 @@ fn main() -> Result<()> {
     let policy = load_actor(&weights)?;
     if policy.spec.obs_dim != OBS_DIM as i64 {
         bail!("{}: the actor takes {} observations; dribble has {OBS_DIM}", weights.display(), policy.spec.obs_dim);
+    }
+    if a.protocol != Protocol::Episodes {
+        return run_protocols(&a, &cfg, &weights, &policy.actor);
     }
     println!("evaluating {} over {} episodes (seed {})", weights.display(), a.episodes, a.seed);
     let n = a.episodes as usize;
@@ -203,4 +245,124 @@ fn median(xs: &[f32]) -> Option<f32> {
     let mut v = xs.to_vec();
     v.sort_by(f32::total_cmp);
     v.get(v.len() / 2).copied()
+}
+
+/// The paper's protocols (`--protocol`), each written as `<name>.md`, `<name>.csv` and
+/// `<name>-tracks.png`, all tables together in `protocols.md`.
+fn run_protocols(
+    a: &Args,
+    cfg: &dribble_core::config::TrainConfig,
+    weights: &std::path::Path,
+    actor: &dribble_policy::Actor,
+) -> Result<()> {
+    use std::fmt::Write as _;
+    let c = &cfg.curriculum;
+    let task = c.task(if c.staged() { 2 } else { 1 }, &cfg.env.dribble);
+    let bench = Bench {
+        robot: &cfg.env.robot,
+        step: PolicyStep::of(&cfg.env),
+        task,
+        randomization: a.randomize.then_some(&cfg.env.randomization),
+        actor,
+        seed: a.seed,
+    };
+    std::fs::create_dir_all(&a.out)?;
+    let all = a.protocol == Protocol::All;
+    let mut report = format!(
+        "# dribble-eval protocols: {}\n\nrapier, dt {} s × {}, flat ground, {}, field of view × {}, seed {}; the policy's mean action; a scripted operator (`sim-worker/src/protocols.rs`).\n",
+        weights.display(),
+        cfg.env.dt,
+        cfg.env.decimation,
+        if a.randomize { "domain randomization on" } else { "the nominal robot" },
+        task.fov_scale,
+        a.seed
+    );
+    let started = std::time::Instant::now();
+    if all || a.protocol == Protocol::Turn {
+        let per = a.trials.unwrap_or(5) as usize;
+        println!("turn test: {} roll-outs", 4 * per);
+        let trials = protocols::turn_test(&bench, per, a.settle_s)?;
+        let (md, csv) = protocols::turn_report(&trials);
+        std::fs::write(a.out.join("turn.csv"), csv)?;
+        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at 1 m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on; lines fitted before the turn and from {} s after it. Paper (MuJoCo): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.settle_s);
+        let groups: Vec<String> = protocols::TURNS.iter().map(|t| t.0.to_owned()).collect();
+        let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.case)).collect();
+        let marks: Vec<Mark> = vec![((f64::from(protocols::BALL_START[0]) + 1.5, 0.0), 0.4, "turn".into())];
+        protocols::tracks_png(&a.out.join("turn-tracks.png"), "turn test: ball tracks (× a fall)", &tracks, &groups, &marks)?;
+    }
+    if all || a.protocol == Protocol::Target {
+        let per = a.trials.unwrap_or(15) as usize;
+        println!("dribble to target: {} trials", 3 * per);
+        let trials = protocols::dribble_to_target(&bench, per)?;
+        let names: Vec<String> = protocols::TARGETS.iter().map(|t| format!("target ({}, {})", t[0], t[1])).collect();
+        let md = protocols::target_report(&trials, &names);
+        std::fs::write(a.out.join("target.csv"), outcomes_csv(&trials))?;
+        let _ = write!(report, "\n## Dribble to target (paper §IV-B, in simulation)\n\nSuccess: the ball ends within 1 m of the target (the trial ends 2 s after it first gets there, or at 40 s); failure: it enters the 3 m circle, never reaches 1 m and leaves; it leaves the field (±{} × ±{} m); the robot falls. Paper (real robot, 15 trials): 86.7 %, 22.0 s.\n\n{md}", protocols::FIELD_HALF.0, protocols::FIELD_HALF.1);
+        let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.target)).collect();
+        let marks: Vec<Mark> =
+            protocols::TARGETS.iter().zip(&names).map(|(t, n)| ((f64::from(t[0]), f64::from(t[1])), 1.0, n.clone())).collect();
+        protocols::tracks_png(&a.out.join("target-tracks.png"), "dribble to target: ball tracks (× a fall)", &tracks, &names, &marks)?;
+    }
+    if all || a.protocol == Protocol::Obstacle {
+        let n = a.trials.unwrap_or(15) as usize;
+        println!("obstacle avoidance: {n} trials");
+        let trials = protocols::obstacle_avoidance(&bench, n)?;
+        let names = vec!["obstacle".to_owned()];
+        let md = protocols::target_report(&trials, &names);
+        std::fs::write(a.out.join("obstacle.csv"), outcomes_csv(&trials))?;
+        let (p, r) = protocols::OBSTACLE;
+        let t = protocols::OBSTACLE_TARGET;
+        let _ = write!(report, "\n## Obstacle avoidance (paper §IV-B, in simulation)\n\nA post of radius {r} m at ({}, {}) between the ball and the target ({}, {}); the operator steers past it on alternating sides through a point 1 m beside it. Success: the ball within 1 m of the target with no overlap of robot or ball with the post, inside the field. Paper (real robot, 15 trials): 93.3 %, 31.4 s.\n\n{md}", p[0], p[1], t[0], t[1]);
+        let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, 0)).collect();
+        let marks: Vec<Mark> = vec![
+            ((f64::from(p[0]), f64::from(p[1])), f64::from(r), "post".into()),
+            ((f64::from(t[0]), f64::from(t[1])), 1.0, "target".into()),
+        ];
+        protocols::tracks_png(&a.out.join("obstacle-tracks.png"), "obstacle avoidance: ball tracks (× a fall)", &tracks, &names, &marks)?;
+    }
+    if all || a.protocol == Protocol::Ate {
+        let per = a.trials.unwrap_or(5) as usize;
+        println!("tracking error: {} trials", 2 * per);
+        let rows = protocols::tracking_error(&bench, per)?;
+        let md = protocols::ate_report(&rows);
+        let mut csv = String::from("trial,command_m_s,ate_m_s,fell\n");
+        for (i, (s, e, f)) in rows.iter().enumerate() {
+            let _ = writeln!(csv, "{i},{s},{},{}", e.map_or(String::new(), |x| format!("{x:.4}")), u8::from(*f));
+        }
+        std::fs::write(a.out.join("ate.csv"), csv)?;
+        let _ = write!(report, "\n## Ball-velocity tracking error (DexDribbler's ATE)\n\nBall 0.5 m ahead, a straight +x command for 10 s; per trial the mean of ‖v_cmd − v_ball‖. DexDribbler (Go1): 0.37–1.51 m/s median by scenario.\n\n{md}");
+    }
+    let _ = writeln!(report, "\n({:.0} s wall time on this machine)", started.elapsed().as_secs_f64());
+    std::fs::write(a.out.join("protocols.md"), &report)?;
+    print!("{report}");
+    println!("wrote {}", a.out.join("protocols.md").display());
+    Ok(())
+}
+
+/// One row per target or obstacle trial.
+fn outcomes_csv(trials: &[protocols::TargetTrial]) -> String {
+    use std::fmt::Write as _;
+    let mut csv = String::from("trial,target,outcome,time_s,fell,collided,final_ball_x,final_ball_y\n");
+    for (i, t) in trials.iter().enumerate() {
+        let outcome = match t.outcome {
+            Some(dribble_core::evaluation::TargetOutcome::Success { .. }) => "success",
+            Some(dribble_core::evaluation::TargetOutcome::MissedAndLeft) => "missed_and_left",
+            Some(dribble_core::evaluation::TargetOutcome::LeftField) => "left_field",
+            Some(dribble_core::evaluation::TargetOutcome::TimedOut) => "timed_out",
+            None if t.collided => "collided",
+            None => "fell",
+        };
+        let last = t.recording.ball.last();
+        let _ = writeln!(
+            csv,
+            "{i},{},{outcome},{},{},{},{},{}",
+            t.target,
+            t.success_time().map_or(String::new(), |x| format!("{x:.2}")),
+            u8::from(t.fell),
+            u8::from(t.collided),
+            last.map_or(String::new(), |p| format!("{:.3}", p.x)),
+            last.map_or(String::new(), |p| format!("{:.3}", p.y))
+        );
+    }
+    csv
 }

@@ -1,0 +1,523 @@
+//! The paper's evaluations in simulation (§IV-A, §IV-B) on a `dribble` policy, in rapier: the
+//! turn test, dribble to a target, obstacle avoidance, and DexDribbler's ball-velocity tracking
+//! error (ATE) on straight commands. `dribble-eval --protocol …` runs them; the arithmetic
+//! (line fits, outcome rules) is `dribble_core::evaluation`, tested on constructed tracks.
+//!
+//! Every trial is one env of a [`Dribble`] built for the protocol: flat ground, the robot at the
+//! origin facing +x, the ball 0.5 m ahead, no command resampling (a scripted operator sets the
+//! command every step — the paper's human with a joystick), the ball-lost rule off (the field
+//! rule applies instead), the policy's mean action. A trial ends when its protocol says so or
+//! when the robot falls.
+
+use std::fmt::Write as _;
+
+use anyhow::Result;
+use dribble_core::dribble::DribbleConfig;
+use dribble_core::evaluation::{first_inside, target_outcome, turn_result, velocity_tracking_error, TargetOutcome, TrackPoint, TurnResult};
+use dribble_core::randomization::Randomization;
+use dribble_core::task::DRIBBLE;
+use dribble_policy::Actor;
+
+use crate::dribble::{Dribble, N_METRICS};
+use crate::env::StepBuffers;
+use crate::pendulum::SplitMix;
+use crate::t1::SceneState;
+use crate::t1_stand::PolicyStep;
+use crate::worker::step_mean_action;
+
+/// The ball's start, m ahead of the robot.
+pub const BALL_START: [f32; 2] = [0.5, 0.0];
+/// Policy period, s.
+const DT: f64 = 0.02;
+
+/// What every protocol needs: the robot, the physics step, the policy and its task settings.
+pub struct Bench<'a> {
+    /// The robot config.
+    pub robot: &'a std::path::Path,
+    /// Physics step and decimation.
+    pub step: PolicyStep,
+    /// The policy's task settings (camera, gait, rewards — the protocol overrides spawn,
+    /// commands, terrain and terminations).
+    pub task: &'a DribbleConfig,
+    /// Domain randomization for the trials (`None`: the nominal robot).
+    pub randomization: Option<&'a Randomization>,
+    /// The policy.
+    pub actor: &'a Actor,
+    /// Seed of the trials' draws.
+    pub seed: u64,
+}
+
+/// One trial's recording, a sample per policy step while it ran.
+#[derive(Debug, Clone, Default)]
+pub struct Recording {
+    /// The ball (xy, m; t in s from the start).
+    pub ball: Vec<TrackPoint>,
+    /// The robot's base (xy, m).
+    pub robot: Vec<[f64; 2]>,
+    /// The command, m/s.
+    pub command: Vec<[f64; 2]>,
+    /// The ball's velocity, m/s.
+    pub ball_velocity: Vec<[f64; 2]>,
+    /// The robot fell (the trial ended there).
+    pub fell: bool,
+}
+
+impl Bench<'_> {
+    /// The protocol's task: the policy's with the trial setup.
+    fn trial_task(&self, seconds: f64) -> DribbleConfig {
+        let mut t = self.task.clone();
+        t.terrain.flat = 1.0;
+        t.terrain.rough = 0.0;
+        t.terrain.slope = 0.0;
+        t.start_yaw_deg = 0.0;
+        t.ball_distance = [BALL_START[0], BALL_START[0]];
+        t.ball_bearing_deg = [0.0, 0.0];
+        t.command.resample_s = 3600.0;
+        t.command.zero_share = 0.0;
+        t.command.toward_ball_deg = 0.0;
+        t.ball_lost_distance = 0.0;
+        t.episode_s = (seconds + 1.0) as f32;
+        t
+    }
+
+    /// Runs `n` trials of at most `seconds` together; `operator(i, t, env)` gives trial `i`'s
+    /// command at `t` from the env's state, or `None` when the trial is over.
+    pub fn run(
+        &self,
+        n: usize,
+        seconds: f64,
+        mut operator: impl FnMut(usize, f64, &Dribble) -> Option<[f32; 2]>,
+    ) -> Result<Vec<Recording>> {
+        let task = self.trial_task(seconds);
+        let mut env = Dribble::new(self.robot, self.step, n, self.seed, self.randomization, &task)?;
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, n));
+        let mut recs = vec![Recording::default(); n];
+        let mut active = vec![true; n];
+        let steps = (seconds / DT).round() as u32;
+        for k in 0..steps {
+            let t = f64::from(k) * DT;
+            for i in 0..n {
+                if !active[i] {
+                    continue;
+                }
+                match operator(i, t, &env) {
+                    Some(c) => env.set_command(i, c),
+                    None => active[i] = false,
+                }
+            }
+            if !active.iter().any(|a| *a) {
+                break;
+            }
+            step_mean_action(&mut env, self.actor, &mut b.slices());
+            for i in 0..n {
+                if !active[i] {
+                    continue;
+                }
+                if b.terminated[i] == 1.0 || b.truncated[i] == 1.0 {
+                    // The env has started a new episode: the trial is over.
+                    recs[i].fell = b.episode_metrics[i * N_METRICS + 3] == 1.0;
+                    active[i] = false;
+                    continue;
+                }
+                let s = env.state(i);
+                let r = &mut recs[i];
+                r.ball.push(TrackPoint { t: t + DT, x: f64::from(s.ball_position[0]), y: f64::from(s.ball_position[1]) });
+                r.robot.push([f64::from(s.base_position[0]), f64::from(s.base_position[1])]);
+                let c = env.command(i);
+                r.command.push([f64::from(c[0]), f64::from(c[1])]);
+                r.ball_velocity.push([f64::from(s.ball_linvel[0]), f64::from(s.ball_linvel[1])]);
+            }
+        }
+        Ok(recs)
+    }
+}
+
+/// A command of `speed` toward `to` from `from`.
+fn toward(from: [f32; 2], to: [f32; 2], speed: f32) -> [f32; 2] {
+    let d = [to[0] - from[0], to[1] - from[1]];
+    let n = d[0].hypot(d[1]).max(1e-6);
+    [speed * d[0] / n, speed * d[1] / n]
+}
+
+fn xy(p: [f32; 3]) -> [f32; 2] {
+    [p[0], p[1]]
+}
+
+// ---------------------------------------------------------------------------------------------
+// Turn test (§IV-A)
+
+/// The turn cases: (name, signed angle in degrees, left positive).
+pub const TURNS: [(&str, f64); 4] = [("left 45°", 45.0), ("left 90°", 90.0), ("right 45°", -45.0), ("right 90°", -90.0)];
+
+/// One turn-test roll-out.
+#[derive(Debug, Clone)]
+pub struct TurnTrial {
+    /// Index into [`TURNS`].
+    pub case: usize,
+    /// The commanded speed (1 m/s with the perturbation), m/s.
+    pub speed: f64,
+    /// The result (`None`: the ball never reached the turn circle, or too short a track after).
+    pub result: Option<TurnResult>,
+    /// The robot fell.
+    pub fell: bool,
+    /// The recording.
+    pub recording: Recording,
+}
+
+/// The turn test: the ball 0.5 m ahead of the robot, command +x at 1 m/s (each roll-out's
+/// command perturbed by up to ±0.1 m/s per axis); when the ball enters the 0.4 m circle 1.5 m
+/// past its start the command turns by the case's angle; 4 s after the turn (or at 15 s) the
+/// roll-out ends. `per_case` roll-outs per case (the paper: 5). The line after the turn is
+/// fitted from `settle_s` after the turn on.
+pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64) -> Result<Vec<TurnTrial>> {
+    let n = TURNS.len() * per_case;
+    let mut rng = SplitMix::new(bench.seed ^ 0x7475_726e);
+    let noise: Vec<[f32; 2]> = (0..n).map(|_| [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)]).collect();
+    let centre = (f64::from(BALL_START[0]) + 1.5, 0.0);
+    let mut turned_at: Vec<Option<f64>> = vec![None; n];
+    let recs = bench.run(n, 15.0, |i, t, env| {
+        let s = env.state(i);
+        let (_, angle) = TURNS[i / per_case];
+        let ball = xy(s.ball_position);
+        if turned_at[i].is_none() && (f64::from(ball[0]) - centre.0).hypot(f64::from(ball[1]) - centre.1) < 0.4 {
+            turned_at[i] = Some(t);
+        }
+        let base = [1.0 + noise[i][0], noise[i][1]];
+        match turned_at[i] {
+            None => Some(base),
+            Some(t0) if t - t0 > 4.0 => None,
+            Some(_) => {
+                let a = angle.to_radians() as f32;
+                Some([base[0] * a.cos() - base[1] * a.sin(), base[0] * a.sin() + base[1] * a.cos()])
+            }
+        }
+    })?;
+    Ok(recs
+        .into_iter()
+        .enumerate()
+        .map(|(i, rec)| {
+            let case = i / per_case;
+            let speed = f64::from((1.0 + noise[i][0]).hypot(noise[i][1]));
+            let turn = first_inside(&rec.ball, centre, 0.4);
+            let result = turn.and_then(|k| turn_result(&rec.ball, k, settle_s, TURNS[case].1, speed));
+            TurnTrial { case, speed, result, fell: rec.fell, recording: rec }
+        })
+        .collect())
+}
+
+/// The turn test's table (the paper's layout: per case the mean direction change and its
+/// relative error, per side the mean speed and its relative error) and the per-roll-out CSV.
+#[must_use]
+pub fn turn_report(trials: &[TurnTrial]) -> (String, String) {
+    let mut md = String::from(
+        "| turn | completed | mean direction change | direction rel. error | mean ball speed | speed rel. error | falls |\n|---|---|---|---|---|---|---|\n",
+    );
+    let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
+    for (c, (name, _)) in TURNS.iter().enumerate() {
+        let of: Vec<&TurnTrial> = trials.iter().filter(|t| t.case == c).collect();
+        let done: Vec<&TurnResult> = of.iter().filter_map(|t| t.result.as_ref()).collect();
+        let change = mean(&done.iter().map(|r| r.change_deg).collect::<Vec<_>>());
+        let dir = mean(&done.iter().map(|r| r.direction_rel_error).collect::<Vec<_>>());
+        let speed = mean(&done.iter().map(|r| r.mean_speed).collect::<Vec<_>>());
+        let serr = mean(&done.iter().map(|r| r.speed_rel_error).collect::<Vec<_>>());
+        let _ = writeln!(
+            md,
+            "| {name} | {} of {} | {change:.2}° | {:.2} % | {speed:.3} m/s | {:.1} % | {} |",
+            done.len(),
+            of.len(),
+            100.0 * dir,
+            100.0 * serr,
+            of.iter().filter(|t| t.fell).count()
+        );
+    }
+    let mut csv =
+        String::from("rollout,turn,commanded_speed_m_s,completed,change_deg,direction_rel_error,mean_speed_m_s,speed_rel_error,fell\n");
+    for (i, t) in trials.iter().enumerate() {
+        let r = t.result;
+        let f = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
+        let _ = writeln!(
+            csv,
+            "{i},{},{:.3},{},{},{},{},{},{}",
+            TURNS[t.case].0,
+            t.speed,
+            u8::from(r.is_some()),
+            f(r.map(|r| r.change_deg)),
+            f(r.map(|r| r.direction_rel_error)),
+            f(r.map(|r| r.mean_speed)),
+            f(r.map(|r| r.speed_rel_error)),
+            u8::from(t.fell)
+        );
+    }
+    (md, csv)
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dribble to a target, obstacle avoidance (§IV-B)
+
+/// The three targets (m, the robot starts at the origin facing +x, the ball 0.5 m ahead): ahead,
+/// ahead-left, ahead-right, each about 4 m from the ball.
+pub const TARGETS: [[f32; 2]; 3] = [[4.5, 0.0], [3.5, 2.5], [3.5, -2.5]];
+/// The field, ± this around the origin, m.
+pub const FIELD_HALF: (f64, f64) = (7.0, 5.0);
+/// Success radius, m (the paper's 1 m).
+pub const SUCCESS_M: f64 = 1.0;
+/// The approach circle of the failure rule, m (the paper's 3 m).
+pub const APPROACH_M: f64 = 3.0;
+
+/// The scripted operator of the target tasks: every 0.2 s a command from the ball toward the
+/// goal point, 0.3 to 0.8 m/s (0.4 m/s per metre of distance), zero within 0.6 m of it.
+fn steer(ball: [f32; 2], goal: [f32; 2], held: &mut [f32; 2], t: f64) -> [f32; 2] {
+    if ((t / 0.2).round() * 0.2 - t).abs() < 1e-6 {
+        let d = (goal[0] - ball[0]).hypot(goal[1] - ball[1]);
+        *held = if d < 0.6 { [0.0, 0.0] } else { toward(ball, goal, (0.4 * d).clamp(0.3, 0.8)) };
+    }
+    *held
+}
+
+/// How a target or obstacle trial ended.
+#[derive(Debug, Clone)]
+pub struct TargetTrial {
+    /// Index into [`TARGETS`] (obstacle trials: 0).
+    pub target: usize,
+    /// The outcome by the paper's rules (a fall, a collision: `None`).
+    pub outcome: Option<TargetOutcome>,
+    /// The robot fell.
+    pub fell: bool,
+    /// The robot or the ball touched the obstacle.
+    pub collided: bool,
+    /// The recording.
+    pub recording: Recording,
+}
+
+impl TargetTrial {
+    /// Success and its time.
+    #[must_use]
+    pub fn success_time(&self) -> Option<f64> {
+        match self.outcome {
+            Some(TargetOutcome::Success { time_s }) => Some(time_s),
+            _ => None,
+        }
+    }
+}
+
+/// Dribble to each target, `per_target` trials each (the paper: 15): a trial ends 2 s after
+/// the ball first gets within 1 m of the target, at the time limit (40 s), or in a fall, and
+/// is judged by `dribble_core::evaluation::target_outcome` (the ball's final distance under
+/// 1 m; the 3 m miss rule; the field).
+pub fn dribble_to_target(bench: &Bench<'_>, per_target: usize) -> Result<Vec<TargetTrial>> {
+    let n = TARGETS.len() * per_target;
+    let mut held = vec![[0.0f32; 2]; n];
+    let mut reached: Vec<Option<f64>> = vec![None; n];
+    let recs = bench.run(n, 40.0, |i, t, env| {
+        let s = env.state(i);
+        let goal = TARGETS[i / per_target];
+        let ball = xy(s.ball_position);
+        if reached[i].is_none() && f64::from((ball[0] - goal[0]).hypot(ball[1] - goal[1])) < SUCCESS_M {
+            reached[i] = Some(t);
+        }
+        let out = f64::from(ball[0]).abs() > FIELD_HALF.0 || f64::from(ball[1]).abs() > FIELD_HALF.1;
+        match reached[i] {
+            Some(t0) if t - t0 > 2.0 => None,
+            _ if out => None,
+            _ => Some(steer(ball, goal, &mut held[i], t)),
+        }
+    })?;
+    Ok(recs
+        .into_iter()
+        .enumerate()
+        .map(|(i, rec)| {
+            let goal = TARGETS[i / per_target];
+            let g = (f64::from(goal[0]), f64::from(goal[1]));
+            let outcome = (!rec.fell).then(|| target_outcome(&rec.ball, g, SUCCESS_M, APPROACH_M, FIELD_HALF));
+            TargetTrial { target: i / per_target, outcome, fell: rec.fell, collided: false, recording: rec }
+        })
+        .collect())
+}
+
+/// The obstacle task's target and obstacle (a post of radius 0.25 m halfway), m.
+pub const OBSTACLE_TARGET: [f32; 2] = [5.0, 0.0];
+/// See [`OBSTACLE_TARGET`].
+pub const OBSTACLE: ([f32; 2], f32) = ([2.75, 0.0], 0.25);
+
+/// True when the ball (radius 0.11 m), the robot's base (0.2 m) or a foot (0.1 m) overlaps the
+/// obstacle.
+fn collides(s: &SceneState, feet: &[[f32; 3]]) -> bool {
+    let (c, r) = OBSTACLE;
+    let near = |p: [f32; 2], margin: f32| (p[0] - c[0]).hypot(p[1] - c[1]) < r + margin;
+    near(xy(s.ball_position), 0.11) || near(xy(s.base_position), 0.2) || feet.iter().any(|f| near([f[0], f[1]], 0.1))
+}
+
+/// Obstacle avoidance, `trials` trials (the paper: 15): a post between the ball and the target;
+/// the operator steers the ball past it on one side (alternating by trial) through a waypoint
+/// 1 m beside it, then to the target. Success: the ball within 1 m of the target without any
+/// overlap of robot or ball with the post and without leaving the field; the time then.
+pub fn obstacle_avoidance(bench: &Bench<'_>, trials: usize) -> Result<Vec<TargetTrial>> {
+    let mut held = vec![[0.0f32; 2]; trials];
+    let mut collided = vec![false; trials];
+    let mut reached: Vec<Option<f64>> = vec![None; trials];
+    // The operator runs before every step on the state after the last one: the check is there.
+    let recs = bench.run(trials, 40.0, |i, t, env| {
+        let s = env.state(i);
+        let ball = xy(s.ball_position);
+        if collides(s, &env.scenes().scene(i).foot_positions()) {
+            collided[i] = true;
+        }
+        let side = if i % 2 == 0 { 1.0 } else { -1.0 };
+        let waypoint = [OBSTACLE.0[0], OBSTACLE.0[1] + side * 1.0];
+        let goal = if ball[0] < OBSTACLE.0[0] { waypoint } else { OBSTACLE_TARGET };
+        if reached[i].is_none() && f64::from((ball[0] - OBSTACLE_TARGET[0]).hypot(ball[1] - OBSTACLE_TARGET[1])) < SUCCESS_M {
+            reached[i] = Some(t);
+        }
+        let out = f64::from(ball[0]).abs() > FIELD_HALF.0 || f64::from(ball[1]).abs() > FIELD_HALF.1;
+        if collided[i] || reached[i].is_some() || out {
+            None
+        } else {
+            Some(steer(ball, goal, &mut held[i], t))
+        }
+    })?;
+    Ok(recs
+        .into_iter()
+        .enumerate()
+        .map(|(i, rec)| {
+            let out = rec.ball.iter().any(|p| p.x.abs() > FIELD_HALF.0 || p.y.abs() > FIELD_HALF.1);
+            let outcome = match (rec.fell || collided[i], reached[i], out) {
+                (false, Some(t), false) => Some(TargetOutcome::Success { time_s: t }),
+                (false, _, true) => Some(TargetOutcome::LeftField),
+                (false, None, false) => Some(TargetOutcome::TimedOut),
+                _ => None,
+            };
+            TargetTrial { target: 0, outcome, fell: rec.fell, collided: collided[i], recording: rec }
+        })
+        .collect())
+}
+
+/// Success rate and mean time of successes, by group (`names`: one per target).
+#[must_use]
+pub fn target_report(trials: &[TargetTrial], names: &[String]) -> String {
+    let mut md = String::from("| task | success | success rate | mean time | falls | collisions | missed and left | left field | timed out |\n|---|---|---|---|---|---|---|---|---|\n");
+    let mut row = |name: &str, of: Vec<&TargetTrial>| {
+        let times: Vec<f64> = of.iter().filter_map(|t| t.success_time()).collect();
+        let count = |o: TargetOutcome| of.iter().filter(|t| t.outcome == Some(o)).count();
+        let _ = writeln!(
+            md,
+            "| {name} | {} of {} | {:.1} % | {} | {} | {} | {} | {} | {} |",
+            times.len(),
+            of.len(),
+            100.0 * times.len() as f64 / of.len().max(1) as f64,
+            if times.is_empty() { "–".to_owned() } else { format!("{:.1} s", times.iter().sum::<f64>() / times.len() as f64) },
+            of.iter().filter(|t| t.fell).count(),
+            of.iter().filter(|t| t.collided).count(),
+            count(TargetOutcome::MissedAndLeft),
+            count(TargetOutcome::LeftField),
+            count(TargetOutcome::TimedOut),
+        );
+    };
+    for (k, name) in names.iter().enumerate() {
+        row(name, trials.iter().filter(|t| t.target == k).collect());
+    }
+    if names.len() > 1 {
+        row("all", trials.iter().collect());
+    }
+    md
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ball-velocity tracking error (DexDribbler's ATE)
+
+/// The straight commands: +x at these speeds, m/s.
+pub const ATE_SPEEDS: [f32; 2] = [0.5, 1.0];
+
+/// ATE on straight commands: `per_speed` trials per speed of 10 s each; per trial the mean of
+/// ‖v_cmd − v_ball‖ over its steps (a fall ends the trial; its steps so far count).
+pub fn tracking_error(bench: &Bench<'_>, per_speed: usize) -> Result<Vec<(f32, Option<f64>, bool)>> {
+    let n = ATE_SPEEDS.len() * per_speed;
+    let recs = bench.run(n, 10.0, |i, _, _| Some([ATE_SPEEDS[i / per_speed], 0.0]))?;
+    Ok(recs
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| (ATE_SPEEDS[i / per_speed], velocity_tracking_error(&r.command, &r.ball_velocity), r.fell))
+        .collect())
+}
+
+/// Median [Q1, Q3] of the ATE per speed.
+#[must_use]
+pub fn ate_report(rows: &[(f32, Option<f64>, bool)]) -> String {
+    let mut md = String::from("| command | trials | ATE median [Q1, Q3] | falls |\n|---|---|---|---|\n");
+    for s in ATE_SPEEDS {
+        let mut v: Vec<f64> = rows.iter().filter(|r| r.0 == s).filter_map(|r| r.1).collect();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v.get(((v.len() as f64 - 1.0) * p).round() as usize).copied().unwrap_or(f64::NAN);
+        let _ = writeln!(
+            md,
+            "| +x at {s} m/s | {} | {:.2} [{:.2}, {:.2}] m/s | {} |",
+            v.len(),
+            q(0.5),
+            q(0.25),
+            q(0.75),
+            rows.iter().filter(|r| r.0 == s && r.2).count()
+        );
+    }
+    md
+}
+
+// ---------------------------------------------------------------------------------------------
+// Plots
+
+/// A circle drawn on a track plot: centre, radius (m), label.
+pub type Mark = ((f64, f64), f64, String);
+
+/// The ball tracks (xy, one colour per group) with circles (targets, the turn trigger, the
+/// post), equal axes, as a PNG.
+pub fn tracks_png(path: &std::path::Path, title: &str, tracks: &[(&Recording, usize)], groups: &[String], marks: &[Mark]) -> Result<()> {
+    use plotters::prelude::*;
+    crate::render::register_font()?;
+    let pts = tracks.iter().flat_map(|(r, _)| r.ball.iter().map(|p| (p.x, p.y)));
+    let marks_pts = marks.iter().flat_map(|((x, y), r, _)| [(x - r, y - r), (x + r, y + r)]);
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+    for (x, y) in pts.chain(marks_pts).chain([(0.0, 0.0)]) {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+    }
+    // Equal scale: widen the narrower axis.
+    let (w, h) = (x1 - x0 + 1.0, y1 - y0 + 1.0);
+    let side = w.max(h * 1.5);
+    let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
+    let (x0, x1, y0, y1) = (cx - side / 2.0, cx + side / 2.0, cy - side / 3.0, cy + side / 3.0);
+    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(x0..x1, y0..y1)?;
+    chart.configure_mesh().x_desc("x, m").y_desc("y, m").label_style(("sans-serif", 14)).draw()?;
+    let palette = [RGBColor(31, 119, 180), RGBColor(255, 127, 14), RGBColor(44, 160, 44), RGBColor(214, 39, 40), RGBColor(148, 103, 189)];
+    for (g, name) in groups.iter().enumerate() {
+        let colour = palette[g % palette.len()];
+        let mut first = true;
+        for (rec, _) in tracks.iter().filter(|(_, k)| *k == g) {
+            let s = chart.draw_series(LineSeries::new(rec.ball.iter().map(|p| (p.x, p.y)), colour.stroke_width(2)))?;
+            if std::mem::take(&mut first) {
+                s.label(name.as_str()).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3)));
+            }
+            if rec.fell {
+                if let Some(p) = rec.ball.last() {
+                    chart.draw_series([Cross::new((p.x, p.y), 6, colour.stroke_width(2))])?;
+                }
+            }
+        }
+    }
+    for ((x, y), r, label) in marks {
+        let ring: Vec<(f64, f64)> =
+            (0..=64).map(|k| f64::from(k) / 64.0 * std::f64::consts::TAU).map(|a| (x + r * a.cos(), y + r * a.sin())).collect();
+        chart.draw_series(LineSeries::new(ring, BLACK.stroke_width(1)))?;
+        chart.draw_series([Text::new(label.clone(), (*x + r, *y + r), ("sans-serif", 14))])?;
+    }
+    chart.draw_series([Circle::new((f64::from(BALL_START[0]), 0.0), 4, BLACK.filled())])?;
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw()?;
+    root.present()?;
+    Ok(())
+}
