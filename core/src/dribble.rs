@@ -205,6 +205,10 @@ pub struct RewardWeights {
     /// exp(−2[(1 − d̂·ĉ) + (1 − d̂·ĥ)]), d̂ the unit vector robot → ball, ĥ the heading; for a
     /// zero command ĉ is taken as ĥ (face the ball).
     pub behind_ball: f32,
+    /// The robot walking with the command (stage 2; DribbleBot's robot_ball_vel, as a
+    /// tracking term): the base velocity along ĉ against the command's speed,
+    /// exp(−(v_base·ĉ − ‖v_cmd‖)² / 0.25); for a zero command exp(−‖v_base‖² / 0.25).
+    pub robot_velocity: f32,
 }
 
 impl Default for RewardWeights {
@@ -227,6 +231,7 @@ impl Default for RewardWeights {
             ball_velocity_projected: 0.0,
             ball_speed: 0.0,
             behind_ball: 0.0,
+            robot_velocity: 0.0,
         }
     }
 }
@@ -234,7 +239,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 17] {
+    pub fn as_array(&self) -> [f32; 18] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -253,6 +258,7 @@ impl RewardWeights {
             self.ball_velocity_projected,
             self.ball_speed,
             self.behind_ball,
+            self.robot_velocity,
         ]
     }
 }

@@ -242,6 +242,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "ball_velocity_projected",
     "ball_speed",
     "behind_ball",
+    "robot_velocity",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

@@ -42,7 +42,7 @@ pub const OBS_DIM: usize = DRIBBLE.obs;
 /// Critic observation width.
 pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 17;
+pub const N_TERMS: usize = 18;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 9;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -143,6 +143,12 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let d_hat = [to_ball[0] / dist, to_ball[1] / dist];
     let behind = (1.0 - (d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1])) + (1.0 - (d_hat[0] * heading[0] + d_hat[1] * heading[1]));
     let behind_ball = (-2.0 * behind).exp();
+    let robot_velocity = if c_speed > 1e-3 {
+        let along = r.base_linvel[0] * c_hat[0] + r.base_linvel[1] * c_hat[1];
+        (-(along - c_speed).powi(2) / 0.25).exp()
+    } else {
+        (-(r.base_linvel[0].powi(2) + r.base_linvel[1].powi(2)) / 0.25).exp()
+    };
     [
         ref_joint_pos,
         orientation,
@@ -161,6 +167,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         ball_velocity_projected,
         ball_speed,
         behind_ball,
+        robot_velocity,
     ]
 }
 
@@ -868,6 +875,14 @@ mod tests {
         assert!((with([s, s], [s, s])[p] - 1.0).abs() < 1e-6);
         // A zero command asks the ball to rest.
         assert!((with([0.0, 0.0], [0.0, 0.0])[p] - 1.0).abs() < 1e-6 && with([0.0, 0.0], [0.5, 0.0])[p] < 0.4);
+        // The robot's own velocity along the command.
+        let mut walking = upright_at(0.0, 0.0);
+        walking.command = [0.0, 0.8];
+        walking.base_linvel = [0.2, 0.8, 0.0];
+        let rv = k("robot_velocity");
+        assert!((raw_terms(&walking, &cfg)[rv] - 1.0).abs() < 1e-6);
+        walking.base_linvel = [0.0, 0.0, 0.0];
+        assert!(raw_terms(&walking, &cfg)[rv] < 0.1, "standing still under a 0.8 m/s command");
         // Ball speed: the norm against the command's.
         assert!((with([0.0, 1.0], [1.0, 0.0])[k("ball_speed")] - 1.0).abs() < 1e-6);
         assert!(with([1.0, 0.0], [0.0, 0.0])[k("ball_speed")] < 0.2);
