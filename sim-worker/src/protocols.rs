@@ -521,3 +521,68 @@ pub fn tracks_png(path: &std::path::Path, title: &str, tracks: &[(&Recording, us
     root.present()?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dribble_policy::ActorSpec;
+    use tch::{nn, Device};
+
+    fn actor(vs: &nn::VarStore) -> Actor {
+        let spec = ActorSpec { obs_dim: DRIBBLE.obs as i64, act_dim: DRIBBLE.act as i64, hidden: vec![8], init_log_std: -1.0 };
+        Actor::new(vs.root() / "actor", &spec)
+    }
+
+    #[test]
+    fn a_trial_starts_behind_the_ball_follows_its_operator_and_ends_when_told() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let actor = actor(&vs);
+        let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml");
+        let task = DribbleConfig::default();
+        let bench = Bench {
+            robot: &robot,
+            step: PolicyStep::of(&dribble_core::config::EnvConfig::default()),
+            task: &task,
+            randomization: None,
+            actor: &actor,
+            seed: 3,
+        };
+        let mut first = Vec::new();
+        // Trial 0 ends after 0.2 s (10 steps); trial 1 runs its 0.5 s with a turning command.
+        let recs = bench
+            .run(2, 0.5, |i, t, env| {
+                if t == 0.0 {
+                    first.push((env.state(i).base_position, env.state(i).ball_position));
+                }
+                match i {
+                    0 if t >= 0.2 - 1e-9 => None,
+                    0 => Some([0.25, 0.0]),
+                    _ => Some(if t < 0.25 { [1.0, 0.0] } else { [0.0, 1.0] }),
+                }
+            })
+            .expect("trials");
+        for (base, ball) in &first {
+            assert!(base[0].abs() < 0.05 && base[1].abs() < 0.05, "robot at the origin: {base:?}");
+            assert!((ball[0] - base[0] - BALL_START[0]).abs() < 0.01 && (ball[1] - base[1]).abs() < 0.01, "ball 0.5 m ahead: {ball:?}");
+        }
+        assert_eq!(recs[0].ball.len(), 10);
+        assert!(recs[0].command.iter().all(|c| *c == [0.25, 0.0]));
+        assert_eq!(recs[1].ball.len(), 25);
+        assert_eq!(recs[1].command[0], [1.0, 0.0]);
+        assert_eq!(recs[1].command[24], [0.0, 1.0]);
+        assert!((recs[1].ball[24].t - 0.5).abs() < 1e-9, "t is the time after the step");
+    }
+
+    #[test]
+    fn the_target_operator_steers_the_ball_to_its_goal_and_stops_near_it() {
+        let mut held = [0.0; 2];
+        let c = steer([0.0, 0.0], [3.0, 4.0], &mut held, 0.0);
+        assert!((c[0] - 0.48).abs() < 1e-6 && (c[1] - 0.64).abs() < 1e-6, "0.8 m/s toward the goal 5 m away: {c:?}");
+        // Held between its 0.2 s updates.
+        assert_eq!(steer([1.0, 0.0], [3.0, 4.0], &mut held, 0.1), c);
+        let near = steer([1.0, 0.0], [1.5, 0.0], &mut held, 0.2);
+        assert_eq!(near, [0.0, 0.0], "within 0.6 m: stop");
+        let slow = steer([0.0, 0.0], [1.0, 0.0], &mut held, 0.4);
+        assert!((slow[0] - 0.4).abs() < 1e-6, "0.4 m/s per metre: {slow:?}");
+    }
+}

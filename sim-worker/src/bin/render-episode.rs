@@ -8,6 +8,7 @@
 //! `target/release/render-episode --out runs/render --ankle-kp 400 --push 40`
 //! `target/release/render-episode --out runs/render --run runs/t1-stand-<UTC time> --push 40`
 //! `target/release/render-episode --out runs/render --checkpoint models/dribble-stage1 --seconds 20`
+//! `target/release/render-episode --out runs/render --checkpoint models/dribble-stage2 --seconds 18 --commands "0:0.8,0 6:0.57,0.57 12:0.57,-0.57"`
 
 use std::path::PathBuf;
 
@@ -56,6 +57,47 @@ struct Args {
     /// Seed of the played episode's randomization draw (`--run` only).
     #[arg(long, default_value_t = 7)]
     seed: u64,
+    /// `dribble` only: a scripted ball-velocity command, `t:vx,vy` items (from t seconds on,
+    /// world frame, m/s) separated by spaces, e.g. `"0:0.8,0 6:0.57,0.57 12:0.57,-0.57"`
+    /// (straight, turn left, turn right). The ball then starts 0.5 m ahead and the task's own
+    /// command draws are off.
+    #[arg(long, value_parser = parse_commands)]
+    commands: Option<Commands>,
+}
+
+/// A scripted command: (from t, [vx, vy]) in time order.
+#[derive(Debug, Clone)]
+struct Commands(Vec<(f32, [f32; 2])>);
+
+impl Commands {
+    /// The command at `t`.
+    fn at(&self, t: f32) -> [f32; 2] {
+        self.0.iter().rev().find(|(t0, _)| t >= *t0).map_or([0.0, 0.0], |(_, c)| *c)
+    }
+}
+
+fn parse_commands(s: &str) -> Result<Commands, String> {
+    let mut out: Vec<(f32, [f32; 2])> = Vec::new();
+    for item in s.split_whitespace() {
+        let bad = |why: &str| format!("--commands item {item:?}: {why}; expected t:vx,vy (seconds, m/s), e.g. 0:0.8,0");
+        let (t, v) = item.split_once(':').ok_or_else(|| bad("no ':'"))?;
+        let (vx, vy) = v.split_once(',').ok_or_else(|| bad("no ',' between vx and vy"))?;
+        let num = |x: &str, what: &str| {
+            x.trim().parse::<f32>().ok().filter(|v| v.is_finite()).ok_or_else(|| bad(&format!("{what} {x:?} is not a number")))
+        };
+        let (t, vx, vy) = (num(t, "t")?, num(vx, "vx")?, num(vy, "vy")?);
+        if out.last().is_some_and(|(t0, _)| t <= *t0) || t < 0.0 {
+            return Err(bad("times must start at 0 or later and increase"));
+        }
+        if vx.hypot(vy) > 3.0 {
+            return Err(bad("speed above 3 m/s"));
+        }
+        out.push((t, [vx, vy]));
+    }
+    if out.is_empty() {
+        return Err("--commands: no items; expected t:vx,vy items, e.g. \"0:0.8,0 6:0.57,0.57\"".into());
+    }
+    Ok(Commands(out))
 }
 
 /// A trained actor and the env it was trained on.
@@ -100,6 +142,9 @@ impl Player {
 
 fn main() -> Result<()> {
     let a = Args::parse();
+    if a.commands.is_some() && a.run.is_none() {
+        bail!("--commands needs --run <a dribble run or models/<name>>: it scripts a dribble policy's command");
+    }
     dribble_sim_worker::render::register_font()?;
     std::fs::create_dir_all(&a.out)?;
     let frames = (a.seconds * a.fps as f32) as usize;
@@ -120,6 +165,9 @@ fn main() -> Result<()> {
         if load_config(&run.join("config.toml"))?.env.kind == TaskKind::Dribble {
             drop(root);
             return dribble_view::play(&a, run);
+        }
+        if a.commands.is_some() {
+            bail!("--commands is for dribble policies; {} is not one", run.display());
         }
         if !50u32.is_multiple_of(a.fps) {
             bail!("--fps {} is not allowed with --run: a divisor of the policy's 50 Hz", a.fps);
@@ -260,7 +308,17 @@ mod dribble_view {
         println!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
         // Start facing +x (the side view looks along y): the yaw draw is the only change.
-        let task = dribble_core::dribble::DribbleConfig { start_yaw_deg: 0.0, ..cfg.env.dribble.clone() };
+        let c = &cfg.curriculum;
+        let mut task =
+            dribble_core::dribble::DribbleConfig { start_yaw_deg: 0.0, ..c.task(if c.staged() { 2 } else { 1 }, &cfg.env.dribble).clone() };
+        if a.commands.is_some() {
+            // The scripted command: the ball 0.5 m ahead, nothing drawn, no ball-lost end.
+            task.ball_distance = [0.5, 0.5];
+            task.ball_bearing_deg = [0.0, 0.0];
+            task.command.resample_s = 3600.0;
+            task.ball_lost_distance = 0.0;
+            task.episode_s = task.episode_s.max(a.seconds + 1.0);
+        }
         let mut env = Dribble::new(&cfg.env.robot, PolicyStep::of(&cfg.env), 1, a.seed, r, &task)?;
         let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
         let gif_path = a.out.join("episode.gif");
@@ -270,6 +328,9 @@ mod dribble_view {
         let (mut ret, mut steps, mut ended) = (0.0, 0u32, None);
         'outer: for f in 0..frames {
             for _ in 0..50 / a.fps {
+                if let Some(script) = &a.commands {
+                    env.set_command(0, script.at(steps as f32 * 0.02));
+                }
                 step_mean_action(&mut env, &policy.actor, &mut b.slices());
                 ret += b.reward[0];
                 steps += 1;

@@ -1,0 +1,91 @@
+//! The evaluation commands on a committed policy: `dribble-eval --protocol all` runs every
+//! protocol and writes its tables, CSVs and plots; `render-episode --commands` scripts the
+//! command; bad flags are refused by name.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn bin(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_BIN_EXE_transport-peer")).with_file_name(name)
+}
+
+fn stage1() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage1")
+}
+
+#[test]
+fn every_protocol_runs_on_a_committed_policy_and_writes_its_tables_and_plots() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("eval");
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(stage1())
+        .args(["--protocol", "all", "--trials", "1", "--out"])
+        .arg(&out)
+        .output()
+        .expect("dribble-eval");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+    let md = std::fs::read_to_string(out.join("protocols.md")).expect("protocols.md");
+    for section in ["## Turn test", "## Dribble to target", "## Obstacle avoidance", "## Ball-velocity tracking error"] {
+        assert!(md.contains(section), "{section} missing:\n{md}");
+    }
+    for turn in ["left 45°", "left 90°", "right 45°", "right 90°"] {
+        assert!(md.contains(&format!("| {turn} | ")), "{md}");
+    }
+    // One data row per trial.
+    for (csv, rows) in [("turn.csv", 4), ("target.csv", 3), ("obstacle.csv", 1), ("ate.csv", 2)] {
+        let text = std::fs::read_to_string(out.join(csv)).expect(csv);
+        assert_eq!(text.lines().count(), rows + 1, "{csv}:\n{text}");
+    }
+    for png in ["turn-tracks.png", "target-tracks.png", "obstacle-tracks.png"] {
+        assert!(out.join(png).metadata().expect(png).len() > 5000, "{png}");
+    }
+    // Every ATE value is a speed error of a trial that ran (the stage-1 policy stands or walks).
+    let ate = std::fs::read_to_string(out.join("ate.csv")).expect("ate");
+    for line in ate.lines().skip(1) {
+        let v: f64 = line.split(',').nth(2).expect("ate column").parse().expect("a number");
+        assert!((0.0..3.0).contains(&v), "{line}");
+    }
+}
+
+#[test]
+fn bad_evaluation_flags_are_refused_by_name() {
+    let r = Command::new(bin("dribble-eval")).arg("--checkpoint").arg(stage1()).args(["--protocol", "penalty"]).output().expect("run");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--protocol") && err.contains("turn"), "{err}");
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(stage1())
+        .args(["--protocol", "turn", "--trials", "0"])
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--trials"), "{err}");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let r = Command::new(bin("render-episode"))
+        .arg("--checkpoint")
+        .arg(stage1())
+        .args(["--commands", "0:0.8,0 3:0.5"])
+        .arg("--out")
+        .arg(dir.path())
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--commands") && err.contains("\"3:0.5\""), "{err}");
+}
+
+#[test]
+fn a_scripted_command_plays_a_dribble_policy_into_a_gif() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let r = Command::new(bin("render-episode"))
+        .arg("--checkpoint")
+        .arg(stage1())
+        .args(["--seconds", "0.6", "--fps", "25", "--commands", "0:0.8,0 0.3:0,0.8", "--out"])
+        .arg(dir.path())
+        .output()
+        .expect("render-episode");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+    assert!(dir.path().join("episode.gif").metadata().expect("gif").len() > 1000);
+}
