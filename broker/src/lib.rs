@@ -74,6 +74,8 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
     } else {
         TrainConfig::default()
     };
+    // Stage 2's table first, so that `--set curriculum.stage2.<key>=…` finds it.
+    read_stage2_config(&mut cfg, config_dir.as_deref())?;
     if let Some(n) = &args.name {
         cfg.run.name.clone_from(n);
     }
@@ -112,6 +114,7 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
         }
         cfg.curriculum.start_stage = stage;
     }
+    // ... and a `stage2_config` given by `--set`.
     read_stage2_config(&mut cfg, config_dir.as_deref())?;
     let errors = cfg.validate();
     if !errors.is_empty() {
@@ -576,5 +579,41 @@ mod tests {
         assert_eq!(without_numbers(a), without_numbers(b));
         assert_eq!(without_numbers("write ckpt-00000036.msgpack"), "write ckpt-#.msgpack");
         assert_ne!(without_numbers("error: disk full"), without_numbers("error: bad config"));
+    }
+
+    #[test]
+    fn every_shipped_config_resolves_with_its_stages() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let args = |name: &str| TrainArgs {
+            config: Some(root.join("configs").join(name)),
+            name: None,
+            workers: None,
+            seed: None,
+            set: Vec::new(),
+            resume: None,
+            init: None,
+            stage: None,
+            runs_dir: PathBuf::from("runs"),
+        };
+        for entry in fs::read_dir(root.join("configs")).expect("configs") {
+            let name = entry.expect("entry").file_name().to_string_lossy().into_owned();
+            if name.ends_with(".toml") {
+                resolve_config(&args(&name)).unwrap_or_else(|e| panic!("configs/{name}: {e:#}"));
+            }
+        }
+        let full = resolve_config(&args("dribble-stage1.toml")).expect("stage 1");
+        let s2 = full.curriculum.stage2.as_ref().expect("stage 2 read from dribble-stage2.toml");
+        assert_eq!((s2.stage, s2.fov_scale, s2.ball_distance, s2.rewards.ref_joint_pos), (2, 1.0, [0.5, 2.0], 0.0));
+        let manual = resolve_config(&args("dribble-stage2.toml")).expect("stage 2");
+        assert!(Path::new(&manual.run.init_from).is_absolute() && manual.run.init_from.ends_with("models/dribble-stage1"));
+        let noas = resolve_config(&args("ablation-no-active-sensing.toml")).expect("ablation");
+        assert!(noas.curriculum.auto_switch && !noas.env.dribble.active_sensing);
+        assert!(!noas.curriculum.stage2.as_ref().expect("its stage 2").active_sensing);
+        let mut set = args("dribble-stage1.toml");
+        set.set = vec!["curriculum.stage2.active_sensing=false".into(), "curriculum.auto_switch=true".into()];
+        let c = resolve_config(&set).expect("--set into stage 2");
+        assert!(c.curriculum.auto_switch && !c.curriculum.stage2.expect("stage 2").active_sensing && c.env.dribble.active_sensing);
+        let single = resolve_config(&args("ablation-single-stage.toml")).expect("ablation");
+        assert!(single.run.init_from.is_empty() && single.env.dribble.fov_scale == 1.0);
     }
 }
