@@ -176,6 +176,11 @@ def main():
     ap.add_argument("--out", default=None, help="directory for robot.csv and summary.toml")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--no-gantry", action="store_true", help="start free instead of hanging until the policy takes over")
+    ap.add_argument("--turn", type=float, default=None,
+                    help="the turn test (paper §IV-A): this side is the operator — it commands --turn-command and turns "
+                         "it by this many degrees (left positive) once the ball enters the 0.4 m circle 1.5 m past its "
+                         "start; it stops 4 s after the turn")
+    ap.add_argument("--turn-command", type=xy, default=(1.0, 0.0), help="the turn test's command before the turn, m/s")
     a = ap.parse_args()
     if not (0 < a.dt <= 0.02 and a.decimation >= 1):
         sys.exit(f"error: dt = {a.dt}, decimation = {a.decimation}: needs 0 < dt <= 0.02 and decimation >= 1")
@@ -188,6 +193,9 @@ def main():
     link = rio.RobotLink(a.domain, a.robot, "robot-mujoco")
     state_pub, ball_pub = link.publisher(rio.RobotState), link.publisher(rio.BallDetection)
     targets_sub = link.subscriber(rio.JointTargets)
+    command_pub = link.publisher(rio.OperatorCommand) if a.turn is not None else None
+    ball0 = np.array(a.ball if a.ball is not None else (100.0, 100.0), dtype=float)
+    turned_at = None
     out = pathlib.Path(a.out) if a.out else None
     log = None
     if out:
@@ -227,6 +235,19 @@ def main():
                 exit_reason = f"--seconds {a.seconds} reached"
                 break
             d = robot.d
+            if command_pub is not None and step % a.decimation == 0:
+                bp = d.xpos[robot.ball_body]
+                if turned_at is None and summ["last_mode"] == rio.MODE_POLICY and math.hypot(bp[0] - ball0[0] - 1.5, bp[1] - ball0[1]) < 0.4:
+                    turned_at = t
+                    print(f"robot-mujoco: turn test: the ball entered the turn circle at {t:.2f} s", file=sys.stderr)
+                if turned_at is not None and t - turned_at > 4.0:
+                    exit_reason = "turn test done (4 s after the turn)"
+                    break
+                ang = math.radians(a.turn) if turned_at is not None else 0.0
+                cx, cy = a.turn_command
+                cmd = rio.OperatorCommand()
+                cmd.vx, cmd.vy = cx * math.cos(ang) - cy * math.sin(ang), cx * math.sin(ang) + cy * math.cos(ang)
+                command_pub.send(cmd)
             if step % a.decimation == 0:
                 z = float(d.qpos[2])
                 if not on_gantry and summ["last_mode"] == rio.MODE_POLICY:
@@ -294,7 +315,7 @@ def main():
     except KeyboardInterrupt:
         exit_reason = "SIGINT/SIGTERM"
     finally:
-        state_pub = ball_pub = targets_sub = None
+        state_pub = ball_pub = targets_sub = command_pub = None
         link.close()
     lat = sorted(latencies)
     pct = (lambda p: lat[min(len(lat) - 1, round(p * (len(lat) - 1)))]) if lat else (lambda p: float("nan"))

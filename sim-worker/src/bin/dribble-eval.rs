@@ -56,6 +56,11 @@ struct Args {
     /// Protocols: the turn test fits its second line from this long after the turn on, s.
     #[arg(long, default_value_t = 1.0)]
     settle_s: f64,
+    /// The turn test's table from roll-outs run elsewhere (`scripts/turn_test_mujoco.sh`: MuJoCo
+    /// through deploy): directories each with `case.toml` (turn_deg, speed) and
+    /// `robot/robot.csv`; writes `turn.md`, `turn.csv` and `turn-tracks.png` into `--out`.
+    #[arg(long, num_args = 1.., value_name = "DIR")]
+    turn_tracks: Vec<PathBuf>,
 }
 
 /// The evaluations.
@@ -99,6 +104,9 @@ fn dist(s: &dribble_sim_worker::t1::SceneState) -> f32 {
 
 fn main() -> Result<()> {
     let a = Args::parse();
+    if !a.turn_tracks.is_empty() {
+        return turn_from_tracks(&a);
+    }
     let cfg = load_config(&a.checkpoint.join("config.toml"))?;
     if cfg.env.kind != TaskKind::Dribble {
         bail!("{}: env.kind = {:?}; dribble-eval evaluates dribble policies", a.checkpoint.display(), cfg.env.kind.to_string());
@@ -365,4 +373,54 @@ fn outcomes_csv(trials: &[protocols::TargetTrial]) -> String {
         );
     }
     csv
+}
+
+/// `--turn-tracks`: the turn test's table from robot-side recordings (`robot.csv`: the ball's
+/// truth at every state message; the roll-out is the part under the policy, mode 2).
+fn turn_from_tracks(a: &Args) -> Result<()> {
+    use dribble_core::evaluation::{first_inside, turn_result, TrackPoint};
+    let mut trials = Vec::new();
+    for dir in &a.turn_tracks {
+        let case_text =
+            std::fs::read_to_string(dir.join("case.toml")).map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("case.toml").display()))?;
+        let case: toml::Table = case_text.parse().map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("case.toml").display()))?;
+        let num = |k: &str| case.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
+        let (Some(turn_deg), Some(speed)) = (num("turn_deg"), num("speed")) else {
+            bail!("{}: needs turn_deg and speed", dir.join("case.toml").display());
+        };
+        let Some(case) = protocols::TURNS.iter().position(|t| (t.1 - turn_deg).abs() < 1e-6) else {
+            bail!("{}: turn_deg = {turn_deg}; the cases are ±45 and ±90", dir.display());
+        };
+        let csv = std::fs::read_to_string(dir.join("robot/robot.csv"))
+            .map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("robot/robot.csv").display()))?;
+        let mut lines = csv.lines();
+        let names: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+        let col = |n: &str| names.iter().position(|h| *h == n).ok_or_else(|| anyhow::anyhow!("{}: no column {n}", dir.display()));
+        let (t, bx, by, z, mode) = (col("t_s")?, col("ball_x")?, col("ball_y")?, col("base_z")?, col("mode")?);
+        let mut rec = protocols::Recording::default();
+        let mut t0 = None;
+        for l in lines {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+            if v.len() != names.len() || v[mode] != 2.0 {
+                continue;
+            }
+            let start = *t0.get_or_insert(v[t]);
+            rec.ball.push(TrackPoint { t: v[t] - start, x: v[bx], y: v[by] });
+            rec.fell |= v[z] < 0.45;
+        }
+        let centre = (f64::from(protocols::BALL_START[0]) + 1.5, 0.0);
+        let result = first_inside(&rec.ball, centre, 0.4).and_then(|k| turn_result(&rec.ball, k, a.settle_s, turn_deg, speed));
+        trials.push(protocols::TurnTrial { case, speed, result, fell: rec.fell, recording: rec });
+    }
+    std::fs::create_dir_all(&a.out)?;
+    let (md, csv) = protocols::turn_report(&trials);
+    std::fs::write(a.out.join("turn.csv"), csv)?;
+    std::fs::write(a.out.join("turn.md"), &md)?;
+    let groups: Vec<String> = protocols::TURNS.iter().map(|t| t.0.to_owned()).collect();
+    let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.case)).collect();
+    let marks: Vec<Mark> = vec![((f64::from(protocols::BALL_START[0]) + 1.5, 0.0), 0.4, "turn".into())];
+    protocols::tracks_png(&a.out.join("turn-tracks.png"), "turn test: ball tracks (× a fall)", &tracks, &groups, &marks)?;
+    print!("{md}");
+    println!("wrote {}", a.out.join("turn.md").display());
+    Ok(())
 }
