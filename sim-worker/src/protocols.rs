@@ -96,13 +96,13 @@ impl Bench<'_> {
         let steps = (seconds / DT).round() as u32;
         for k in 0..steps {
             let t = f64::from(k) * DT;
-            for i in 0..n {
-                if !active[i] {
+            for (i, on) in active.iter_mut().enumerate() {
+                if !*on {
                     continue;
                 }
                 match operator(i, t, &env) {
                     Some(c) => env.set_command(i, c),
-                    None => active[i] = false,
+                    None => *on = false,
                 }
             }
             if !active.iter().any(|a| *a) {
