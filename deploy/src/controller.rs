@@ -66,6 +66,8 @@ pub struct Policy {
     pub cfg: TrainConfig,
     /// The policy period, s (dt × decimation).
     pub period_s: f64,
+    /// The dribbling task's settings it was trained under (its checkpoint's curriculum stage).
+    pub dribble: dribble_core::dribble::DribbleConfig,
 }
 
 impl Policy {
@@ -99,7 +101,8 @@ impl Policy {
         if model.joints.len() > MAX_JOINTS {
             bail!("{}: {} joints, the robot interface carries at most {MAX_JOINTS}", model.path.display(), model.joints.len());
         }
-        Ok(Self { actor, task, period_s: cfg.env.dt * f64::from(cfg.env.decimation), cfg })
+        let dribble = dribble_policy::checkpoint_task(&cfg, &files.weights);
+        Ok(Self { actor, task, period_s: cfg.env.dt * f64::from(cfg.env.decimation), dribble, cfg })
     }
 }
 
@@ -187,7 +190,7 @@ impl Controller {
         if cfg.damping_kd.len() != n {
             bail!("damping_kd has {} entries, the robot has {n} joints", cfg.damping_kd.len());
         }
-        let dribble = policy.cfg.env.dribble.clone();
+        let dribble = policy.dribble.clone();
         let legs = match policy.task {
             TaskKind::Dribble => Some(gait_legs(&model.joints).map_err(anyhow::Error::msg)?),
             _ => None,

@@ -64,6 +64,18 @@ fn checkpoints_keep_the_last_k_the_best_and_load_as_a_policy() {
     assert!(a.equal(&b));
     let mut fresh = Ppo::new(&spec(), &Default::default()).expect("ppo");
     fresh.vs.load(&latest_path).expect("tch loads the file too");
+    // The curriculum stage, as deploy and the evaluations read it; absent in older metadata.
+    assert_eq!(dribble_policy::checkpoint_stage(&latest_path), Some(1));
+    let mut two = meta(6, 1.0);
+    two.task_stage = Some(2);
+    checkpoint::save(&ckpt_dir, &Checkpoint::of(&ppo.vs, two).expect("serialise"), 2, false).expect("save");
+    assert_eq!(dribble_policy::checkpoint_stage(&ckpt_dir.join("ckpt-00000006.safetensors")), Some(2));
+    let mut old = meta(7, 1.0);
+    old.task_stage = None;
+    checkpoint::save(&ckpt_dir, &Checkpoint::of(&ppo.vs, old).expect("serialise"), 2, false).expect("save");
+    assert_eq!(dribble_policy::checkpoint_stage(&ckpt_dir.join("ckpt-00000007.safetensors")), None);
+    let stage1 = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage1/checkpoints/best.safetensors");
+    assert_eq!(dribble_policy::checkpoint_stage(&stage1), None, "checkpoints from before stages carry none");
 }
 
 fn row(iteration: u64) -> Row {

@@ -236,6 +236,27 @@ pub fn complete_checkpoints(dir: &Path) -> Vec<u64> {
         .collect()
 }
 
+/// The curriculum stage a checkpoint was saved in: its `.msgpack` metadata's `task_stage`
+/// (`None` without metadata, or for checkpoints from before stages).
+#[must_use]
+pub fn checkpoint_stage(weights: &Path) -> Option<u32> {
+    #[derive(serde::Deserialize)]
+    struct StageOnly {
+        #[serde(default)]
+        task_stage: Option<u32>,
+    }
+    let bytes = std::fs::read(weights.with_extension("msgpack")).ok()?;
+    rmp_serde::from_slice::<StageOnly>(&bytes).ok()?.task_stage
+}
+
+/// The dribbling task settings a checkpoint's policy was trained under: those of the stage its
+/// metadata records (`checkpoint_stage`), else of the run's start stage.
+#[must_use]
+pub fn checkpoint_task(cfg: &dribble_core::config::TrainConfig, weights: &Path) -> dribble_core::dribble::DribbleConfig {
+    let stage = checkpoint_stage(weights).unwrap_or(cfg.curriculum.start_stage);
+    cfg.curriculum.task(stage, &cfg.env.dribble).clone()
+}
+
 /// The weights file a run's policy is played from: `checkpoints/best.safetensors`, else the
 /// newest complete checkpoint's.
 pub fn find_checkpoint(run_dir: &Path) -> Result<std::path::PathBuf> {

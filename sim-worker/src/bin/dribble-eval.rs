@@ -122,7 +122,7 @@ fn main() -> Result<()> {
     println!("evaluating {} over {} episodes (seed {})", weights.display(), a.episodes, a.seed);
     let n = a.episodes as usize;
     let r = cfg.env.randomize.then_some(&cfg.env.randomization);
-    let d = &cfg.env.dribble;
+    let d = &dribble_policy::checkpoint_task(&cfg, &weights);
     let mut env = Dribble::new(&cfg.env.robot, PolicyStep::of(&cfg.env), n, a.seed, r, d)?;
     let mut b = StepBuffers::new(&DRIBBLE.layout(1, n));
     let mut out: Vec<Outcome> = (0..n)
@@ -264,8 +264,7 @@ fn run_protocols(
     actor: &dribble_policy::Actor,
 ) -> Result<()> {
     use std::fmt::Write as _;
-    let c = &cfg.curriculum;
-    let task = c.task(if c.staged() { 2 } else { 1 }, &cfg.env.dribble);
+    let task = &dribble_policy::checkpoint_task(cfg, weights);
     let bench = Bench {
         robot: &cfg.env.robot,
         step: PolicyStep::of(&cfg.env),

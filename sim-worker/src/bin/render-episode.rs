@@ -308,9 +308,7 @@ mod dribble_view {
         println!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
         // Start facing +x (the side view looks along y): the yaw draw is the only change.
-        let c = &cfg.curriculum;
-        let mut task =
-            dribble_core::dribble::DribbleConfig { start_yaw_deg: 0.0, ..c.task(if c.staged() { 2 } else { 1 }, &cfg.env.dribble).clone() };
+        let mut task = dribble_core::dribble::DribbleConfig { start_yaw_deg: 0.0, ..dribble_policy::checkpoint_task(&cfg, &weights) };
         if a.commands.is_some() {
             // The scripted command: the ball 0.5 m ahead, nothing drawn, no ball-lost end.
             task.ball_distance = [0.5, 0.5];
