@@ -205,21 +205,26 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64) -> Result<Ve
         .collect())
 }
 
-/// The turn test's table (the paper's layout: per case the mean direction change and its
-/// relative error, per side the mean speed and its relative error) and the per-roll-out CSV.
+/// The turn test's table (the paper's: per case the mean direction change and its relative
+/// error against the commanded turn, the mean ball speed and its relative error against the
+/// mean commanded speed; over the roll-outs that reached the turn) and the per-roll-out CSV
+/// (each roll-out's own errors).
 #[must_use]
 pub fn turn_report(trials: &[TurnTrial]) -> (String, String) {
     let mut md = String::from(
         "| turn | completed | mean direction change | direction rel. error | mean ball speed | speed rel. error | falls |\n|---|---|---|---|---|---|---|\n",
     );
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
-    for (c, (name, _)) in TURNS.iter().enumerate() {
+    for (c, (name, commanded)) in TURNS.iter().enumerate() {
         let of: Vec<&TurnTrial> = trials.iter().filter(|t| t.case == c).collect();
-        let done: Vec<&TurnResult> = of.iter().filter_map(|t| t.result.as_ref()).collect();
-        let change = mean(&done.iter().map(|r| r.change_deg).collect::<Vec<_>>());
-        let dir = mean(&done.iter().map(|r| r.direction_rel_error).collect::<Vec<_>>());
-        let speed = mean(&done.iter().map(|r| r.mean_speed).collect::<Vec<_>>());
-        let serr = mean(&done.iter().map(|r| r.speed_rel_error).collect::<Vec<_>>());
+        let done: Vec<&TurnTrial> = of.iter().copied().filter(|t| t.result.is_some()).collect();
+        let results: Vec<&TurnResult> = done.iter().filter_map(|t| t.result.as_ref()).collect();
+        // As the paper's table: the errors of the means (43.58° for 45° is 3.16 %).
+        let change = mean(&results.iter().map(|r| r.change_deg).collect::<Vec<_>>());
+        let dir = (change - commanded).abs() / commanded.abs();
+        let speed = mean(&results.iter().map(|r| r.mean_speed).collect::<Vec<_>>());
+        let asked = mean(&done.iter().map(|t| t.speed).collect::<Vec<_>>());
+        let serr = (speed - asked).abs() / asked;
         let _ = writeln!(
             md,
             "| {name} | {} of {} | {change:.2}° | {:.2} % | {speed:.3} m/s | {:.1} % | {} |",
@@ -571,6 +576,28 @@ mod tests {
         assert_eq!(recs[1].command[0], [1.0, 0.0]);
         assert_eq!(recs[1].command[24], [0.0, 1.0]);
         assert!((recs[1].ball[24].t - 0.5).abs() < 1e-9, "t is the time after the step");
+    }
+
+    #[test]
+    fn the_turn_table_gives_the_errors_of_the_means_as_the_paper_does() {
+        let trial = |case: usize, change_deg: f64, mean_speed: f64| TurnTrial {
+            case,
+            speed: 1.0,
+            result: Some(TurnResult { change_deg, direction_rel_error: 0.0, mean_speed, speed_rel_error: 0.0 }),
+            fell: false,
+            recording: Recording::default(),
+        };
+        // Left 45°: changes of 42.58° and 44.58° (mean 43.58°, the paper's 3.16 %), speeds 0.85
+        // and 0.946 (mean 0.898, 10.2 %); one right-45° roll-out that never turned.
+        let trials = [
+            trial(0, 42.58, 0.85),
+            trial(0, 44.58, 0.946),
+            TurnTrial { case: 2, speed: 1.0, result: None, fell: true, recording: Recording::default() },
+        ];
+        let (md, csv) = turn_report(&trials);
+        assert!(md.contains("| left 45° | 2 of 2 | 43.58° | 3.16 % | 0.898 m/s | 10.2 % | 0 |"), "{md}");
+        assert!(md.contains("| right 45° | 0 of 1 |") && md.contains("| 1 |"), "{md}");
+        assert_eq!(csv.lines().count(), 4);
     }
 
     #[test]
