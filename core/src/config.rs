@@ -388,6 +388,17 @@ impl TrainConfig {
         Ok(())
     }
 
+    /// The curriculum stage a new run starts in: `curriculum.start_stage` for the dribbling
+    /// task, 1 for tasks without stages.
+    #[must_use]
+    pub fn start_stage(&self) -> u32 {
+        if self.env.kind == TaskKind::Dribble {
+            self.curriculum.start_stage
+        } else {
+            1
+        }
+    }
+
     /// Every out-of-range value, each naming its field, value and the allowed range.
     #[must_use]
     pub fn validate(&self) -> Vec<ConfigError> {

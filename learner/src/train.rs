@@ -264,7 +264,7 @@ impl Runner {
         tch::manual_seed(cfg.run.seed as i64);
         let spec = ModelSpec::for_config(&cfg);
         let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
-        let start_stage = if cfg.env.kind == TaskKind::Dribble { cfg.curriculum.start_stage } else { 1 };
+        let start_stage = cfg.start_stage();
         let mut progress = Progress {
             iteration: 0,
             policy_version: 0,

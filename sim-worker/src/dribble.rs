@@ -133,22 +133,20 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let ball_speed_now = r.ball_linvel[0].hypot(r.ball_linvel[1]);
     let heading = [yaw.cos(), yaw.sin()];
     let c_hat = if c_speed > 1e-3 { [r.command[0] / c_speed, r.command[1] / c_speed] } else { heading };
-    let ball_velocity_projected = if c_speed > 1e-3 {
-        let along = r.ball_linvel[0] * c_hat[0] + r.ball_linvel[1] * c_hat[1];
-        (-(along - c_speed).powi(2) / 0.25).exp()
-    } else {
-        (-ball_speed_now * ball_speed_now / 0.25).exp()
+    // A velocity along the command against its speed; for a zero command, at rest.
+    let along_command = |v: [f32; 3]| {
+        if c_speed > 1e-3 {
+            (-(v[0] * c_hat[0] + v[1] * c_hat[1] - c_speed).powi(2) / 0.25).exp()
+        } else {
+            (-(v[0] * v[0] + v[1] * v[1]) / 0.25).exp()
+        }
     };
+    let ball_velocity_projected = along_command(r.ball_linvel);
     let ball_speed = (-2.0 * (c_speed - ball_speed_now).powi(2)).exp();
     let d_hat = [to_ball[0] / dist, to_ball[1] / dist];
     let behind = (1.0 - (d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1])) + (1.0 - (d_hat[0] * heading[0] + d_hat[1] * heading[1]));
     let behind_ball = (-2.0 * behind).exp();
-    let robot_velocity = if c_speed > 1e-3 {
-        let along = r.base_linvel[0] * c_hat[0] + r.base_linvel[1] * c_hat[1];
-        (-(along - c_speed).powi(2) / 0.25).exp()
-    } else {
-        (-(r.base_linvel[0].powi(2) + r.base_linvel[1].powi(2)) / 0.25).exp()
-    };
+    let robot_velocity = along_command(r.base_linvel);
     [
         ref_joint_pos,
         orientation,
@@ -258,6 +256,30 @@ fn draw_terrains(cfg: &DribbleConfig, n: usize, rng: &mut SplitMix) -> Vec<Terra
         .collect()
 }
 
+/// `cfg` checked (every field that is not allowed, in one error).
+fn validated(cfg: &DribbleConfig) -> Result<()> {
+    let mut problems = Vec::new();
+    cfg.validate(&mut problems);
+    if !problems.is_empty() {
+        bail!("dribble config: {}", problems.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "));
+    }
+    Ok(())
+}
+
+/// An episode's length in policy steps.
+fn time_limit(cfg: &DribbleConfig) -> u32 {
+    (cfg.episode_s / POLICY_PERIOD_S as f32).round() as u32
+}
+
+/// The feedforward targets' buffer for `n` envs (empty without feedforward).
+fn feedforward_buffer(cfg: &DribbleConfig, n: usize) -> Vec<f32> {
+    if cfg.gait_feedforward > 0.0 {
+        vec![0.0; n * ACT_DIM]
+    } else {
+        Vec::new()
+    }
+}
+
 /// The reward weights `cfg` asks for (the camera terms off without active sensing).
 fn weights_of(cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let mut weights = cfg.rewards.as_array();
@@ -281,11 +303,7 @@ impl Dribble {
         randomization: Option<&Randomization>,
         cfg: &DribbleConfig,
     ) -> Result<Self> {
-        let mut problems = Vec::new();
-        cfg.validate(&mut problems);
-        if !problems.is_empty() {
-            bail!("dribble config: {}", problems.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "));
-        }
+        validated(cfg)?;
         let mut rng = SplitMix::new(seed ^ 0xD1B5_4A32_D192_ED03);
         let terrains = draw_terrains(cfg, n, &mut rng);
         let opts = ScenesOptions {
@@ -323,12 +341,12 @@ impl Dribble {
             weights,
             joints,
             limits,
-            episodes: Episodes::new(n, (cfg.episode_s / POLICY_PERIOD_S as f32).round() as u32),
+            episodes: Episodes::new(n, time_limit(cfg)),
             runs: vec![run; n],
             states: vec![SceneState::default(); n],
             last_action: vec![0.0; n * ACT_DIM],
             applied: vec![0.0; n * ACT_DIM],
-            feedforward: if cfg.gait_feedforward > 0.0 { vec![0.0; n * ACT_DIM] } else { Vec::new() },
+            feedforward: feedforward_buffer(cfg, n),
             rng,
             times: StageTimes::default(),
             counters: DribbleCounters::default(),
@@ -391,11 +409,7 @@ impl Dribble {
     /// counted in `counters.restarted`). The terrain mix is drawn when the scenes are built
     /// and must stay as it is.
     pub fn apply_task(&mut self, cfg: &DribbleConfig) -> Result<()> {
-        let mut problems = Vec::new();
-        cfg.validate(&mut problems);
-        if !problems.is_empty() {
-            bail!("dribble config: {}", problems.iter().map(ToString::to_string).collect::<Vec<_>>().join("; "));
-        }
+        validated(cfg)?;
         if cfg.terrain != self.cfg.terrain {
             bail!(
                 "env.dribble.terrain: a stage switch cannot change the terrain mix (drawn when the scenes are built): {:?} → {:?}",
@@ -408,10 +422,10 @@ impl Dribble {
         self.camera = cfg.camera();
         self.weights = weights_of(cfg);
         let n = self.num_envs();
-        self.episodes.set_time_limit((cfg.episode_s / POLICY_PERIOD_S as f32).round() as u32);
-        self.feedforward = if cfg.gait_feedforward > 0.0 { vec![0.0; n * ACT_DIM] } else { Vec::new() };
+        self.episodes.set_time_limit(time_limit(cfg));
+        self.feedforward = feedforward_buffer(cfg, n);
+        self.episodes.reset_all();
         for i in 0..n {
-            self.episodes.restart(i);
             self.begin_episode(i);
         }
         self.counters.restarted += n as u64;

@@ -63,12 +63,6 @@ impl Episodes {
         self.steps[i]
     }
 
-    /// Forgets env `i`'s episode so far (it starts again without being reported).
-    pub fn restart(&mut self, i: usize) {
-        self.steps[i] = 0;
-        self.returns[i] = 0.0;
-    }
-
     /// Sets the time limit, steps.
     pub fn set_time_limit(&mut self, steps: u32) {
         self.time_limit = steps;

@@ -146,6 +146,11 @@ fn xy(p: [f32; 3]) -> [f32; 2] {
 // ---------------------------------------------------------------------------------------------
 // Turn test (§IV-A)
 
+/// The turn test's trigger circle: its centre 1.5 m past the ball's start, and its radius, m.
+pub const TURN_CENTRE: (f64, f64) = (BALL_START[0] as f64 + 1.5, 0.0);
+/// See [`TURN_CENTRE`].
+pub const TURN_RADIUS: f64 = 0.4;
+
 /// The turn cases: (name, signed angle in degrees, left positive).
 pub const TURNS: [(&str, f64); 4] = [("left 45°", 45.0), ("left 90°", 90.0), ("right 45°", -45.0), ("right 90°", -90.0)];
 
@@ -173,13 +178,13 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64) -> Result<Ve
     let n = TURNS.len() * per_case;
     let mut rng = SplitMix::new(bench.seed ^ 0x7475_726e);
     let noise: Vec<[f32; 2]> = (0..n).map(|_| [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)]).collect();
-    let centre = (f64::from(BALL_START[0]) + 1.5, 0.0);
+    let centre = TURN_CENTRE;
     let mut turned_at: Vec<Option<f64>> = vec![None; n];
     let recs = bench.run(n, 15.0, |i, t, env| {
         let s = env.state(i);
         let (_, angle) = TURNS[i / per_case];
         let ball = xy(s.ball_position);
-        if turned_at[i].is_none() && (f64::from(ball[0]) - centre.0).hypot(f64::from(ball[1]) - centre.1) < 0.4 {
+        if turned_at[i].is_none() && (f64::from(ball[0]) - centre.0).hypot(f64::from(ball[1]) - centre.1) < TURN_RADIUS {
             turned_at[i] = Some(t);
         }
         let base = [1.0 + noise[i][0], noise[i][1]];
@@ -198,7 +203,7 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64) -> Result<Ve
         .map(|(i, rec)| {
             let case = i / per_case;
             let speed = f64::from((1.0 + noise[i][0]).hypot(noise[i][1]));
-            let turn = first_inside(&rec.ball, centre, 0.4);
+            let turn = first_inside(&rec.ball, centre, TURN_RADIUS);
             let result = turn.and_then(|k| turn_result(&rec.ball, k, settle_s, TURNS[case].1, speed));
             TurnTrial { case, speed, result, fell: rec.fell, recording: rec }
         })
@@ -256,6 +261,14 @@ pub fn turn_report(trials: &[TurnTrial]) -> (String, String) {
     (md, csv)
 }
 
+/// The turn test's ball tracks, one colour per case, with the trigger circle.
+pub fn turn_tracks_png(path: &std::path::Path, trials: &[TurnTrial]) -> Result<()> {
+    let groups: Vec<String> = TURNS.iter().map(|t| t.0.to_owned()).collect();
+    let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.case)).collect();
+    let marks: Vec<Mark> = vec![(TURN_CENTRE, TURN_RADIUS, "turn".into())];
+    tracks_png(path, "turn test: ball tracks (× a fall)", &tracks, &groups, &marks)
+}
+
 // ---------------------------------------------------------------------------------------------
 // Dribble to a target, obstacle avoidance (§IV-B)
 
@@ -264,6 +277,11 @@ pub fn turn_report(trials: &[TurnTrial]) -> (String, String) {
 pub const TARGETS: [[f32; 2]; 3] = [[4.5, 0.0], [3.5, 2.5], [3.5, -2.5]];
 /// The field, ± this around the origin, m.
 pub const FIELD_HALF: (f64, f64) = (7.0, 5.0);
+/// True when (x, y) is outside the field.
+fn off_field(x: f64, y: f64) -> bool {
+    x.abs() > FIELD_HALF.0 || y.abs() > FIELD_HALF.1
+}
+
 /// Success radius, m (the paper's 1 m).
 pub const SUCCESS_M: f64 = 1.0;
 /// The approach circle of the failure rule, m (the paper's 3 m).
@@ -320,7 +338,7 @@ pub fn dribble_to_target(bench: &Bench<'_>, per_target: usize) -> Result<Vec<Tar
         if reached[i].is_none() && f64::from((ball[0] - goal[0]).hypot(ball[1] - goal[1])) < SUCCESS_M {
             reached[i] = Some(t);
         }
-        let out = f64::from(ball[0]).abs() > FIELD_HALF.0 || f64::from(ball[1]).abs() > FIELD_HALF.1;
+        let out = off_field(f64::from(ball[0]), f64::from(ball[1]));
         match reached[i] {
             Some(t0) if t - t0 > 2.0 => None,
             _ if out => None,
@@ -373,7 +391,7 @@ pub fn obstacle_avoidance(bench: &Bench<'_>, trials: usize) -> Result<Vec<Target
         if reached[i].is_none() && f64::from((ball[0] - OBSTACLE_TARGET[0]).hypot(ball[1] - OBSTACLE_TARGET[1])) < SUCCESS_M {
             reached[i] = Some(t);
         }
-        let out = f64::from(ball[0]).abs() > FIELD_HALF.0 || f64::from(ball[1]).abs() > FIELD_HALF.1;
+        let out = off_field(f64::from(ball[0]), f64::from(ball[1]));
         if collided[i] || reached[i].is_some() || out {
             None
         } else {
@@ -384,7 +402,7 @@ pub fn obstacle_avoidance(bench: &Bench<'_>, trials: usize) -> Result<Vec<Target
         .into_iter()
         .enumerate()
         .map(|(i, rec)| {
-            let out = rec.ball.iter().any(|p| p.x.abs() > FIELD_HALF.0 || p.y.abs() > FIELD_HALF.1);
+            let out = rec.ball.iter().any(|p| off_field(p.x, p.y));
             let outcome = match (rec.fell || collided[i], reached[i], out) {
                 (false, Some(t), false) => Some(TargetOutcome::Success { time_s: t }),
                 (false, _, true) => Some(TargetOutcome::LeftField),

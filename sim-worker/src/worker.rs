@@ -172,7 +172,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
 
     let mut env = make_env(&cfg, seed)?;
     // The stage the env collects in (the weights tell which one the learner is in).
-    let mut stage = if cfg.env.kind == TaskKind::Dribble { cfg.curriculum.start_stage } else { 1 };
+    let mut stage = cfg.start_stage();
     let (e, od, cd, ad) = (layout.n_envs, layout.obs_dim, layout.critic_obs_dim, layout.act_dim);
     let env_begin = args.worker_id * e as u32;
     let mut version: Option<(u32, u64)> = None;

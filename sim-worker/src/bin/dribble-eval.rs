@@ -292,10 +292,7 @@ fn run_protocols(
         let (md, csv) = protocols::turn_report(&trials);
         std::fs::write(a.out.join("turn.csv"), csv)?;
         let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at 1 m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on; lines fitted before the turn and from {} s after it. Paper (MuJoCo): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.settle_s);
-        let groups: Vec<String> = protocols::TURNS.iter().map(|t| t.0.to_owned()).collect();
-        let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.case)).collect();
-        let marks: Vec<Mark> = vec![((f64::from(protocols::BALL_START[0]) + 1.5, 0.0), 0.4, "turn".into())];
-        protocols::tracks_png(&a.out.join("turn-tracks.png"), "turn test: ball tracks (× a fall)", &tracks, &groups, &marks)?;
+        protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
     }
     if all || a.protocol == Protocol::Target {
         let per = a.trials.unwrap_or(15) as usize;
@@ -407,18 +404,15 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
             rec.ball.push(TrackPoint { t: v[t] - start, x: v[bx], y: v[by] });
             rec.fell |= v[z] < 0.45;
         }
-        let centre = (f64::from(protocols::BALL_START[0]) + 1.5, 0.0);
-        let result = first_inside(&rec.ball, centre, 0.4).and_then(|k| turn_result(&rec.ball, k, a.settle_s, turn_deg, speed));
+        let result = first_inside(&rec.ball, protocols::TURN_CENTRE, protocols::TURN_RADIUS)
+            .and_then(|k| turn_result(&rec.ball, k, a.settle_s, turn_deg, speed));
         trials.push(protocols::TurnTrial { case, speed, result, fell: rec.fell, recording: rec });
     }
     std::fs::create_dir_all(&a.out)?;
     let (md, csv) = protocols::turn_report(&trials);
     std::fs::write(a.out.join("turn.csv"), csv)?;
     std::fs::write(a.out.join("turn.md"), &md)?;
-    let groups: Vec<String> = protocols::TURNS.iter().map(|t| t.0.to_owned()).collect();
-    let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.case)).collect();
-    let marks: Vec<Mark> = vec![((f64::from(protocols::BALL_START[0]) + 1.5, 0.0), 0.4, "turn".into())];
-    protocols::tracks_png(&a.out.join("turn-tracks.png"), "turn test: ball tracks (× a fall)", &tracks, &groups, &marks)?;
+    protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
     print!("{md}");
     println!("wrote {}", a.out.join("turn.md").display());
     Ok(())
