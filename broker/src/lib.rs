@@ -4,6 +4,7 @@
 //! shared memory.
 
 pub mod plot;
+pub mod remote;
 
 use std::fs::{self, File, OpenOptions};
 use std::io::{BufRead, BufReader, Write};
@@ -121,6 +122,13 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
         let lines: Vec<String> = errors.iter().map(ToString::to_string).collect();
         return Err(BadInput(lines.join("\n")).into());
     }
+    if cfg.remote.enabled() {
+        let dir = PathBuf::from(&cfg.remote.certs_dir);
+        let abs = dir.canonicalize().map_err(|e| {
+            BadInput(format!("remote.certs_dir = {:?}: {e} (make it with `broker certs --out DIR ...`)", cfg.remote.certs_dir))
+        })?;
+        cfg.remote.certs_dir = abs.display().to_string();
+    }
     // A relative robot path: beside the config file (the current directory when there is none;
     // a resumed run's path is already absolute), else in the repository.
     let config_dir = config_dir.filter(|d| !d.as_os_str().is_empty()).or_else(|| std::env::current_dir().ok());
@@ -160,6 +168,9 @@ fn timestamp() -> String {
 /// A supervised child process.
 struct Supervised {
     label: String,
+    /// The child whose exit ends the run (the learner; on a joined host its gateway): exit 0 =
+    /// finished, exit 2 = refused input.
+    primary: bool,
     /// Its heartbeat file (`dribble_core::heartbeat`).
     heartbeat: PathBuf,
     /// Its log, whose last error line tells one exit from another (crash-loop rule).
@@ -190,6 +201,7 @@ impl Supervised {
     fn new(label: String, run: &RunId, log: PathBuf, make: Box<dyn Fn() -> Result<Spawned>>) -> Self {
         let heartbeat = dribble_core::heartbeat::path(run, &label);
         Self {
+            primary: label == "learner",
             label,
             heartbeat,
             log,
@@ -301,6 +313,34 @@ fn log_file(path: &Path) -> Result<File> {
     Ok(OpenOptions::new().create(true).append(true).open(path)?)
 }
 
+/// A supervised sim-worker process of run `run_id` with the config at `config_path`.
+fn worker_child(bin: &Path, config_path: &Path, run_id: &RunId, w: u32, logs: &Path) -> Supervised {
+    let (bin, cfgp, id) = (bin.to_path_buf(), config_path.to_path_buf(), run_id.to_string());
+    let log_path = logs.join(format!("worker-{w}.log"));
+    let child_log = log_path.clone();
+    Supervised::new(
+        format!("worker-{w}"),
+        run_id,
+        log_path,
+        Box::new(move || {
+            let log = log_file(&child_log)?;
+            let child = die_with_parent(&mut Command::new(&bin))
+                .args([
+                    "--config".as_ref(),
+                    cfgp.as_os_str(),
+                    "--run-id".as_ref(),
+                    id.as_ref(),
+                    "--worker-id".as_ref(),
+                    w.to_string().as_ref(),
+                ])
+                .stdout(log.try_clone()?)
+                .stderr(log)
+                .spawn()?;
+            Ok(Spawned { child, tee: None })
+        }),
+    )
+}
+
 /// Runs `broker train`. Returns the run directory.
 pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     let cfg = resolve_config(args)?;
@@ -371,31 +411,18 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
             }),
         ));
     }
-    for w in 0..cfg.run.workers {
-        let (bin, cfgp, id) = (worker_bin.clone(), config_path.clone(), run_id.to_string());
-        let log_path = logs.join(format!("worker-{w}.log"));
-        let child_log = log_path.clone();
-        children.push(Supervised::new(
-            format!("worker-{w}"),
-            &run_id,
-            log_path,
-            Box::new(move || {
-                let log = log_file(&child_log)?;
-                let child = die_with_parent(&mut Command::new(&bin))
-                    .args([
-                        "--config".as_ref(),
-                        cfgp.as_os_str(),
-                        "--run-id".as_ref(),
-                        id.as_ref(),
-                        "--worker-id".as_ref(),
-                        w.to_string().as_ref(),
-                    ])
-                    .stdout(log.try_clone()?)
-                    .stderr(log)
-                    .spawn()?;
-                Ok(Spawned { child, tee: None })
-            }),
-        ));
+    if cfg.remote.enabled() {
+        children.push(remote::learner_gateway_child(&run_dir, &run_id)?);
+        eprintln!(
+            "broker: taking {} of {} workers from other hosts; on each worker host run:\n  {}",
+            cfg.remote.remote_workers,
+            cfg.run.workers,
+            remote::join_command(&cfg, &run_id)
+        );
+        println!("event=remote_listening run_id={run_id} endpoint={}", cfg.remote.listen);
+    }
+    for w in 0..cfg.run.workers - cfg.remote.remote_workers {
+        children.push(worker_child(&worker_bin, &config_path, &run_id, w as u32, &logs));
     }
     for c in &mut children {
         c.start()?;
@@ -486,10 +513,12 @@ fn supervise(children: &mut [Supervised], rules: &Rules) -> Result<Outcome> {
             if stop_requested() {
                 return Ok(Outcome::Interrupted);
             }
-            if c.label == "learner" {
+            if c.primary {
                 match status.code() {
                     Some(0) => return Ok(Outcome::Finished),
-                    Some(LEARNER_BAD_INPUT) => return Err(BadInput("the learner refused its input; see logs/learner.log".into()).into()),
+                    Some(LEARNER_BAD_INPUT) => {
+                        return Err(BadInput(format!("the {} refused its input; see {}", c.label, c.log.display())).into())
+                    }
                     _ => {}
                 }
             }

@@ -46,6 +46,83 @@ enum Cmd {
         #[arg(long, default_value = "runs")]
         runs_dir: std::path::PathBuf,
     },
+    /// Make a run's certificates for remote hosts: a CA, the learner's key pair (SAN = the
+    /// address hosts connect to), one key pair and password per host, the user list and host
+    /// list the learner's ACL is built from.
+    Certs {
+        /// Output directory (created; existing files are never overwritten).
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// Address(es) the hosts reach the learner by (IP or DNS name), comma-separated.
+        #[arg(long, value_delimiter = ',', required = true)]
+        learner_address: Vec<String>,
+        /// Worker host names, comma-separated (each becomes a certificate CN and a user).
+        #[arg(long, value_delimiter = ',', required = true)]
+        hosts: Vec<String>,
+        /// Validity of the certificates in days.
+        #[arg(long, default_value_t = 365)]
+        days: u32,
+    },
+    /// Join a running training run from another host: this host's gateway connects to the
+    /// learner's endpoint, receives the run's config, and N sim workers collect for it.
+    Join {
+        /// The learner's endpoint, tls/<address>:<port> (remote.listen of the run).
+        endpoint: String,
+        /// The run id `broker train` printed (event=remote_listening run_id=...).
+        #[arg(long)]
+        run: String,
+        /// This host's name: the CN of its certificate in --certs.
+        #[arg(long)]
+        host: String,
+        /// Sim-worker processes to run here, 1 to 64.
+        #[arg(long, default_value_t = 2)]
+        workers: u32,
+        /// Directory with ca.pem, HOST.pem, HOST.key and HOST.password.
+        #[arg(long)]
+        certs: std::path::PathBuf,
+        /// Where this host's run directory is created.
+        #[arg(long, default_value = "runs")]
+        runs_dir: std::path::PathBuf,
+        /// A blocked put waits this long before Zenoh closes the session, s.
+        #[arg(long, default_value_t = 5.0)]
+        block_timeout_s: f64,
+        /// Link lease: a silent link is taken as lost after this long, s.
+        #[arg(long, default_value_t = 10.0)]
+        lease_s: f64,
+    },
+    /// The learner host's gateway (started by `broker train` when remote.listen is set).
+    #[command(hide = true)]
+    GatewayLearner {
+        #[arg(long)]
+        run_dir: std::path::PathBuf,
+        #[arg(long)]
+        run_id: String,
+    },
+    /// A worker host's gateway (started by `broker join`).
+    #[command(hide = true)]
+    GatewayHost {
+        #[arg(long)]
+        endpoint: String,
+        #[arg(long)]
+        run: String,
+        #[arg(long)]
+        host: String,
+        #[arg(long)]
+        workers: u32,
+        #[arg(long)]
+        certs: std::path::PathBuf,
+        #[arg(long)]
+        dir: std::path::PathBuf,
+        #[arg(long)]
+        local_run: String,
+        #[arg(long, default_value_t = 5.0)]
+        block_timeout_s: f64,
+        #[arg(long, default_value_t = 10.0)]
+        lease_s: f64,
+        /// Write frames and the join with this wire version (tests of the refusal path).
+        #[arg(long, hide = true)]
+        wire_version: Option<u32>,
+    },
     /// Render runs' learning curves (metrics.csv) to a PNG; several runs are overlaid.
     Plot {
         /// Run directories.
@@ -66,7 +143,17 @@ enum Cmd {
 
 fn main() {
     let cli = Cli::parse();
-    tracing_subscriber::fmt().with_writer(std::io::stderr).init();
+    // Zenoh reports bad certificates and closed links at warn and a wrong password only at debug
+    // (on the accepting side); its info lines are noise here.
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(
+            "info,zenoh=warn,zenoh::net::routing=error,zenoh_transport=warn,zenoh_transport::unicast::establishment::accept=debug,zenoh_link_tls=warn",
+        ));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_writer(std::io::stderr)
+        .init();
     let result = match cli.command {
         Cmd::Train { config, name, workers, seed, set, resume, init, stage, runs_dir } => {
             dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, init, stage, runs_dir })
@@ -74,12 +161,52 @@ fn main() {
         Cmd::Plot { runs, out, columns, labels } => {
             dribble_broker::plot::plot(&dribble_broker::plot::PlotArgs { runs, out, columns, labels })
         }
+        Cmd::Certs { out, learner_address, hosts, days } => {
+            let args = dribble_remote::certs::CertsArgs { out: out.clone(), learner_addresses: learner_address, hosts, days };
+            dribble_remote::certs::make(&args).map_err(|e| BadInput(format!("{e:#}")).into()).map(|files| {
+                for f in &files {
+                    eprintln!("broker: wrote {}", f.display());
+                }
+                out
+            })
+        }
+        Cmd::Join { endpoint, run, host, workers, certs, runs_dir, block_timeout_s, lease_s } => {
+            dribble_broker::remote::join(&dribble_broker::remote::JoinArgs {
+                endpoint,
+                run,
+                host,
+                workers,
+                certs,
+                runs_dir,
+                block_timeout_s,
+                lease_s,
+            })
+        }
+        Cmd::GatewayLearner { run_dir, run_id } => {
+            dribble_remote::learner::run(&dribble_remote::learner::LearnerGatewayArgs { run_dir: run_dir.clone(), run_id })
+                .map(|()| run_dir)
+        }
+        Cmd::GatewayHost { endpoint, run, host, workers, certs, dir, local_run, block_timeout_s, lease_s, wire_version } => {
+            let args = dribble_remote::host::HostGatewayArgs {
+                endpoint,
+                run,
+                host,
+                workers,
+                certs_dir: certs,
+                dir: dir.clone(),
+                local_run,
+                block_timeout_s,
+                lease_s,
+                wire_version: wire_version.unwrap_or(dribble_core::WIRE_VERSION),
+            };
+            dribble_remote::host::run(&args).map(|()| dir)
+        }
     };
     match result {
         Ok(dir) => println!("event=done path={}", dir.display()),
         Err(e) => {
             eprintln!("error: {e:#}");
-            std::process::exit(if e.is::<BadInput>() { EXIT_BAD_INPUT } else { 1 });
+            std::process::exit(if e.is::<BadInput>() || e.is::<dribble_remote::Refused>() { EXIT_BAD_INPUT } else { 1 });
         }
     }
 }

@@ -397,7 +397,7 @@ impl Transport {
             service.subscriber_builder().buffer_size(1).history_request(1).create().map_err(ice("create a weights subscriber"))?;
         let listener =
             self.event_service(WEIGHTS, 1, spec.max_subscribers)?.listener_builder().create().map_err(ice("create a weights listener"))?;
-        Ok(WeightsSubscriber { subscriber, listener, spec: spec.clone(), refused: 0 })
+        Ok(WeightsSubscriber { subscriber, listener, spec: spec.clone(), refused: 0, any_layout: false })
     }
 }
 
@@ -722,6 +722,21 @@ impl WeightsPublisher {
         self.notifier.notify().map_err(ice("notify weight subscribers"))?;
         Ok(n)
     }
+
+    /// Republishes weights that came from the learner on another host (`dribble-remote`): the
+    /// learner's epoch, version, stage and publication time are kept, `fill` writes the
+    /// parameters. Returns the number of subscribers reached.
+    pub fn publish_forwarded(&mut self, from: &WeightsHeader, fill: impl FnOnce(&mut [f32])) -> Result<usize, TransportError> {
+        let uninit = self.publisher.loan_slice_uninit(self.spec.len).map_err(ice("loan a weights sample"))?;
+        // SAFETY: as in `RolloutPublisher::loan`: plain f32 over initialised shared memory.
+        let mut sample = unsafe { uninit.assume_init() };
+        fill(sample.payload_mut());
+        *sample.user_header_mut() =
+            WeightsHeader { wire_version: WIRE_VERSION, layout_hash: self.spec.layout_hash, payload_len: self.spec.len as u64, ..*from };
+        let n = sample.send().map_err(ice("send weights"))?;
+        self.notifier.notify().map_err(ice("notify weight subscribers"))?;
+        Ok(n)
+    }
 }
 
 /// Nanoseconds since the Unix epoch (0 if the clock is before it).
@@ -755,9 +770,17 @@ pub struct WeightsSubscriber {
     listener: Listener<ipc::Service>,
     spec: WeightsSpec,
     refused: u64,
+    any_layout: bool,
 }
 
 impl WeightsSubscriber {
+    /// Takes weights of any length and layout hash (still checking the wire version and that
+    /// the header's length matches the payload): for a gateway that forwards weights it does
+    /// not interpret.
+    pub fn accept_any_layout(&mut self) {
+        self.any_layout = true;
+    }
+
     /// Samples refused so far.
     #[must_use]
     pub fn refused(&self) -> u64 {
@@ -781,12 +804,12 @@ impl WeightsSubscriber {
                 self.refused += 1;
                 return Err(TransportError::WireVersion { service: WEIGHTS, expected: WIRE_VERSION, got: h.wire_version });
             }
-            if h.layout_hash != self.spec.layout_hash {
+            if h.layout_hash != self.spec.layout_hash && !self.any_layout {
                 self.refused += 1;
                 return Err(TransportError::LayoutHash { service: WEIGHTS, expected: self.spec.layout_hash, got: h.layout_hash });
             }
             let n = sample.payload().len();
-            if n != self.spec.len || h.payload_len != n as u64 {
+            if (n != self.spec.len && !self.any_layout) || h.payload_len != n as u64 {
                 self.refused += 1;
                 return Err(TransportError::Length { service: WEIGHTS, expected: self.spec.len, got: n });
             }

@@ -1,6 +1,8 @@
 //! Helpers shared by the multi-process tests: children that are killed on drop, read line by
 //! line with deadlines, and the `key=value` summaries the peers print.
 
+pub mod netns;
+
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, ExitStatus, Stdio};
