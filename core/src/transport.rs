@@ -294,10 +294,16 @@ impl Transport {
                 .backpressure_strategy(strategy)
                 // A blocked send gives up its chunk (counted as undelivered) once SIGINT/SIGTERM
                 // arrives, so a full, stalled learner queue cannot keep a worker from exiting.
-                .set_backpressure_handler(|_: &iceoryx2::port::BackpressureInfo| {
+                .set_backpressure_handler(|info: &iceoryx2::port::BackpressureInfo| {
                     if crate::signals::termination_requested() {
                         iceoryx2::port::BackpressureAction::DiscardData
                     } else {
+                        // Spin briefly (a slot usually frees within microseconds), then sleep
+                        // between retries: a long wait (the learner's PPO update, a gateway's
+                        // link) must not take a core from the process it waits for.
+                        if info.retries > 64 {
+                            std::thread::sleep(Duration::from_micros(100));
+                        }
                         iceoryx2::port::BackpressureAction::Retry
                     }
                 })

@@ -120,6 +120,36 @@ pub fn decode_weights(bytes: &[u8]) -> Result<Frame<'_, WeightsHeader>, FrameErr
     decode("weights", WEIGHTS_MAGIC, bytes, |h: &WeightsHeader| h.payload_len)
 }
 
+/// Reads a rollout frame's prefix and header from `r`, a frame of `len` bytes (Zenoh's payload
+/// may be in several slices: nothing is gathered into one buffer first); the payload follows in
+/// `r`, to be read with [`read_payload`] straight into its destination.
+pub fn read_rollout_head(r: &mut impl std::io::Read, len: usize) -> Result<(u64, RolloutHeader), FrameError> {
+    let what = "rollout";
+    let mut head = [0u8; PREFIX + std::mem::size_of::<RolloutHeader>()];
+    if len < head.len() || r.read_exact(&mut head).is_err() || head[..4] != ROLLOUT_MAGIC {
+        return Err(FrameError::Malformed { what, len });
+    }
+    let wire = u32::from_le_bytes([head[4], head[5], head[6], head[7]]);
+    if wire != WIRE_VERSION {
+        return Err(FrameError::WireVersion { what, expected: WIRE_VERSION, got: wire });
+    }
+    let mut seq = [0u8; 8];
+    seq.copy_from_slice(&head[8..16]);
+    let header: RolloutHeader = read_header(&head[PREFIX..]);
+    let expected = header.payload_len as usize * 4;
+    if len - head.len() != expected {
+        return Err(FrameError::Length { what, expected, got: len - head.len() });
+    }
+    Ok((u64::from_le_bytes(seq), header))
+}
+
+/// Reads `dst.len()` floats' bytes from `r` into `dst`.
+pub fn read_payload(r: &mut impl std::io::Read, dst: &mut [f32]) -> std::io::Result<()> {
+    // SAFETY: f32 has no invalid bit patterns; `dst` is viewed as its bytes for one copy.
+    let bytes = unsafe { std::slice::from_raw_parts_mut(dst.as_mut_ptr().cast::<u8>(), std::mem::size_of_val(dst)) };
+    r.read_exact(bytes)
+}
+
 /// Copies payload bytes into `dst` (`dst.len() * 4 == src.len()`, checked by the decoder).
 pub fn copy_payload(src: &[u8], dst: &mut [f32]) {
     assert_eq!(src.len(), std::mem::size_of_val(dst), "payload length checked by the decoder");
@@ -151,6 +181,17 @@ mod tests {
         assert!(matches!(decode_rollout(&bytes[..bytes.len() - 4]), Err(FrameError::Length { .. })));
         assert!(matches!(decode_rollout(&bytes[..10]), Err(FrameError::Malformed { .. })));
         assert!(matches!(decode_weights(&bytes), Err(FrameError::Malformed { .. })), "a rollout frame is no weights frame");
+
+        // The streaming reader agrees with the slice decoder.
+        let mut r: &[u8] = &bytes;
+        assert_eq!(read_rollout_head(&mut r, bytes.len()).expect("head"), (12, h));
+        let mut streamed = vec![0.0f32; 37];
+        read_payload(&mut r, &mut streamed).expect("payload");
+        assert_eq!(streamed, payload);
+        let mut r: &[u8] = &old;
+        assert!(matches!(read_rollout_head(&mut r, old.len()), Err(FrameError::WireVersion { .. })));
+        let mut r: &[u8] = &bytes;
+        assert!(matches!(read_rollout_head(&mut r, bytes.len() + 4), Err(FrameError::Length { .. })));
     }
 
     #[test]

@@ -232,11 +232,14 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
                 status.unjoined_chunks += 1;
                 continue;
             };
-            let data = bytes.to_bytes();
-            let f = match frame::decode_rollout(&data) {
+            let mut reader = bytes.reader();
+            let (seq, header) = match frame::read_rollout_head(&mut reader, bytes.len()) {
                 Ok(f) => f,
                 Err(e) => {
+                    // A refused chunk used a credit: grant it back, or the host would starve.
                     h.refused += 1;
+                    h.granted += 1;
+                    credit(&host, h.granted);
                     if refusal_logged.get(&host).is_none_or(|t| t.elapsed() > Duration::from_secs(10)) {
                         eprintln!("gateway: refused a chunk of {host}: {e}");
                         println!("event=chunk_refused host={host} reason={}", reason(&e));
@@ -245,14 +248,16 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
                     continue;
                 }
             };
-            if f.seq > h.expected {
-                h.gaps += f.seq - h.expected;
+            if seq > h.expected {
+                h.gaps += seq - h.expected;
             }
-            h.expected = h.expected.max(f.seq + 1);
+            h.expected = h.expected.max(seq + 1);
             let base = worker_base(h.slot);
-            let wid = f.header.worker_id;
-            if !(base..base + h.workers).contains(&wid) || f.payload.len() != spec.chunk_len * 4 {
+            let wid = header.worker_id;
+            if !(base..base + h.workers).contains(&wid) || header.payload_len as usize != spec.chunk_len {
                 h.refused += 1;
+                h.granted += 1;
+                credit(&host, h.granted);
                 continue;
             }
             let publisher = match h.publishers.entry(wid) {
@@ -260,8 +265,9 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
                 std::collections::hash_map::Entry::Vacant(e) => e.insert(transport.rollout_publisher(&spec, wid, Backpressure::Block)?),
             };
             let mut loan = publisher.loan()?;
-            *loan.header_mut() = f.header;
-            frame::copy_payload(f.payload, loan.payload_mut());
+            *loan.header_mut() = header;
+            // The one copy on this side: from Zenoh's receive buffers into shared memory.
+            frame::read_payload(&mut reader, loan.payload_mut()).context("read a chunk's payload")?;
             // Blocks while the learner's queue is full (its PPO update): credits stop with it.
             match loan.send() {
                 Ok(true) => {}
@@ -272,7 +278,7 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
                 }
             }
             h.chunks += 1;
-            h.bytes += data.len() as u64;
+            h.bytes += bytes.len() as u64;
             h.granted += 1;
             let g = h.granted;
             credit(&host, g);

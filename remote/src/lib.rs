@@ -28,6 +28,7 @@ pub mod certs;
 pub mod frame;
 pub mod host;
 pub mod learner;
+pub mod probe;
 pub mod zconf;
 
 use std::path::Path;

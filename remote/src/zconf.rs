@@ -30,7 +30,12 @@ fn transport(link: Link, tls: serde_json::Value, auth: serde_json::Value) -> ser
             "tls": tls,
             "tx": {
                 "lease": (link.lease_s * 1000.0).round() as u64,
-                "queue": { "congestion_control": { "block": { "wait_before_close": (link.block_timeout_s * 1e6).round() as u64 } } },
+                "queue": {
+                    // 16 batches (the most Zenoh takes, default 2) on the data priority: a chunk
+                    // is megabytes, and with 2 the sender waits on the link task every 128 KiB.
+                    "size": { "data": 16 },
+                    "congestion_control": { "block": { "wait_before_close": (link.block_timeout_s * 1e6).round() as u64 } },
+                },
             },
             // Whole chunks are megabytes: a larger receive buffer keeps the link busy.
             "rx": { "buffer_size": 4 * 1024 * 1024 },

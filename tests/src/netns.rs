@@ -17,7 +17,7 @@ pub fn unavailable() -> Option<String> {
     if unsafe { libc::geteuid() } != 0 {
         return Some("needs root (network namespaces)".into());
     }
-    for tool in ["ip", "unshare", "nsenter", "mount"] {
+    for tool in ["ip", "unshare", "nsenter", "mount", "tc"] {
         let found =
             Command::new("sh").args(["-c", &format!("command -v {tool}")]).stdout(Stdio::null()).status().is_ok_and(|s| s.success());
         if !found {

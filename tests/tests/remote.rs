@@ -7,7 +7,8 @@
 //!   or counts each.
 //! - Over network namespaces (root only, as CI runs): the learner and two worker hosts, each with
 //!   its own network, IPC and mount namespaces; a link down past the lease drops that host and
-//!   training goes on; the link back up rejoins it with the newest weights.
+//!   training goes on; the link back up rejoins it with the newest weights; a host on a slow
+//!   link does not hold the learner up.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -219,6 +220,21 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
     wait_for("the foreign certificate logged", T, ctx, || log_has("invalid peer certificate"));
     assert!(run.host("hostc").is_null(), "an impostor joined\n{}", ctx());
 
+    // Valid credentials, forbidden keys: hostc puts rollouts as hostb and puts weights. The ACL
+    // drops both at the learner (a forged frame under hostb's key would count as refused).
+    let forge = Command::new(PathBuf::from(env!("CARGO_BIN_EXE_remote-bench")))
+        .args(["forge", "--endpoint", &endpoint, "--certs"])
+        .arg(&certs)
+        .args(["--host", "hostc", "--victim", "hostb", "--run", &run.id, "--seconds", "4"])
+        .output()
+        .expect("remote-bench forge");
+    assert!(forge.status.success(), "{}", String::from_utf8_lossy(&forge.stderr));
+    assert!(String::from_utf8_lossy(&forge.stdout).contains("forged="), "the impostor never connected");
+    std::thread::sleep(Duration::from_secs(2));
+    let h = run.host("hostb");
+    assert_eq!((u(&h["refused"]), u(&h["gaps"])), (0, 0), "a forged chunk reached the learner\n{}", ctx());
+    assert!(!tail(&host_dir.join("logs/gateway.log"), 200).contains("refused weights"), "forged weights reached hostb\n{}", ctx());
+
     // The run ends: the host hears of it and stops by itself.
     train.signal(libc::SIGINT);
     assert!(train.wait_exit(T).success(), "{}", train.report());
@@ -283,6 +299,11 @@ fn hosts_in_network_namespaces_train_drop_out_on_link_loss_and_rejoin() {
     assert!(u(&json(&joined[0].1.join("remote.json"))["joins"]) >= 2, "{}", ctx());
     assert_eq!(u(&run.host("b")["drops"]), 0, "host b never lost its link\n{}", ctx());
     assert_eq!(u(&run.host("b")["gaps"]), 0, "{}", ctx());
+
+    // A slow host cannot stall the learner: host b's link is cut to 2 Mbit/s (tbf).
+    hosts.rate_limit("b", "2mbit");
+    let it = run.iterations();
+    wait_for("training to go on beside a slow host", T, ctx, || run.iterations() >= it + 20);
 
     train.signal(libc::SIGINT);
     assert!(train.wait_exit(T).success(), "{}", train.report());
