@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result};
 use dribble_core::config::TrainConfig;
 use dribble_core::heartbeat::Heartbeat;
-use dribble_core::{RunId, Transport, WeightsPublisher, WeightsSpec, WIRE_VERSION};
+use dribble_core::{RunId, Transport, WeightsPublisher, WeightsSpec};
 use zenoh::bytes::ZBytes;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
@@ -56,15 +56,27 @@ struct Status {
     granted: u64,
     /// Chunks dropped here while the learner was unreachable.
     dropped_disconnected: u64,
+    credit_waits: u64,
+    #[serde(flatten)]
+    weights: WeightsStatus,
+}
+
+/// What the weights thread counts.
+#[derive(Debug, Default, Clone, serde::Serialize)]
+struct WeightsStatus {
+    /// Broadcasts received (and timed).
     weights_received: u64,
+    /// Weights fetched by query at a (re)join.
+    weights_fetched: u64,
     weights_version: u64,
     /// Seconds from the learner's publication to the republish here (clocks of one machine or
     /// synchronised hosts), the last one and the largest.
     weights_latency_s: f64,
     weights_latency_max_s: f64,
-    /// Sum over `weights_received` (the mean is the sum over the count).
+    /// Sum over the broadcasts (the mean is the sum over `weights_received`).
     weights_latency_sum_s: f64,
-    credit_waits: u64,
+    /// Weights frames refused (wire version, length).
+    weights_refused: u64,
 }
 
 fn join(session: &zenoh::Session, args: &HostGatewayArgs, sent: u64) -> Result<Option<JoinReply>> {
@@ -91,15 +103,17 @@ fn join(session: &zenoh::Session, args: &HostGatewayArgs, sent: u64) -> Result<O
 /// at the first frame: its length and layout come from the learner).
 fn publish(
     bytes: &ZBytes,
+    broadcast: bool,
     weights: &mut Option<WeightsPublisher>,
     transport: &Transport,
     subscribers: usize,
-    status: &mut Status,
+    status: &mut WeightsStatus,
 ) -> Result<()> {
     let data = bytes.to_bytes();
     let f = match frame::decode_weights(&data) {
         Ok(f) => f,
         Err(e) => {
+            status.weights_refused += 1;
             tracing::warn!("refused weights from the learner: {e}");
             return Ok(());
         }
@@ -111,12 +125,16 @@ fn publish(
     if let Some(w) = weights.as_mut() {
         w.publish_forwarded(&f.header, |dst| frame::copy_payload(f.payload, dst))?;
     }
-    status.weights_received += 1;
     status.weights_version = f.header.policy_version;
-    let lat = dribble_core::transport::unix_ns().saturating_sub(f.header.published_unix_ns) as f64 * 1e-9;
-    status.weights_latency_s = lat;
-    status.weights_latency_max_s = status.weights_latency_max_s.max(lat);
-    status.weights_latency_sum_s += lat;
+    if broadcast {
+        let lat = dribble_core::transport::unix_ns().saturating_sub(f.header.published_unix_ns) as f64 * 1e-9;
+        status.weights_received += 1;
+        status.weights_latency_s = lat;
+        status.weights_latency_max_s = status.weights_latency_max_s.max(lat);
+        status.weights_latency_sum_s += lat;
+    } else {
+        status.weights_fetched += 1;
+    }
     Ok(())
 }
 
@@ -150,9 +168,11 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
         let done = done.clone();
         session.declare_subscriber(key(run, "done")).callback(move |_| done.store(true, Ordering::SeqCst)).wait().map_err(z)?
     };
-    let (wtx, wrx) = crossbeam::channel::unbounded::<ZBytes>();
+    // (frame, broadcast): a fetched frame (a join's query) is old news, not timed.
+    let (wtx, wrx) = crossbeam::channel::unbounded::<(ZBytes, bool)>();
+    let wtx_fetch = wtx.clone();
     let _weights = session.declare_subscriber(key(run, "weights")).callback(move |s| {
-        let _ = wtx.send(s.payload().clone());
+        let _ = wtx.send((s.payload().clone(), true));
     });
     let _weights = _weights.wait().map_err(z)?;
     let rollouts = session
@@ -191,7 +211,36 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
 
     let transport = Transport::open(&local_run, "gateway")?;
     let mut local = transport.rollout_subscriber(&cfg.rollout_spec())?;
-    let mut weights: Option<WeightsPublisher> = None;
+    // Weights: a thread of their own, republishing the moment a frame arrives (the main loop
+    // waits on local chunks and credits).
+    let weights_status: Arc<std::sync::Mutex<WeightsStatus>> = Arc::default();
+    let stop = Arc::new(AtomicBool::new(false));
+    let weights_thread = {
+        let (local_run, stop, status, subscribers) = (local_run.clone(), stop.clone(), weights_status.clone(), cfg.weights_subscribers());
+        std::thread::spawn(move || -> Result<()> {
+            let transport = Transport::open(&local_run, "gateway-weights")?;
+            let mut weights: Option<WeightsPublisher> = None;
+            while !stop.load(Ordering::SeqCst) && !dribble_core::signals::termination_requested() {
+                let mut newest = wrx.recv_timeout(Duration::from_millis(100)).ok();
+                while let Ok(w) = wrx.try_recv() {
+                    newest = Some(w);
+                }
+                if let Some((w, broadcast)) = newest {
+                    let mut s = status.lock().map(|s| s.clone()).unwrap_or_default();
+                    publish(&w, broadcast, &mut weights, &transport, subscribers, &mut s)?;
+                    if let Ok(mut g) = status.lock() {
+                        *g = s;
+                    }
+                }
+                if let Some(w) = weights.as_mut() {
+                    // Hands the newest weights to workers that started after it was published
+                    // (iceoryx2 serves history only here or at the next publication).
+                    w.update_connections()?;
+                }
+            }
+            Ok(())
+        })
+    };
     let fetch_weights = |session: &zenoh::Session| -> Result<Option<ZBytes>> {
         let replies = session.get(key(run, "weights")).timeout(Duration::from_secs(5)).wait().map_err(z)?;
         while let Ok(r) = replies.recv() {
@@ -202,7 +251,7 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
         Ok(None)
     };
     if let Some(w) = fetch_weights(&session)? {
-        publish(&w, &mut weights, &transport, cfg.weights_subscribers(), &mut status)?;
+        let _ = wtx_fetch.send((w, false));
     }
 
     let (mut last_status, mut starved_since) = (Instant::now(), None::<Instant>);
@@ -229,21 +278,12 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
                 eprintln!("gateway: rejoined the run");
                 println!("event=rejoined host={}", args.host);
                 if let Some(w) = fetch_weights(&session)? {
-                    publish(&w, &mut weights, &transport, cfg.weights_subscribers(), &mut status)?;
+                    let _ = wtx_fetch.send((w, false));
                 }
             }
         }
-        if let Some(w) = weights.as_mut() {
-            // Hands the newest weights to workers that started after it was published (iceoryx2
-            // serves history only here or at the next publication).
-            w.update_connections()?;
-        }
-        let mut newest = None;
-        while let Ok(w) = wrx.try_recv() {
-            newest = Some(w);
-        }
-        if let Some(w) = newest {
-            publish(&w, &mut weights, &transport, cfg.weights_subscribers(), &mut status)?;
+        if weights_thread.is_finished() {
+            break;
         }
         let may_send = status.connected && status.chunks_sent < granted.load(Ordering::SeqCst);
         if may_send || !status.connected {
@@ -278,10 +318,14 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
         if last_status.elapsed() >= Duration::from_secs(1) {
             last_status = Instant::now();
             status.granted = granted.load(Ordering::SeqCst);
+            status.weights = weights_status.lock().map(|s| s.clone()).unwrap_or_default();
             let _ = write_status(&status);
         }
     }
+    stop.store(true, Ordering::SeqCst);
+    let thread_result = weights_thread.join();
     status.granted = granted.load(Ordering::SeqCst);
+    status.weights = weights_status.lock().map(|s| s.clone()).unwrap_or_default();
     let _ = write_status(&status);
     if done.load(Ordering::SeqCst) {
         eprintln!("gateway: the run is over");
@@ -289,6 +333,8 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
     }
     drop(local);
     let _ = session.close().wait();
-    let _ = WIRE_VERSION;
-    Ok(())
+    match thread_result {
+        Ok(r) => r,
+        Err(_) => anyhow::bail!("the weights thread panicked"),
+    }
 }

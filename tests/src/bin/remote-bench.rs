@@ -37,7 +37,7 @@ struct Args {
     #[arg(long, default_value_t = 12)]
     iterations: u64,
     /// Chunks through the raw link and the gateway path.
-    #[arg(long, default_value_t = 400)]
+    #[arg(long, default_value_t = 3000)]
     chunks: u64,
     /// Measure the link and the gateway path only (no training runs).
     #[arg(long)]
