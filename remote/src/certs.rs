@@ -146,9 +146,9 @@ pub fn make(args: &CertsArgs) -> Result<Vec<PathBuf>> {
     Ok(written)
 }
 
-/// The certificates directory of `remote.certs_dir` (absolute, or relative to the working
-/// directory); an error names the key when it is missing.
-pub fn resolve_dir(certs_dir: &str, _run_dir: &Path) -> Result<PathBuf> {
+/// The certificates directory of `remote.certs_dir` (the broker writes it absolute; relative
+/// paths are taken from the working directory); an error names the key when it is missing.
+pub fn resolve_dir(certs_dir: &str) -> Result<PathBuf> {
     let p = PathBuf::from(certs_dir);
     if !p.is_dir() {
         bail!("remote.certs_dir = {certs_dir:?} is not a directory: make it with `broker certs --out DIR ...`");

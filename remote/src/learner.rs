@@ -74,7 +74,7 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
     let cfg = TrainConfig::from_toml(&text).map_err(|e| anyhow::anyhow!("{e}"))?;
     let run = RunId::new(&args.run_id).map_err(|e| anyhow::anyhow!("{e}"))?;
     let r = &cfg.remote;
-    let certs = crate::certs::resolve_dir(&cfg.remote.certs_dir, &args.run_dir)?;
+    let certs = crate::certs::resolve_dir(&cfg.remote.certs_dir)?;
     let link = crate::zconf::Link { block_timeout_s: r.block_timeout_s, lease_s: r.lease_s };
     let zcfg = crate::zconf::learner(&r.listen, &certs, run.as_str(), link)?;
     let session = zenoh::open(zcfg).wait().map_err(|e| anyhow::anyhow!("open the Zenoh session on {}: {e}", r.listen))?;
@@ -169,49 +169,11 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
         while let Ok(Some(q)) = joins.try_recv() {
             let host = host_of(q.key_expr().as_str());
             let req: Option<JoinRequest> = q.payload().and_then(|p| serde_json::from_slice(&p.to_bytes()).ok());
-            let mut reply =
-                JoinReply { error: String::new(), wire_version: WIRE_VERSION, config_toml: String::new(), worker_base: 0, granted: 0 };
-            match req {
-                None => reply.error = "the join carries no valid request".into(),
-                Some(req) if req.host != host => reply.error = format!("host {:?} asked to join as {host:?}", req.host),
-                Some(req) if req.wire_version != WIRE_VERSION => {
-                    reply.error = format!(
-                        "wire version {} refused: the learner speaks {WIRE_VERSION}; rebuild the host from the same commit",
-                        req.wire_version
-                    )
-                }
-                Some(req) => {
-                    let slot = slots.iter().position(|s| *s == host).unwrap_or(slots.len());
-                    let others: u32 = status.hosts.iter().filter(|(n, h)| h.joined && **n != host).map(|(_, h)| h.workers).sum();
-                    if slot >= MAX_HOSTS {
-                        reply.error = format!("this run takes at most {MAX_HOSTS} hosts");
-                    } else if !(1..=64).contains(&req.workers) || (others + req.workers) as usize > cfg.remote.max_remote_workers {
-                        reply.error = format!(
-                            "{} workers refused: 1 to 64 per host and at most remote.max_remote_workers = {} in all ({others} already joined)",
-                            req.workers, cfg.remote.max_remote_workers
-                        );
-                    } else {
-                        if slot == slots.len() {
-                            slots.push(host.clone());
-                        }
-                        let h = status.hosts.entry(host.clone()).or_default();
-                        h.slot = slot;
-                        h.workers = req.workers;
-                        h.joined = true;
-                        h.joins += 1;
-                        h.expected = req.sent;
-                        h.granted = req.sent + u64::from(cfg.remote.credits_per_worker) * u64::from(req.workers);
-                        h.publishers.clear();
-                        reply.config_toml = text.clone();
-                        reply.worker_base = worker_base(slot);
-                        reply.granted = h.granted;
-                        eprintln!("gateway: host {host} joined with {} workers (ids {}..)", req.workers, reply.worker_base);
-                        println!("event=host_joined host={host} workers={} worker_base={}", req.workers, reply.worker_base);
-                    }
-                }
-            }
-            if !reply.error.is_empty() {
-                status.refused_joins += 1;
+            let reply = answer_join(&mut status, &mut slots, &cfg, &text, &host, req);
+            if reply.error.is_empty() {
+                eprintln!("gateway: host {host} joined (worker ids from {})", reply.worker_base);
+                println!("event=host_joined host={host} worker_base={}", reply.worker_base);
+            } else {
                 eprintln!("gateway: refused the join of {host}: {}", reply.error);
                 println!("event=join_refused host={host}");
             }
@@ -304,6 +266,69 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
     Ok(())
 }
 
+/// The answer to host `host`'s join request; an accepted host's state is reset (its slot, and so
+/// its worker ids, kept from its first join; credits from what it says it has sent).
+fn answer_join(
+    status: &mut Status,
+    slots: &mut Vec<String>,
+    cfg: &TrainConfig,
+    config_toml: &str,
+    host: &str,
+    req: Option<JoinRequest>,
+) -> JoinReply {
+    let mut reply = JoinReply { error: String::new(), wire_version: WIRE_VERSION, config_toml: String::new(), worker_base: 0, granted: 0 };
+    let req = match req {
+        None => {
+            reply.error = "the join carries no valid request".into();
+            None
+        }
+        Some(req) if req.host != host => {
+            reply.error = format!("host {:?} asked to join as {host:?}", req.host);
+            None
+        }
+        Some(req) if req.wire_version != WIRE_VERSION => {
+            reply.error = format!(
+                "wire version {} refused: the learner speaks {WIRE_VERSION}; rebuild the host from the same commit",
+                req.wire_version
+            );
+            None
+        }
+        Some(req) => Some(req),
+    };
+    if let Some(req) = req {
+        let slot = slots.iter().position(|s| s == host).unwrap_or(slots.len());
+        let others: u32 = status.hosts.iter().filter(|(n, h)| h.joined && n.as_str() != host).map(|(_, h)| h.workers).sum();
+        let max = cfg.remote.max_remote_workers;
+        if slot >= MAX_HOSTS {
+            reply.error = format!("this run takes at most {MAX_HOSTS} hosts");
+        } else if !(1..=64).contains(&req.workers) || (others + req.workers) as usize > max {
+            reply.error = format!(
+                "{} workers refused: 1 to 64 per host and at most remote.max_remote_workers = {max} in all ({others} already joined)",
+                req.workers
+            );
+        } else {
+            if slot == slots.len() {
+                slots.push(host.to_owned());
+            }
+            let h = status.hosts.entry(host.to_owned()).or_default();
+            h.slot = slot;
+            h.workers = req.workers;
+            h.joined = true;
+            h.joins += 1;
+            h.expected = req.sent;
+            h.granted = req.sent + u64::from(cfg.remote.credits_per_worker) * u64::from(req.workers);
+            h.publishers.clear();
+            reply.config_toml = config_toml.to_owned();
+            reply.worker_base = worker_base(slot);
+            reply.granted = h.granted;
+        }
+    }
+    if !reply.error.is_empty() {
+        status.refused_joins += 1;
+    }
+    reply
+}
+
 fn reason(e: &FrameError) -> &'static str {
     match e {
         FrameError::Malformed { .. } => "malformed",
@@ -321,4 +346,44 @@ pub(crate) fn z(e: zenoh::Error) -> anyhow::Error {
 #[must_use]
 pub fn status_path(run_dir: &Path) -> PathBuf {
     run_dir.join("remote.json")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn req(host: &str, workers: u32, sent: u64) -> Option<JoinRequest> {
+        Some(JoinRequest { host: host.into(), workers, wire_version: WIRE_VERSION, sent })
+    }
+
+    #[test]
+    fn a_join_gets_worker_ids_by_first_arrival_kept_across_rejoins_and_credits_from_what_was_sent() {
+        let (mut st, mut slots, cfg) = (Status::default(), Vec::new(), TrainConfig::default());
+        let a = answer_join(&mut st, &mut slots, &cfg, "cfg", "a", req("a", 2, 0));
+        let b = answer_join(&mut st, &mut slots, &cfg, "cfg", "b", req("b", 1, 0));
+        assert_eq!((a.error.as_str(), a.worker_base, a.granted, a.config_toml.as_str()), ("", 64, 4, "cfg"));
+        assert_eq!((b.worker_base, b.granted), (128, 2));
+        // a comes back after sending 10 chunks: same ids, credits counted on from 10.
+        st.hosts.get_mut("a").expect("a").joined = false;
+        let again = answer_join(&mut st, &mut slots, &cfg, "cfg", "a", req("a", 2, 10));
+        assert_eq!((again.worker_base, again.granted, st.hosts["a"].joins, st.hosts["a"].expected), (64, 14, 2, 10));
+        assert_eq!(st.refused_joins, 0);
+    }
+
+    #[test]
+    fn a_join_of_another_wire_version_a_false_name_or_too_many_workers_is_refused_and_counted() {
+        let (mut st, mut slots) = (Status::default(), Vec::new());
+        let mut cfg = TrainConfig::default();
+        cfg.remote.max_remote_workers = 3;
+        let old = Some(JoinRequest { host: "a".into(), workers: 1, wire_version: WIRE_VERSION - 1, sent: 0 });
+        let r = answer_join(&mut st, &mut slots, &cfg, "cfg", "a", old);
+        assert!(r.error.contains(&format!("wire version {} refused", WIRE_VERSION - 1)) && r.config_toml.is_empty(), "{}", r.error);
+        assert!(answer_join(&mut st, &mut slots, &cfg, "cfg", "a", req("b", 1, 0)).error.contains("asked to join as"));
+        assert!(answer_join(&mut st, &mut slots, &cfg, "cfg", "a", None).error.contains("no valid request"));
+        assert!(answer_join(&mut st, &mut slots, &cfg, "cfg", "a", req("a", 2, 0)).error.is_empty());
+        let r = answer_join(&mut st, &mut slots, &cfg, "cfg", "b", req("b", 2, 0));
+        assert!(r.error.contains("remote.max_remote_workers = 3") && r.error.contains("2 already joined"), "{}", r.error);
+        assert_eq!(st.refused_joins, 4);
+        assert!(!st.hosts.contains_key("b"), "a refused host gets no state");
+    }
 }
