@@ -202,7 +202,7 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
             .arg(certs)
             .arg("--dir")
             .arg(&dir)
-            .args(["--local-run", &format!("imp-{name}")])
+            .args(["--local-run", &format!("imp{}-{name}", std::process::id())])
             .args(extra);
         Proc::spawn(c)
     };
@@ -241,6 +241,14 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
     assert!(host.wait_exit(T).success(), "{}", host.report());
     assert!(host.stderr_text().contains("the run is over"), "{}", host.report());
     assert!(run.iterations() > 0);
+    // The impostors' gateways were started without a broker: remove their heartbeat files.
+    drop((_bad, _foreign));
+    for name in ["wire", "badpw", "foreign"] {
+        let _ = std::fs::remove_file(dribble_core::heartbeat::path(
+            &dribble_core::RunId::new(&format!("imp{}-{name}", std::process::id())).expect("id"),
+            "gateway",
+        ));
+    }
 }
 
 #[test]
