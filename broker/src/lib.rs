@@ -428,17 +428,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         c.start()?;
     }
 
-    let rules = Rules {
-        hang_timeout: (cfg.run.hang_timeout_s > 0.0).then(|| Duration::from_secs_f64(cfg.run.hang_timeout_s)),
-        crash_loop_exits: cfg.run.crash_loop_exits,
-        crash_loop_window: Duration::from_secs_f64(cfg.run.crash_loop_window_s),
-    };
-    let outcome = supervise(&mut children, &rules);
-    stop_all(&mut children);
-    for c in &children {
-        let _ = fs::remove_file(&c.heartbeat);
-    }
-    let leftover = cleanup(&run_id);
+    let (outcome, leftover) = supervise_to_the_end(&mut children, &cfg.run, &run_id);
     eprintln!(
         "broker: stopped ({}); restarts: {}; hung: {}; shared-memory files left: {leftover}",
         match &outcome {
@@ -456,6 +446,22 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
 enum Outcome {
     Finished,
     Interrupted,
+}
+
+/// Supervises `children` under `run`'s rules until the run ends, stops them all and removes what
+/// they left (heartbeats, shared memory); returns the outcome and the files still left.
+fn supervise_to_the_end(children: &mut [Supervised], run: &dribble_core::config::RunConfig, run_id: &RunId) -> (Result<Outcome>, usize) {
+    let rules = Rules {
+        hang_timeout: (run.hang_timeout_s > 0.0).then(|| Duration::from_secs_f64(run.hang_timeout_s)),
+        crash_loop_exits: run.crash_loop_exits,
+        crash_loop_window: Duration::from_secs_f64(run.crash_loop_window_s),
+    };
+    let outcome = supervise(children, &rules);
+    stop_all(children);
+    for c in children.iter() {
+        let _ = fs::remove_file(&c.heartbeat);
+    }
+    (outcome, cleanup(run_id))
 }
 
 /// The broker's rules for its children.

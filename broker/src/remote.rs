@@ -11,10 +11,7 @@ use anyhow::{Context, Result};
 use dribble_core::config::TrainConfig;
 use dribble_core::RunId;
 
-use crate::{
-    cleanup, die_with_parent, log_file, sibling_binary, stop_all, supervise, timestamp, worker_child, BadInput, Outcome, Rules, Spawned,
-    Supervised,
-};
+use crate::{die_with_parent, log_file, sibling_binary, stop_all, timestamp, worker_child, BadInput, Outcome, Spawned, Supervised};
 
 /// The line a worker host runs to join run `run_id` (printed by `broker train`).
 #[must_use]
@@ -152,17 +149,7 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
         w.start()?;
         children.push(w);
     }
-    let rules = Rules {
-        hang_timeout: (cfg.run.hang_timeout_s > 0.0).then(|| Duration::from_secs_f64(cfg.run.hang_timeout_s)),
-        crash_loop_exits: cfg.run.crash_loop_exits,
-        crash_loop_window: Duration::from_secs_f64(cfg.run.crash_loop_window_s),
-    };
-    let outcome = supervise(&mut children, &rules);
-    stop_all(&mut children);
-    for c in &children {
-        let _ = fs::remove_file(&c.heartbeat);
-    }
-    let leftover = cleanup(&local_run);
+    let (outcome, leftover) = crate::supervise_to_the_end(&mut children, &cfg.run, &local_run);
     eprintln!(
         "broker: host {} stopped ({}); shared-memory files left: {leftover}",
         args.host,

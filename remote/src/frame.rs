@@ -66,29 +66,42 @@ pub struct Frame<'a, H> {
     pub payload: &'a [u8],
 }
 
+/// Reads and checks a frame's prefix and wire header from `r`, a frame of `len` bytes (magic,
+/// wire version, that the payload length matches the header); the payload follows in `r`.
+fn read_head<H: Copy + Default>(
+    what: &'static str,
+    magic: [u8; 4],
+    r: &mut impl std::io::Read,
+    len: usize,
+    payload_len: impl Fn(&H) -> u64,
+) -> Result<(u64, H), FrameError> {
+    let mut head = vec![0u8; PREFIX + std::mem::size_of::<H>()];
+    if len < head.len() || r.read_exact(&mut head).is_err() || head[..4] != magic {
+        return Err(FrameError::Malformed { what, len });
+    }
+    let wire = u32::from_le_bytes([head[4], head[5], head[6], head[7]]);
+    if wire != WIRE_VERSION {
+        return Err(FrameError::WireVersion { what, expected: WIRE_VERSION, got: wire });
+    }
+    let mut seq = [0u8; 8];
+    seq.copy_from_slice(&head[8..16]);
+    let header: H = read_header(&head[PREFIX..]);
+    let expected = payload_len(&header) as usize * 4;
+    if len - head.len() != expected {
+        return Err(FrameError::Length { what, expected, got: len - head.len() });
+    }
+    Ok((u64::from_le_bytes(seq), header))
+}
+
 fn decode<'a, H: Copy + Default>(
     what: &'static str,
     magic: [u8; 4],
     bytes: &'a [u8],
     payload_len: impl Fn(&H) -> u64,
 ) -> Result<Frame<'a, H>, FrameError> {
-    let hs = std::mem::size_of::<H>();
-    if bytes.len() < PREFIX + hs || bytes[..4] != magic {
-        return Err(FrameError::Malformed { what, len: bytes.len() });
-    }
-    let wire = u32::from_le_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]);
-    if wire != WIRE_VERSION {
-        return Err(FrameError::WireVersion { what, expected: WIRE_VERSION, got: wire });
-    }
-    let mut seq = [0u8; 8];
-    seq.copy_from_slice(&bytes[8..16]);
-    let header: H = read_header(&bytes[PREFIX..]);
-    let payload = &bytes[PREFIX + hs..];
-    let expected = payload_len(&header) as usize * 4;
-    if payload.len() != expected {
-        return Err(FrameError::Length { what, expected, got: payload.len() });
-    }
-    Ok(Frame { seq: u64::from_le_bytes(seq), header, payload })
+    let mut r = bytes;
+    let (seq, header) = read_head(what, magic, &mut r, bytes.len(), payload_len)?;
+    Ok(Frame { seq, header, payload: r })
 }
 
 /// A rollout chunk's frame.
@@ -124,23 +137,7 @@ pub fn decode_weights(bytes: &[u8]) -> Result<Frame<'_, WeightsHeader>, FrameErr
 /// may be in several slices: nothing is gathered into one buffer first); the payload follows in
 /// `r`, to be read with [`read_payload`] straight into its destination.
 pub fn read_rollout_head(r: &mut impl std::io::Read, len: usize) -> Result<(u64, RolloutHeader), FrameError> {
-    let what = "rollout";
-    let mut head = [0u8; PREFIX + std::mem::size_of::<RolloutHeader>()];
-    if len < head.len() || r.read_exact(&mut head).is_err() || head[..4] != ROLLOUT_MAGIC {
-        return Err(FrameError::Malformed { what, len });
-    }
-    let wire = u32::from_le_bytes([head[4], head[5], head[6], head[7]]);
-    if wire != WIRE_VERSION {
-        return Err(FrameError::WireVersion { what, expected: WIRE_VERSION, got: wire });
-    }
-    let mut seq = [0u8; 8];
-    seq.copy_from_slice(&head[8..16]);
-    let header: RolloutHeader = read_header(&head[PREFIX..]);
-    let expected = header.payload_len as usize * 4;
-    if len - head.len() != expected {
-        return Err(FrameError::Length { what, expected, got: len - head.len() });
-    }
-    Ok((u64::from_le_bytes(seq), header))
+    read_head("rollout", ROLLOUT_MAGIC, r, len, |h: &RolloutHeader| h.payload_len)
 }
 
 /// Reads `dst.len()` floats' bytes from `r` into `dst`.

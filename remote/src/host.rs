@@ -183,7 +183,6 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
 
     let mut status = Status::default();
     let status_path = args.dir.join("remote.json");
-    let write_status = |s: &Status| crate::write_atomic(&status_path, &serde_json::to_string_pretty(s).unwrap_or_default());
     // The first join: wait for the learner as long as it takes (Zenoh retries the link).
     let mut waiting = dribble_core::every::Every::after(Duration::from_secs(10));
     let reply = loop {
@@ -254,6 +253,12 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
         let _ = wtx_fetch.send((w, false));
     }
 
+    // The counters, with the credits and the weights thread's, to `remote.json`.
+    let write_status = |s: &mut Status| {
+        s.granted = granted.load(Ordering::SeqCst);
+        s.weights = weights_status.lock().map(|w| w.clone()).unwrap_or_default();
+        let _ = crate::write_atomic(&status_path, &serde_json::to_string_pretty(s).unwrap_or_default());
+    };
     let (mut last_status, mut starved_since) = (Instant::now(), None::<Instant>);
     let mut rejoin = false;
     while !dribble_core::signals::termination_requested() && !done.load(Ordering::SeqCst) {
@@ -317,16 +322,12 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
         }
         if last_status.elapsed() >= Duration::from_secs(1) {
             last_status = Instant::now();
-            status.granted = granted.load(Ordering::SeqCst);
-            status.weights = weights_status.lock().map(|s| s.clone()).unwrap_or_default();
-            let _ = write_status(&status);
+            write_status(&mut status);
         }
     }
     stop.store(true, Ordering::SeqCst);
     let thread_result = weights_thread.join();
-    status.granted = granted.load(Ordering::SeqCst);
-    status.weights = weights_status.lock().map(|s| s.clone()).unwrap_or_default();
-    let _ = write_status(&status);
+    write_status(&mut status);
     if done.load(Ordering::SeqCst) {
         eprintln!("gateway: the run is over");
         println!("event=run_over host={}", args.host);

@@ -131,7 +131,13 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
     let mut slots: Vec<String> = Vec::new();
     let mut last_status = Instant::now();
     let mut refusal_logged: HashMap<String, Instant> = HashMap::new();
-    let status_path = args.run_dir.join("remote.json");
+    let status_path = status_path(&args.run_dir);
+    // The counters, with the weights thread's, to `remote.json`.
+    let write_status = |s: &mut Status| {
+        s.weights_published = published.load(Ordering::SeqCst);
+        s.weights_version = version.load(Ordering::SeqCst);
+        let _ = crate::write_atomic(&status_path, &serde_json::to_string_pretty(s).unwrap_or_default());
+    };
     let credit = |host: &str, granted: u64| {
         // Cumulative totals: a lost grant is healed by the next one, so Drop is safe here and a
         // dead link never blocks the loop.
@@ -247,17 +253,13 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
         }
         if last_status.elapsed() >= Duration::from_secs(1) {
             last_status = Instant::now();
-            status.weights_published = published.load(Ordering::SeqCst);
-            status.weights_version = version.load(Ordering::SeqCst);
-            let _ = crate::write_atomic(&status_path, &serde_json::to_string_pretty(&status).unwrap_or_default());
+            write_status(&mut status);
         }
     }
     stop.store(true, Ordering::SeqCst);
     // Tell the hosts the run is over, so they stop instead of waiting for the learner.
     let _ = session.put(key(&rid, "done"), b"done".to_vec()).congestion_control(CongestionControl::Drop).wait();
-    status.weights_published = published.load(Ordering::SeqCst);
-    status.weights_version = version.load(Ordering::SeqCst);
-    let _ = crate::write_atomic(&status_path, &serde_json::to_string_pretty(&status).unwrap_or_default());
+    write_status(&mut status);
     match weights_thread.join() {
         Ok(r) => r?,
         Err(_) => anyhow::bail!("the weights thread panicked"),

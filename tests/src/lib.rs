@@ -147,3 +147,9 @@ pub fn fields(line: &str) -> HashMap<String, String> {
 pub fn field_u64(line: &str, key: &str) -> u64 {
     fields(line).get(key).and_then(|v| v.parse().ok()).unwrap_or_else(|| panic!("no integer field {key:?} in {line:?}"))
 }
+
+/// The JSON in `path` (a gateway's `remote.json`), `Null` while it is missing or half written.
+#[must_use]
+pub fn read_json(path: &std::path::Path) -> serde_json::Value {
+    std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or(serde_json::Value::Null)
+}

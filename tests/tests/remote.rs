@@ -15,7 +15,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use dribble_tests::netns::Hosts;
-use dribble_tests::{fields, Proc};
+use dribble_tests::{fields, read_json, Proc};
 
 const T: Duration = Duration::from_secs(180);
 
@@ -107,10 +107,6 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").expect("bind").local_addr().expect("addr").port()
 }
 
-fn json(path: &Path) -> serde_json::Value {
-    std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or(serde_json::Value::Null)
-}
-
 fn tail(path: &Path, n: usize) -> String {
     let text = std::fs::read_to_string(path).unwrap_or_default();
     let lines: Vec<&str> = text.lines().collect();
@@ -124,7 +120,7 @@ struct Run {
 
 impl Run {
     fn status(&self) -> serde_json::Value {
-        json(&self.dir.join("remote.json"))
+        read_json(&self.dir.join("remote.json"))
     }
 
     fn host(&self, h: &str) -> serde_json::Value {
@@ -182,7 +178,7 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
     join_args(&mut join, &endpoint, &run, "hostb", &certs, &tmp.path().join("hosts"));
     let mut host = Proc::spawn(join);
     let host_dir = PathBuf::from(&fields(&host.wait_line("event=run_dir", T))["path"]);
-    let host_status = || json(&host_dir.join("remote.json"));
+    let host_status = || read_json(&host_dir.join("remote.json"));
     let ctx = || format!("{}\n--- host gateway\n{}\n{}", run.logs(), tail(&host_dir.join("logs/gateway.log"), 20), host_status());
 
     wait_for("the host's chunks at the learner", T, ctx, || u(&run.host("hostb")["chunks"]) >= 5);
@@ -275,11 +271,15 @@ fn hosts_in_network_namespaces_train_drop_out_on_link_loss_and_rejoin() {
         let dir = PathBuf::from(&fields(&p.wait_line("event=run_dir", T))["path"]);
         joined.push((p, dir));
     }
-    let version_on = |i: usize| u(&json(&joined[i].1.join("remote.json"))["weights_version"]);
+    let version_on = |i: usize| u(&read_json(&joined[i].1.join("remote.json"))["weights_version"]);
     let ctx = || {
         let mut s = run.logs();
         for (i, (_, d)) in joined.iter().enumerate() {
-            s.push_str(&format!("--- host {i} gateway\n{}\n{}\n", tail(&d.join("logs/gateway.log"), 15), json(&d.join("remote.json"))));
+            s.push_str(&format!(
+                "--- host {i} gateway\n{}\n{}\n",
+                tail(&d.join("logs/gateway.log"), 15),
+                read_json(&d.join("remote.json"))
+            ));
         }
         s
     };
@@ -304,7 +304,7 @@ fn hosts_in_network_namespaces_train_drop_out_on_link_loss_and_rejoin() {
     wait_for("host a rejoined", T, ctx, || u(&run.host("a")["joins"]) >= 2 && run.host("a")["joined"] == true);
     let v = u(&run.status()["weights_version"]);
     wait_for("host a's chunks and weights after the rejoin", T, ctx, || u(&run.host("a")["chunks"]) > a_chunks + 2 && version_on(0) >= v);
-    assert!(u(&json(&joined[0].1.join("remote.json"))["joins"]) >= 2, "{}", ctx());
+    assert!(u(&read_json(&joined[0].1.join("remote.json"))["joins"]) >= 2, "{}", ctx());
     assert_eq!(u(&run.host("b")["drops"]), 0, "host b never lost its link\n{}", ctx());
     assert_eq!(u(&run.host("b")["gaps"]), 0, "{}", ctx());
 

@@ -22,7 +22,7 @@ use clap::{Parser, Subcommand};
 use dribble_core::config::TrainConfig;
 use dribble_core::{Backpressure, RunId, Transport};
 use dribble_tests::netns::Hosts;
-use dribble_tests::{fields, Proc};
+use dribble_tests::{fields, read_json, Proc};
 
 /// Remote-host benchmark (Zenoh raw vs gateway path; training local vs remote).
 #[derive(Parser, Debug)]
@@ -181,10 +181,6 @@ fn mean_sps(run_dir: &Path) -> Result<f64> {
     Ok(v.iter().sum::<f64>() / v.len() as f64)
 }
 
-fn json(path: &Path) -> serde_json::Value {
-    std::fs::read_to_string(path).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or(serde_json::Value::Null)
-}
-
 fn main() -> Result<()> {
     let args = Args::parse();
     if let Some(role) = args.role {
@@ -281,7 +277,7 @@ fn main() -> Result<()> {
         }
         std::thread::sleep(Duration::from_millis(100));
     }
-    let base = json(&join)["worker_base"].as_u64().context("worker_base")?;
+    let base = read_json(&join)["worker_base"].as_u64().context("worker_base")?;
     let per = args.chunks.div_ceil(2);
     let floods: Vec<Proc> = (0..2)
         .map(|i| {
@@ -301,7 +297,7 @@ fn main() -> Result<()> {
     let f = fields(&line);
     let (gw_bytes, gw_secs): (u64, f64) = (f["bytes"].parse()?, f["secs"].parse()?);
     let gw = gbit(gw_bytes, gw_secs);
-    let status = json(&run_dir.join("remote.json"));
+    let status = read_json(&run_dir.join("remote.json"));
     let gaps = status["hosts"]["w"]["gaps"].as_u64().unwrap_or(0) + f["gaps"].parse::<u64>().unwrap_or(0);
     drop(floods);
     drop(_hgw);
@@ -353,7 +349,7 @@ fn main() -> Result<()> {
         let mut latency = serde_json::Value::Null;
         if let Some((mut p, d)) = host {
             let _ = p.wait_exit(Duration::from_secs(60));
-            latency = json(&d.join("remote.json"));
+            latency = read_json(&d.join("remote.json"));
         }
         Ok((mean_sps(&run_dir)?, latency))
     };
