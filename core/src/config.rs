@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::task::TaskKind;
+use crate::task::{TaskKind, TaskSpec};
 
 /// Everything a training run needs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -303,7 +303,21 @@ impl TrainConfig {
     /// The layout of one worker's rollout chunk.
     #[must_use]
     pub fn rollout_layout(&self) -> crate::rollout::RolloutLayout {
-        self.env.kind.spec().layout(self.env.horizon, self.env.envs_per_worker)
+        self.task_spec().layout(self.env.horizon, self.env.envs_per_worker)
+    }
+
+    /// The task table this run lays out: for a robot task, the table whose sizes follow the
+    /// robot config's joints (`TaskKind::spec_for_joints`: the dribble task on the T1's 14 or
+    /// a legs-only robot's 12); the task's default table when the robot file cannot be read
+    /// (the env then refuses to load it, naming the file; `validate` names a joint count
+    /// without a table).
+    #[must_use]
+    pub fn task_spec(&self) -> TaskSpec {
+        let kind = self.env.kind;
+        if !kind.spec().uses_robot {
+            return kind.spec();
+        }
+        robot_joint_count(&self.env.robot).and_then(|n| kind.spec_for_joints(n)).unwrap_or(kind.spec())
     }
 
     /// The rollout service settings of this run. The learner and every worker must open the
@@ -332,6 +346,14 @@ impl TrainConfig {
     pub fn batch_steps(&self) -> usize {
         self.run.workers * self.env.envs_per_worker * self.env.horizon
     }
+}
+
+/// How many joints the robot config at `path` lists (its `joints`), if it can be read.
+#[must_use]
+pub fn robot_joint_count(path: &Path) -> Option<usize> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let value: toml::Value = toml::from_str(&text).ok()?;
+    Some(value.get("joints")?.as_array()?.len())
 }
 
 /// The repository a binary was built in (the nearest ancestor of the executable with a
@@ -530,6 +552,15 @@ impl TrainConfig {
         if e.kind == TaskKind::Dribble {
             e.dribble.validate(&mut out);
         }
+        if let Some(n) = e.kind.spec().uses_robot.then(|| robot_joint_count(&e.robot)).flatten() {
+            if e.kind.spec_for_joints(n).is_none() {
+                let allowed = match e.kind {
+                    TaskKind::Dribble => "a robot of 14 joints (the T1: 12 legs, 2 head) or 12 (legs only, e.g. assets/g1/robot.toml)",
+                    _ => "a robot of 14 joints (the T1)",
+                };
+                out.push(err("env.robot", format!("{} ({n} joints)", e.robot.display()), allowed));
+            }
+        }
         let p = &self.ppo;
         check_range(&mut out, "ppo.gamma", p.gamma, 0.0, 1.0, "0 to 1");
         check_range(&mut out, "ppo.gae_lambda", p.gae_lambda, 0.0, 1.0, "0 to 1");
@@ -617,6 +648,30 @@ mod tests {
         c.env.robot = PathBuf::from("nope.toml");
         let e = c.resolve_robot_path(Some(&cfg_dir), Some(&repo)).expect_err("missing");
         assert!(e.to_string().contains("env.robot") && e.to_string().contains("nope.toml"), "{e}");
+    }
+
+    #[test]
+    fn the_dribble_table_follows_the_robot_s_joints_and_other_counts_are_refused() {
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut c = TrainConfig::from_toml("[env]\nkind = \"dribble\"\n").expect("parse");
+        c.env.robot = repo.join("assets/t1/robot.toml");
+        assert_eq!(c.task_spec(), crate::task::DRIBBLE);
+        c.env.robot = repo.join("assets/g1/robot.toml");
+        let g1 = c.task_spec();
+        assert_eq!((g1.obs, g1.critic_obs, g1.act), (80, 121, 12));
+        assert_eq!(c.rollout_layout().act_dim, 12);
+        assert!(c.validate().is_empty(), "{:?}", c.validate());
+        // The stand task has one size: the G1 is refused for it, by name.
+        c.env.kind = TaskKind::T1Stand;
+        let msgs: Vec<String> = c.validate().iter().map(ToString::to_string).collect();
+        assert!(msgs.iter().any(|m| m.contains("env.robot") && m.contains("12 joints") && m.contains("14")), "{msgs:?}");
+        // A robot of 13 joints has no dribble table.
+        let dir = tempfile::tempdir().expect("tempdir");
+        let odd = dir.path().join("robot.toml");
+        std::fs::write(&odd, format!("joints = [{}]\n", vec!["\"j\""; 13].join(", "))).expect("write");
+        c.env = EnvConfig { kind: TaskKind::Dribble, robot: odd, ..c.env.clone() };
+        let msgs: Vec<String> = c.validate().iter().map(ToString::to_string).collect();
+        assert!(msgs.iter().any(|m| m.contains("env.robot") && m.contains("13 joints") && m.contains("12 (legs only")), "{msgs:?}");
     }
 
     #[test]

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::camera::{isometry, BallPerception, Camera, Intrinsics, PerceptionConfig};
 use crate::config::{check_range, err, ConfigError};
-use crate::task::{ObsWriter, BALL_HISTORY, DRIBBLE};
+use crate::task::{dribble_for_joints, ObsWriter, BALL_HISTORY, DRIBBLE};
 
 /// The dribbling task's settings (`[env.dribble]`). The defaults are the paper's and the peers'
 /// values (stage 1's camera and spawn); `configs/dribble-stage1.toml` is the trained stage-1
@@ -397,13 +397,22 @@ impl GaitClock {
 }
 
 /// The leg joints the gait reference moves, by name in the robot config: (hip pitch, knee,
-/// ankle pitch) of the left and the right leg.
+/// ankle pitch) of the left and the right leg. Names are matched without case and with `_`
+/// between the words: the T1's `Left_Hip_Pitch`, `Left_Knee_Pitch`, `Left_Ankle_Pitch` and the
+/// G1's `left_hip_pitch_joint`, `left_knee_joint`, `left_ankle_pitch_joint` both match.
 pub fn gait_legs(names: &[String]) -> Result<[[usize; 3]; 2], String> {
-    let at = |n: &str| names.iter().position(|j| j == n).ok_or_else(|| format!("the dribble task needs a joint named {n:?}"));
-    let leg = |side: &str| -> Result<[usize; 3], String> {
-        Ok([at(&format!("{side}_Hip_Pitch"))?, at(&format!("{side}_Knee_Pitch"))?, at(&format!("{side}_Ankle_Pitch"))?])
+    let lower: Vec<String> = names.iter().map(|n| n.to_lowercase()).collect();
+    let at = |side: &str, part: &str| {
+        let prefix = format!("{side}_{part}");
+        let found: Vec<usize> = lower.iter().enumerate().filter(|(_, n)| n.starts_with(&prefix)).map(|(k, _)| k).collect();
+        match found.as_slice() {
+            [k] => Ok(*k),
+            [] => Err(format!("the dribble task needs a joint named {prefix}… (any case), among {names:?}")),
+            _ => Err(format!("the dribble task needs one joint named {prefix}…, found {}", found.len())),
+        }
     };
-    Ok([leg("Left")?, leg("Right")?])
+    let leg = |side: &str| -> Result<[usize; 3], String> { Ok([at(side, "hip_pitch")?, at(side, "knee")?, at(side, "ankle_pitch")?]) };
+    Ok([leg("left")?, leg("right")?])
 }
 
 /// The clock's reference offsets from the default pose at time `t` into `out` (rad, one per
@@ -529,11 +538,17 @@ pub struct ActorInputs<'a> {
 pub fn write_actor_obs(inp: &ActorInputs<'_>, out: &mut [f32]) {
     let (s, c) = inp.clock.sin_cos(inp.t);
     let p = inp.ball.position();
-    let mut w = ObsWriter::new(out, DRIBBLE.actor_terms);
-    w.put("command", inp.command);
+    let euler = yaw_roll_pitch(inp.base_orientation);
+    let spec = dribble_for_joints(inp.joint_pos_rel.len()).unwrap_or(DRIBBLE);
+    let mut w = ObsWriter::new(out, spec.actor_terms);
+    // The command is a world-frame ball velocity (the paper's); the actor sees it turned into
+    // the heading frame, the frame of everything else it sees about the ball. Yaw stays
+    // observed, so no information is lost: an MLP would otherwise have to learn the rotation
+    // from a wrapped angle (our first 10.9M stage-2 steps never read the command).
+    w.put("command", dir_to_heading(euler[0], [inp.command[0], inp.command[1], 0.0]));
     w.put("joint_pos", inp.joint_pos_rel.iter().copied());
     w.put("joint_vel", inp.joint_vel.iter().copied());
-    w.put("base_euler", yaw_roll_pitch(inp.base_orientation));
+    w.put("base_euler", euler);
     w.put("base_angvel", inp.base_angvel);
     w.put("ball_position", [p.x as f32, p.y as f32]);
     w.put("ball_in_view", [if inp.ball.in_view() { 1.0 } else { 0.0 }]);
@@ -598,6 +613,40 @@ mod tests {
     }
 
     #[test]
+    fn the_gait_legs_are_found_by_the_t1_s_and_the_g1_s_names() {
+        let names = |v: &[&str]| v.iter().map(|s| (*s).to_owned()).collect::<Vec<_>>();
+        let t1 = names(&["AAHead_yaw", "Head_pitch", "Left_Hip_Pitch", "Left_Hip_Roll", "Left_Knee_Pitch", "Left_Ankle_Pitch", "Right_Hip_Pitch", "Right_Knee_Pitch", "Right_Ankle_Pitch"]);
+        assert_eq!(gait_legs(&t1), Ok([[2, 4, 5], [6, 7, 8]]));
+        let g1 = names(&["left_hip_pitch_joint", "left_hip_roll_joint", "left_knee_joint", "left_ankle_pitch_joint", "right_hip_pitch_joint", "right_knee_joint", "right_ankle_pitch_joint"]);
+        assert_eq!(gait_legs(&g1), Ok([[0, 2, 3], [4, 5, 6]]));
+        let e = gait_legs(&g1[..4]).expect_err("no right leg");
+        assert!(e.contains("right_hip_pitch"), "{e}");
+    }
+
+    #[test]
+    fn a_twelve_joint_robot_writes_the_twelve_joint_table() {
+        let cfg = DribbleConfig::default();
+        let sensor = BallSensor::new(cfg.camera(), cfg.perception());
+        let q = [0.1; 12];
+        let inp = ActorInputs {
+            command: [1.0, 0.0],
+            joint_pos_rel: &q,
+            joint_vel: &q,
+            base_orientation: [0.0, 0.0, 0.0, 1.0],
+            base_angvel: [0.0; 3],
+            ball: &sensor.perception,
+            t: 0.0,
+            clock: GaitClock { period_s: 0.8, amplitude: 0.17 },
+            last_action: &q,
+        };
+        let mut out = vec![0.0; crate::task::DRIBBLE_12.obs];
+        write_actor_obs(&inp, &mut out);
+        assert_eq!(out.len(), 80);
+        assert_eq!(&out[2..14], &[0.1; 12], "joint_pos right after the command");
+        assert_eq!(&out[68..], &[0.1; 12], "last_action last");
+    }
+
+    #[test]
     fn the_actor_observation_follows_the_table() {
         let cfg = DribbleConfig::default();
         let mut sensor = BallSensor::new(cfg.camera(), cfg.perception());
@@ -620,6 +669,10 @@ mod tests {
         write_actor_obs(&inp, &mut out);
         assert_eq!(DRIBBLE.obs, 86);
         assert_eq!(&out[..2], &[1.0, 0.0]);
+        // Turned 90° left, a +x world command is to the robot's right: (0, −1) in the heading frame.
+        let (s45, c45) = (45f32.to_radians().sin(), 45f32.to_radians().cos());
+        write_actor_obs(&ActorInputs { base_orientation: [0.0, 0.0, s45, c45], ..inp }, &mut out);
+        assert!(out[0].abs() < 1e-6 && (out[1] + 1.0).abs() < 1e-6, "{:?}", &out[..2]);
         // ball_position after command 2, joints 28, euler 3, angvel 3: offset 36, scale 0.2.
         assert!((out[36] - 0.4).abs() < 1e-6 && (out[37] + 0.2).abs() < 1e-6, "{:?}", &out[36..39]);
         assert_eq!(out[38], 1.0, "in view");

@@ -165,63 +165,94 @@ pub fn write_stand_actor_obs(
 /// Steps of ball-position history the dribbling actor sees: 0.3 s at 50 Hz (the paper's).
 pub const BALL_HISTORY: usize = 15;
 
-const DRIBBLE_ACTOR: &[ObsTerm] = &[
-    term("command", 2, 1.0, "target ball velocity (vx, vy), world frame, m/s"),
-    term("joint_pos", T1_JOINTS, 1.0, "q minus the robot config's default_pose, rad, robot config joint order"),
-    term("joint_vel", T1_JOINTS, 0.1, "joint velocities, rad/s"),
-    term("base_euler", 3, 1.0, "base yaw, roll, pitch (ZYX Euler angles), rad, yaw in [-pi, pi]"),
-    term("base_angvel", 3, 0.25, "base angular velocity in the base frame, rad/s (our addition)"),
-    term("ball_position", 2, 0.2, "perceived ball (x, y) in the heading frame (base yaw only, origin under the base), m; held out of view"),
-    term("ball_in_view", 1, 1.0, "1 while the camera delivers detections of the ball, else 0"),
-    term(
-        "ball_history",
-        2 * BALL_HISTORY,
-        0.2,
-        "perceived ball (x, y) of the last 15 policy steps (0.3 s), oldest first, heading frame at detection, m",
-    ),
-    term("clock", 2, 1.0, "sin and -sin of the gait phase (the paper's clock)"),
-    term("clock_cos", 1, 1.0, "cos of the gait phase (ours: tells the rising half-wave from the falling one)"),
-    term("last_action", T1_JOINTS, 1.0, "the previous policy action, unclipped, 0 after a reset"),
-];
-const DRIBBLE_PRIVILEGED: &[ObsTerm] = &[
-    term("ball_position_true", 2, 0.2, "true ball (x, y) in the heading frame, m"),
-    term("ball_velocity_true", 2, 1.0, "true ball velocity (x, y) in the heading frame, m/s"),
-    term("ball_in_view_true", 1, 1.0, "1 when the ball is inside the camera's view now (no latency)"),
-    term("base_linvel", 3, 1.0, "base linear velocity in the base frame, m/s"),
-    term("base_height", 1, 1.0, "base height above the terrain's nominal surface, m"),
-    term("foot_contact", 2, 1.0, "1 when the foot touches the ground, robot config feet order"),
-    term("friction", 1, 1.0, "drawn ground and robot friction"),
-    term("base_mass_delta", 1, 0.5, "drawn added base mass, kg"),
-    term("base_com_offset", 3, 10.0, "drawn base CoM offset, m"),
-    term("kp_scale", T1_JOINTS, 1.0, "drawn Kp multiplier per joint"),
-    term("kd_scale", T1_JOINTS, 1.0, "drawn Kd multiplier per joint"),
-    term("delay", 1, 50.0, "drawn actuation delay, s"),
-];
+/// The dribbling actor's terms for a robot of `joints` actuated joints (the T1's 14, 12 for a
+/// legs-only robot such as the G1): the widths follow the robot, the order and scales do not.
+const fn dribble_actor(joints: usize) -> [ObsTerm; 11] {
+    [
+        term("command", 2, 1.0, "target ball velocity (vx, vy): a world-frame command turned into the heading frame (base yaw only), m/s"),
+        term("joint_pos", joints, 1.0, "q minus the robot config's default_pose, rad, robot config joint order"),
+        term("joint_vel", joints, 0.1, "joint velocities, rad/s"),
+        term("base_euler", 3, 1.0, "base yaw, roll, pitch (ZYX Euler angles), rad, yaw in [-pi, pi]"),
+        term("base_angvel", 3, 0.25, "base angular velocity in the base frame, rad/s (our addition)"),
+        term("ball_position", 2, 0.2, "perceived ball (x, y) in the heading frame (base yaw only, origin under the base), m; held out of view"),
+        term("ball_in_view", 1, 1.0, "1 while the camera delivers detections of the ball, else 0"),
+        term(
+            "ball_history",
+            2 * BALL_HISTORY,
+            0.2,
+            "perceived ball (x, y) of the last 15 policy steps (0.3 s), oldest first, heading frame at detection, m",
+        ),
+        term("clock", 2, 1.0, "sin and -sin of the gait phase (the paper's clock)"),
+        term("clock_cos", 1, 1.0, "cos of the gait phase (ours: tells the rising half-wave from the falling one)"),
+        term("last_action", joints, 1.0, "the previous policy action, unclipped, 0 after a reset"),
+    ]
+}
 
-/// The dribbling task (both stages; weights and curriculum from the config): actor 86 values
-/// (the paper's list plus base angular velocity and the clock's cosine), critic 130.
-pub const DRIBBLE: TaskSpec = TaskSpec {
-    name: "dribble",
-    obs: width_of(DRIBBLE_ACTOR),
-    critic_obs: width_of(DRIBBLE_ACTOR) + width_of(DRIBBLE_PRIVILEGED),
-    act: T1_JOINTS,
-    reward_terms: DRIBBLE_REWARD_TERMS,
-    uses_robot: true,
-    actor_terms: DRIBBLE_ACTOR,
-    privileged_terms: DRIBBLE_PRIVILEGED,
-    action: ActionMap { scale: 0.4, clip: 1.0 },
-    episode_metrics: &[
-        "ball_distance_end",
-        "reached",
-        "in_view_fraction",
-        "fell",
-        "speed_to_ball",
-        "seconds",
-        "ball_distance_start",
-        "ball_lost",
-        "ball_velocity_error",
-    ],
-};
+const fn dribble_privileged(joints: usize) -> [ObsTerm; 12] {
+    [
+        term("ball_position_true", 2, 0.2, "true ball (x, y) in the heading frame, m"),
+        term("ball_velocity_true", 2, 1.0, "true ball velocity (x, y) in the heading frame, m/s"),
+        term("ball_in_view_true", 1, 1.0, "1 when the ball is inside the camera's view now (no latency)"),
+        term("base_linvel", 3, 1.0, "base linear velocity in the base frame, m/s"),
+        term("base_height", 1, 1.0, "base height above the terrain's nominal surface, m"),
+        term("foot_contact", 2, 1.0, "1 when the foot touches the ground, robot config feet order"),
+        term("friction", 1, 1.0, "drawn ground and robot friction"),
+        term("base_mass_delta", 1, 0.5, "drawn added base mass, kg"),
+        term("base_com_offset", 3, 10.0, "drawn base CoM offset, m"),
+        term("kp_scale", joints, 1.0, "drawn Kp multiplier per joint"),
+        term("kd_scale", joints, 1.0, "drawn Kd multiplier per joint"),
+        term("delay", 1, 50.0, "drawn actuation delay, s"),
+    ]
+}
+
+const fn dribble_spec(actor: &'static [ObsTerm], privileged: &'static [ObsTerm], joints: usize) -> TaskSpec {
+    TaskSpec {
+        name: "dribble",
+        obs: width_of(actor),
+        critic_obs: width_of(actor) + width_of(privileged),
+        act: joints,
+        reward_terms: DRIBBLE_REWARD_TERMS,
+        uses_robot: true,
+        actor_terms: actor,
+        privileged_terms: privileged,
+        action: ActionMap { scale: 0.4, clip: 1.0 },
+        episode_metrics: &[
+            "ball_distance_end",
+            "reached",
+            "in_view_fraction",
+            "fell",
+            "speed_to_ball",
+            "seconds",
+            "ball_distance_start",
+            "ball_lost",
+            "ball_velocity_error",
+        ],
+    }
+}
+
+const DRIBBLE_ACTOR: &[ObsTerm] = &dribble_actor(T1_JOINTS);
+const DRIBBLE_PRIVILEGED: &[ObsTerm] = &dribble_privileged(T1_JOINTS);
+const DRIBBLE_12_ACTOR: &[ObsTerm] = &dribble_actor(12);
+const DRIBBLE_12_PRIVILEGED: &[ObsTerm] = &dribble_privileged(12);
+
+/// The dribbling task on the T1 (both stages; weights and curriculum from the config): actor
+/// 86 values (the paper's list plus base angular velocity and the clock's cosine), critic 131.
+pub const DRIBBLE: TaskSpec = dribble_spec(DRIBBLE_ACTOR, DRIBBLE_PRIVILEGED, T1_JOINTS);
+
+/// The dribbling task on a robot of 12 actuated joints and no head joints (the G1's legs, the
+/// paper's §IV-C): actor 80, critic 121.
+pub const DRIBBLE_12: TaskSpec = dribble_spec(DRIBBLE_12_ACTOR, DRIBBLE_12_PRIVILEGED, 12);
+
+/// The dribbling table for a robot of `joints` actuated joints, if there is one (14: the T1,
+/// 12: legs only). Adding a size is one line here and one pair of constants above.
+#[must_use]
+pub const fn dribble_for_joints(joints: usize) -> Option<TaskSpec> {
+    match joints {
+        T1_JOINTS => Some(DRIBBLE),
+        12 => Some(DRIBBLE_12),
+        _ => None,
+    }
+}
 
 /// The dribbling task's reward terms, in the order of `dribble::RewardWeights`' fields.
 pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
@@ -367,6 +398,21 @@ impl TaskKind {
             TaskKind::Pendulum => PENDULUM,
             TaskKind::T1Stand => T1_STAND,
             TaskKind::Dribble => DRIBBLE,
+        }
+    }
+}
+
+impl TaskKind {
+    /// The task's table for a robot of `joints` actuated joints: the dribbling task's widths
+    /// follow the robot ([`dribble_for_joints`]); the other tasks have one size. `None` when
+    /// the task has no table of that size.
+    #[must_use]
+    pub const fn spec_for_joints(self, joints: usize) -> Option<TaskSpec> {
+        match self {
+            TaskKind::Dribble => dribble_for_joints(joints),
+            TaskKind::T1Stand if joints == T1_JOINTS => Some(T1_STAND),
+            TaskKind::T1Stand => None,
+            TaskKind::Pendulum => Some(PENDULUM),
         }
     }
 }

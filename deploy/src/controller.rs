@@ -62,6 +62,8 @@ pub struct Policy {
     pub actor: LoadedActor,
     /// The task it was trained on.
     pub task: TaskKind,
+    /// The task's table for the robot driven (sizes follow its joints).
+    pub spec: TaskSpec,
     /// The training config.
     pub cfg: TrainConfig,
     /// The policy period, s (dt × decimation).
@@ -76,7 +78,7 @@ impl Policy {
     /// checkpoint whose observation or action size does not match is refused, naming both.
     pub fn load(files: &CheckpointFiles, cfg: TrainConfig, model: &RobotModel) -> Result<Self> {
         let task = cfg.env.kind;
-        let spec: TaskSpec = task.spec();
+        let spec: TaskSpec = task.spec_for_joints(model.joints.len()).unwrap_or(task.spec());
         if !spec.uses_robot {
             bail!("{}: task {task} does not drive a robot; deploy runs robot tasks (t1-stand, dribble)", files.config.display());
         }
@@ -102,7 +104,7 @@ impl Policy {
             bail!("{}: {} joints, the robot interface carries at most {MAX_JOINTS}", model.path.display(), model.joints.len());
         }
         let dribble = dribble_policy::checkpoint_task(&cfg, &files.weights);
-        Ok(Self { actor, task, period_s: cfg.env.dt * f64::from(cfg.env.decimation), dribble, cfg })
+        Ok(Self { actor, task, spec, period_s: cfg.env.dt * f64::from(cfg.env.decimation), dribble, cfg })
     }
 }
 
@@ -199,7 +201,7 @@ impl Controller {
             bail!("{}: the dribble task needs a head camera in the robot config", model.path.display());
         }
         let clock = GaitClock { period_s: dribble.gait_period_s, amplitude: dribble.gait_amplitude };
-        let obs = vec![0.0; policy.task.spec().obs];
+        let obs = vec![0.0; policy.spec.obs];
         Ok(Self {
             perception: BallPerception::new(dribble.perception(), Vector3::zeros()),
             policy,
@@ -372,7 +374,7 @@ impl Controller {
         let action = tch::no_grad(|| self.policy.actor.actor.mean_action(&obs));
         let mut a = vec![0f32; n];
         action.view([-1]).copy_data(&mut a, n);
-        let spec = self.policy.task.spec();
+        let spec = self.policy.spec;
         let mut ff = vec![0f32; n];
         if let (Some(legs), true) = (&self.legs, self.dribble.gait_feedforward != 0.0) {
             // The reference at the end of this step, as in training.

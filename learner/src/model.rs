@@ -26,7 +26,7 @@ impl ModelSpec {
     /// The networks a training config asks for (sizes from the configured task).
     #[must_use]
     pub fn for_config(cfg: &dribble_core::config::TrainConfig) -> Self {
-        let t = cfg.env.kind.spec();
+        let t = cfg.task_spec();
         Self {
             obs_dim: t.obs as i64,
             critic_obs_dim: t.critic_obs as i64,

@@ -29,7 +29,7 @@ impl ActorSpec {
     /// The actor a training config asks for (sizes from its task's entry in the task table).
     #[must_use]
     pub fn for_config(cfg: &dribble_core::config::TrainConfig) -> Self {
-        let t = cfg.env.kind.spec();
+        let t = cfg.task_spec();
         Self { obs_dim: t.obs as i64, act_dim: t.act as i64, hidden: cfg.model.actor_hidden.clone(), init_log_std: cfg.model.init_log_std }
     }
 }

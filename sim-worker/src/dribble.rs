@@ -35,12 +35,15 @@ use crate::robot::{Fidelity, Terrain};
 use crate::t1::{RobotScenes, SceneState, ScenesOptions};
 use crate::t1_stand::{rotate_inv, PolicyStep};
 
-/// Joints of the T1 (the action size).
+/// Joints of the T1 (the action size on the T1; another robot's follows its joints, see
+/// `dribble_core::task::dribble_for_joints`).
 pub const ACT_DIM: usize = DRIBBLE.act;
-/// Actor observation width.
+/// Actor observation width on the T1.
 pub const OBS_DIM: usize = DRIBBLE.obs;
-/// Critic observation width.
+/// Critic observation width on the T1.
 pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
+/// The most joints a dribbling robot may have (the per-step scratch arrays).
+const MAX_JOINTS: usize = 32;
 /// Reward terms (`DRIBBLE.reward_terms`).
 pub const N_TERMS: usize = 18;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
@@ -61,7 +64,7 @@ struct Joints {
 impl Joints {
     fn find(names: &[String]) -> Result<Self> {
         let legs = gait_legs(names).map_err(anyhow::Error::msg)?;
-        let head: Vec<usize> = names.iter().enumerate().filter(|(_, n)| n.contains("Head")).map(|(k, _)| k).collect();
+        let head: Vec<usize> = names.iter().enumerate().filter(|(_, n)| n.to_lowercase().contains("head")).map(|(k, _)| k).collect();
         let leg_all = (0..names.len()).filter(|k| !head.contains(k)).collect();
         Ok(Self { legs, leg_all, head })
     }
@@ -206,6 +209,8 @@ pub struct DribbleCounters {
 /// M dribbling scenes as a [`VecEnv`].
 pub struct Dribble {
     scenes: RobotScenes,
+    /// The task table for this robot (its sizes follow the robot's joints).
+    spec: TaskSpec,
     cfg: DribbleConfig,
     terrains: Vec<Terrain>,
     clock: GaitClock,
@@ -272,9 +277,9 @@ fn time_limit(cfg: &DribbleConfig) -> u32 {
 }
 
 /// The feedforward targets' buffer for `n` envs (empty without feedforward).
-fn feedforward_buffer(cfg: &DribbleConfig, n: usize) -> Vec<f32> {
+fn feedforward_buffer(cfg: &DribbleConfig, n: usize, joints: usize) -> Vec<f32> {
     if cfg.gait_feedforward > 0.0 {
-        vec![0.0; n * ACT_DIM]
+        vec![0.0; n * joints]
     } else {
         Vec::new()
     }
@@ -315,9 +320,14 @@ impl Dribble {
             seed,
         };
         let scenes = RobotScenes::with_terrains(robot, &terrains, opts)?;
-        if scenes.n_joints() != ACT_DIM {
-            bail!("dribble needs a robot with {ACT_DIM} joints; {} has {}", robot.display(), scenes.n_joints());
-        }
+        let Some(spec) = dribble_core::task::dribble_for_joints(scenes.n_joints()).filter(|_| scenes.n_joints() <= MAX_JOINTS) else {
+            bail!(
+                "dribble has tables for robots of 14 joints (the T1) or 12 (legs only); {} has {}",
+                robot.display(),
+                scenes.n_joints()
+            );
+        };
+        let nj = spec.act;
         let joints = Joints::find(&scenes.scene(0).cfg.joints)?;
         let limits = scenes.scene(0).joint_limits();
         let weights = weights_of(cfg);
@@ -334,6 +344,7 @@ impl Dribble {
         };
         let mut env = Self {
             scenes,
+            spec,
             cfg: cfg.clone(),
             terrains,
             clock: GaitClock { period_s: cfg.gait_period_s, amplitude: cfg.gait_amplitude },
@@ -344,9 +355,9 @@ impl Dribble {
             episodes: Episodes::new(n, time_limit(cfg)),
             runs: vec![run; n],
             states: vec![SceneState::default(); n],
-            last_action: vec![0.0; n * ACT_DIM],
-            applied: vec![0.0; n * ACT_DIM],
-            feedforward: feedforward_buffer(cfg, n),
+            last_action: vec![0.0; n * nj],
+            applied: vec![0.0; n * nj],
+            feedforward: feedforward_buffer(cfg, n, nj),
             rng,
             times: StageTimes::default(),
             counters: DribbleCounters::default(),
@@ -423,7 +434,7 @@ impl Dribble {
         self.weights = weights_of(cfg);
         let n = self.num_envs();
         self.episodes.set_time_limit(time_limit(cfg));
-        self.feedforward = feedforward_buffer(cfg, n);
+        self.feedforward = feedforward_buffer(cfg, n, self.spec.act);
         self.episodes.reset_all();
         for i in 0..n {
             self.begin_episode(i);
@@ -481,7 +492,8 @@ impl Dribble {
         r.visible_steps = 0;
         r.speed_sum = 0.0;
         r.velocity_error_sum = 0.0;
-        self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].fill(0.0);
+        let nj = self.spec.act;
+        self.last_action[i * nj..(i + 1) * nj].fill(0.0);
         let s = &self.states[i];
         self.runs[i].start_distance = (s.ball_position[0] - s.base_position[0]).hypot(s.ball_position[1] - s.base_position[1]);
         self.sense(i);
@@ -509,25 +521,30 @@ impl Dribble {
         let s = &self.states[i];
         let r = &self.runs[i];
         let default = &self.scenes.scene(i).nominal().default_pose;
-        let rel: [f32; ACT_DIM] = std::array::from_fn(|k| s.q[k] - default[k]);
+        let nj = self.spec.act;
+        let mut rel = [0f32; MAX_JOINTS];
+        for (r, (q, d)) in rel.iter_mut().zip(s.q.iter().zip(default)) {
+            *r = q - d;
+        }
+        let rel = &rel[..nj];
         let q = s.base_orientation;
         let inputs = ActorInputs {
             command: r.command,
-            joint_pos_rel: &rel,
+            joint_pos_rel: rel,
             joint_vel: &s.qd,
             base_orientation: q,
             base_angvel: rotate_inv(q, s.base_angvel),
             ball: &r.sensor.perception,
             t: self.episode_time(i),
             clock: self.clock,
-            last_action: &self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM],
+            last_action: &self.last_action[i * nj..(i + 1) * nj],
         };
         write_actor_obs(&inputs, obs);
-        critic[..OBS_DIM].copy_from_slice(obs);
+        critic[..self.spec.obs].copy_from_slice(obs);
         let yaw = yaw_roll_pitch(q)[0];
         let d = self.scenes.draw(i);
         let t = &self.terrains[i];
-        let mut w = ObsWriter::new(&mut critic[OBS_DIM..], DRIBBLE.privileged_terms);
+        let mut w = ObsWriter::new(&mut critic[self.spec.obs..], self.spec.privileged_terms);
         w.put("ball_position_true", to_heading(s.base_position, yaw, s.ball_position));
         w.put("ball_velocity_true", dir_to_heading(yaw, s.ball_linvel));
         w.put("ball_in_view_true", [if r.in_view_offset.is_some() { 1.0 } else { 0.0 }]);
@@ -543,11 +560,11 @@ impl Dribble {
         w.finish();
     }
 
-    /// The clock's reference offsets from the default pose at time `t` (rad, every joint; 0
-    /// on the head).
-    fn reference_offsets(&self, t: f32) -> [f32; ACT_DIM] {
-        let mut out = [0.0; ACT_DIM];
-        gait_reference(&self.clock, &self.joints.legs, t, &mut out);
+    /// The clock's reference offsets from the default pose at time `t` (rad, the first
+    /// `spec.act` entries: every joint; 0 on the head).
+    fn reference_offsets(&self, t: f32) -> [f32; MAX_JOINTS] {
+        let mut out = [0.0; MAX_JOINTS];
+        gait_reference(&self.clock, &self.joints.legs, t, &mut out[..self.spec.act]);
         out
     }
 
@@ -562,7 +579,8 @@ impl Dribble {
         let (stl, str_) = self.clock.stance(self.episode_time(i));
         let feet = scene.foot_positions();
         let (fl, fr) = (feet[0], feet[1]);
-        let last = &self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM];
+        let nj = self.spec.act;
+        let last = &self.last_action[i * nj..(i + 1) * nj];
         let clip = DRIBBLE.action.clip;
         let action_rate = action.iter().zip(last).map(|(a, b)| (a.clamp(-clip, clip) - b.clamp(-clip, clip)).powi(2)).sum();
         let joints_at_limit =
@@ -603,7 +621,7 @@ impl Dribble {
 
 impl VecEnv for Dribble {
     fn spec(&self) -> TaskSpec {
-        DRIBBLE
+        self.spec
     }
 
     fn num_envs(&self) -> usize {
@@ -621,9 +639,10 @@ impl VecEnv for Dribble {
 
     fn observe(&mut self, out: &mut StepSlices<'_>) {
         let mut t0 = std::time::Instant::now();
+        let (n_obs, n_critic) = (self.spec.obs, self.spec.critic_obs);
         for i in 0..self.num_envs() {
-            let o = &mut out.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
-            let c = &mut out.critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
+            let o = &mut out.obs[i * n_obs..(i + 1) * n_obs];
+            let c = &mut out.critic_obs[i * n_critic..(i + 1) * n_critic];
             self.write_obs(i, o, c);
         }
         self.times.lap(Stage::Observe, &mut t0);
@@ -631,12 +650,13 @@ impl VecEnv for Dribble {
 
     fn step(&mut self, out: &mut StepSlices<'_>) {
         let mut t0 = std::time::Instant::now();
+        let nj = self.spec.act;
         self.applied.copy_from_slice(out.action);
         if !self.cfg.active_sensing {
             // The baseline without active sensing: the head stays at its default pose.
             for i in 0..self.num_envs() {
                 for &k in &self.joints.head {
-                    self.applied[i * ACT_DIM + k] = 0.0;
+                    self.applied[i * nj + k] = 0.0;
                 }
             }
         }
@@ -645,7 +665,7 @@ impl VecEnv for Dribble {
             for i in 0..self.num_envs() {
                 let t = (self.runs[i].steps + 1) as f32 * POLICY_PERIOD_S as f32;
                 let off = self.reference_offsets(t);
-                for (dst, o) in self.feedforward[i * ACT_DIM..(i + 1) * ACT_DIM].iter_mut().zip(off) {
+                for (dst, o) in self.feedforward[i * nj..(i + 1) * nj].iter_mut().zip(off) {
                     *dst = self.cfg.gait_feedforward * o;
                 }
             }
@@ -653,7 +673,8 @@ impl VecEnv for Dribble {
         self.times.lap(Stage::Actions, &mut t0);
         let broken = self.scenes.step_with_offsets(&self.applied, &self.feedforward);
         self.times.add(&self.scenes.times.take());
-        let mut scratch = [0.0; OBS_DIM];
+        let mut scratch = vec![0.0; self.spec.obs];
+        let n_critic = self.spec.critic_obs;
         let resample = (self.cfg.command.resample_s / POLICY_PERIOD_S as f32).round().max(1.0) as u32;
         let mut t0 = std::time::Instant::now();
         for i in 0..self.num_envs() {
@@ -661,12 +682,12 @@ impl VecEnv for Dribble {
             self.runs[i].steps += 1;
             self.sense(i);
             self.times.lap(Stage::State, &mut t0);
-            let action = &out.action[i * ACT_DIM..(i + 1) * ACT_DIM];
+            let action = &out.action[i * nj..(i + 1) * nj];
             let inputs = self.reward_inputs(i, action);
             let raw = raw_terms(&inputs, &self.cfg);
             let terms: [f32; N_TERMS] = std::array::from_fn(|k| self.weights[k] * raw[k]);
             out.reward_terms[i * N_TERMS..(i + 1) * N_TERMS].copy_from_slice(&terms);
-            self.last_action[i * ACT_DIM..(i + 1) * ACT_DIM].copy_from_slice(action);
+            self.last_action[i * nj..(i + 1) * nj].copy_from_slice(action);
             let to_ball = [inputs.ball_position[0] - inputs.base_position[0], inputs.ball_position[1] - inputs.base_position[1]];
             let dist = (to_ball[0] * to_ball[0] + to_ball[1] * to_ball[1]).sqrt();
             let r = &mut self.runs[i];
@@ -674,7 +695,7 @@ impl VecEnv for Dribble {
             r.speed_sum += (inputs.base_linvel[0] * to_ball[0] + inputs.base_linvel[1] * to_ball[1]) / dist.max(1e-6);
             r.velocity_error_sum += (inputs.command[0] - inputs.ball_linvel[0]).hypot(inputs.command[1] - inputs.ball_linvel[1]);
             self.times.lap(Stage::Reward, &mut t0);
-            let c = &mut out.next_critic_obs[i * CRITIC_OBS_DIM..(i + 1) * CRITIC_OBS_DIM];
+            let c = &mut out.next_critic_obs[i * n_critic..(i + 1) * n_critic];
             self.write_obs(i, &mut scratch, c);
             self.times.lap(Stage::Observe, &mut t0);
             let fell = broken.contains(&i) || self.fallen(i);

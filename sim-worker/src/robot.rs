@@ -51,6 +51,10 @@ pub struct CameraMount {
     pub body: String,
     /// Camera origin in that body's frame, m.
     pub offset: [f32; 3],
+    /// The camera tipped down from the body's +x by this, degrees (a camera fixed to a trunk
+    /// that has no head joints to look down with, e.g. the G1's). Default 0.
+    #[serde(default)]
+    pub pitch_deg: f32,
 }
 
 impl RobotConfig {
@@ -199,7 +203,8 @@ pub struct RobotScene {
     nominal_base_mprops: MassProperties,
     /// Colliders of each foot (`cfg.feet` order).
     feet: Vec<Vec<ColliderHandle>>,
-    camera: Option<(RigidBodyHandle, Vector)>,
+    /// The camera's body, its offset there and its downward pitch (rad).
+    camera: Option<(RigidBodyHandle, Vector, f32)>,
     /// Every robot body with its MJCF name, in the model's order.
     bodies: Vec<(String, RigidBodyHandle)>,
     targets: Vec<f32>,
@@ -275,7 +280,7 @@ impl RobotScene {
             feet.push(body_named(name)?.colliders.iter().map(|c| c.handle).collect());
         }
         let camera = match &cfg.camera {
-            Some(c) => Some((body_named(&c.body)?.body, Vector::new(c.offset[0], c.offset[1], c.offset[2]))),
+            Some(c) => Some((body_named(&c.body)?.body, Vector::new(c.offset[0], c.offset[1], c.offset[2]), c.pitch_deg.to_radians())),
             None => None,
         };
         let root_body = {
@@ -667,15 +672,19 @@ impl RobotScene {
         }));
     }
 
-    /// The head camera's pose in the world (position; orientation as the carrying body's,
-    /// quaternion xyzw), if the robot has a camera.
+    /// The head camera's pose in the world (position; orientation as the carrying body's
+    /// tipped down by the mount's `pitch_deg`, quaternion xyzw), if the robot has a camera.
     #[must_use]
     pub fn camera_pose(&self) -> Option<([f32; 3], [f32; 4])> {
-        let (body, offset) = self.camera?;
+        let (body, offset, pitch) = self.camera?;
         let b = self.world.bodies.get(body)?;
         let p = b.position() * offset;
         let q = b.rotation();
-        Some(([p.x, p.y, p.z], [q.x, q.y, q.z, q.w]))
+        // q ⊗ (rotation by `pitch` about the body's +y: +x tips toward −z, down).
+        let (s, c) = (0.5 * pitch).sin_cos();
+        let (x, y, z, w) = (q.x, q.y, q.z, q.w);
+        let turned = [x * c - z * s, y * c + w * s, z * c + x * s, w * c - y * s];
+        Some(([p.x, p.y, p.z], turned))
     }
 
     /// Each actuated joint's position limits (policy order), rad (±∞ for an unlimited joint).

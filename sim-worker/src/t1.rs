@@ -631,7 +631,7 @@ mod tests {
     }
 
     #[test]
-    fn a_second_robot_runs_through_the_env_loop_with_its_own_feet_and_no_camera() {
+    fn a_second_robot_runs_through_the_env_loop_with_its_own_feet_and_a_fixed_camera() {
         let g1 = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../assets/g1/robot.toml");
         let mut scenes = RobotScenes::new(&g1, 2, &Terrain::Flat, ScenesOptions { seed: 3, ..ScenesOptions::default() }).expect("load G1");
         assert_eq!(scenes.n_joints(), 12);
@@ -642,7 +642,12 @@ mod tests {
         let s = scenes.state(0);
         assert_eq!(s.feet.len(), 2);
         assert!(s.feet.iter().any(|f| f.in_contact), "the G1 has landed on its feet: {:?}", s.feet);
-        assert!(s.camera_position.iter().all(|x| x.is_nan()), "no camera in its config");
+        // Its camera: on the pelvis, 0.42 m up, looking along the heading tipped down 30°.
+        let (p, q) = (s.camera_position, s.camera_orientation);
+        assert!((p[2] - s.base_position[2] - 0.42).abs() < 0.03, "camera {p:?}, base {:?}", s.base_position);
+        let look = dribble_core::dribble::rotate(q, [1.0, 0.0, 0.0]);
+        let down = (-look[2]).asin().to_degrees();
+        assert!((down - 30.0).abs() < 3.0, "the optical axis points {down}° down: {look:?}");
         assert!(s.q.iter().chain(&s.tau).all(|x| x.is_finite()));
     }
 

@@ -48,8 +48,8 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
             Box::new(crate::dribble::Dribble::new(&cfg.env.robot, step, n, seed, randomization, task)?)
         }
     };
-    if env.spec() != cfg.env.kind.spec() {
-        bail!("env {}: built {:?} but the task table lays out {:?}", cfg.env.kind, env.spec(), cfg.env.kind.spec());
+    if env.spec() != cfg.task_spec() {
+        bail!("env {}: built {:?} but the task table lays out {:?}", cfg.env.kind, env.spec(), cfg.task_spec());
     }
     Ok(env)
 }

@@ -434,6 +434,65 @@ critic_hidden = [16, 16]
     assert!(out.join("perception.png").metadata().expect("perception plot").len() > 1000);
 }
 
+/// The shape of each tensor in a safetensors file (its JSON header).
+fn tensor_shapes(path: &Path) -> std::collections::BTreeMap<String, Vec<u64>> {
+    let bytes = std::fs::read(path).expect("read safetensors");
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).expect("safetensors header");
+    header
+        .as_object()
+        .expect("header object")
+        .iter()
+        .filter_map(|(k, v)| Some((k.clone(), v.get("shape")?.as_array()?.iter().filter_map(serde_json::Value::as_u64).collect())))
+        .collect()
+}
+
+#[test]
+fn the_dribble_task_trains_on_the_g1_with_sizes_from_its_joints() {
+    // The paper's §IV-C: the same task on another robot. The G1's 12 leg joints (no head
+    // joints, a camera fixed to the pelvis) give an actor of 80 inputs and 12 actions.
+    let config = r#"
+[run]
+name = "g1"
+workers = 1
+max_iterations = 2
+learner_threads = 1
+
+[env]
+kind = "dribble"
+robot = "assets/g1/robot.toml"
+envs_per_worker = 3
+horizon = 40
+
+[env.dribble]
+base_height_target = 0.72
+fall_height = 0.5
+
+[ppo]
+epochs = 1
+minibatches = 2
+
+[model]
+actor_hidden = [16, 16]
+critic_hidden = [16, 16]
+"#;
+    let fx = Fixture::new(config);
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    b.wait_line("event=done", T);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    assert_eq!(column(&run_dir, "charts/policy_version"), [1.0, 2.0]);
+    assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
+    let shapes = tensor_shapes(&run_dir.join("checkpoints/ckpt-00000002.safetensors"));
+    assert_eq!(shapes.get("actor.obs_norm.mean"), Some(&vec![80]), "{shapes:?}");
+    assert_eq!(shapes.get("critic.obs_norm.mean"), Some(&vec![121]), "{shapes:?}");
+    assert_eq!(shapes.get("actor.log_std"), Some(&vec![12]), "{shapes:?}");
+    // The pelvis camera, tipped down, sees the ball 9–11 m ahead while the robot stands.
+    let in_view: Vec<f64> = column(&run_dir, "rewards/ball_in_view");
+    assert!(in_view.iter().all(|x| *x > 0.0), "ball_in_view {in_view:?}");
+    assert!(run_id.leftover_files().is_empty());
+}
+
 #[test]
 fn a_killed_worker_is_restarted_and_training_goes_on() {
     let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 0"));
