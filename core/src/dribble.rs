@@ -615,9 +615,27 @@ mod tests {
     #[test]
     fn the_gait_legs_are_found_by_the_t1_s_and_the_g1_s_names() {
         let names = |v: &[&str]| v.iter().map(|s| (*s).to_owned()).collect::<Vec<_>>();
-        let t1 = names(&["AAHead_yaw", "Head_pitch", "Left_Hip_Pitch", "Left_Hip_Roll", "Left_Knee_Pitch", "Left_Ankle_Pitch", "Right_Hip_Pitch", "Right_Knee_Pitch", "Right_Ankle_Pitch"]);
+        let t1 = names(&[
+            "AAHead_yaw",
+            "Head_pitch",
+            "Left_Hip_Pitch",
+            "Left_Hip_Roll",
+            "Left_Knee_Pitch",
+            "Left_Ankle_Pitch",
+            "Right_Hip_Pitch",
+            "Right_Knee_Pitch",
+            "Right_Ankle_Pitch",
+        ]);
         assert_eq!(gait_legs(&t1), Ok([[2, 4, 5], [6, 7, 8]]));
-        let g1 = names(&["left_hip_pitch_joint", "left_hip_roll_joint", "left_knee_joint", "left_ankle_pitch_joint", "right_hip_pitch_joint", "right_knee_joint", "right_ankle_pitch_joint"]);
+        let g1 = names(&[
+            "left_hip_pitch_joint",
+            "left_hip_roll_joint",
+            "left_knee_joint",
+            "left_ankle_pitch_joint",
+            "right_hip_pitch_joint",
+            "right_knee_joint",
+            "right_ankle_pitch_joint",
+        ]);
         assert_eq!(gait_legs(&g1), Ok([[0, 2, 3], [4, 5, 6]]));
         let e = gait_legs(&g1[..4]).expect_err("no right leg");
         assert!(e.contains("right_hip_pitch"), "{e}");

@@ -174,7 +174,12 @@ const fn dribble_actor(joints: usize) -> [ObsTerm; 11] {
         term("joint_vel", joints, 0.1, "joint velocities, rad/s"),
         term("base_euler", 3, 1.0, "base yaw, roll, pitch (ZYX Euler angles), rad, yaw in [-pi, pi]"),
         term("base_angvel", 3, 0.25, "base angular velocity in the base frame, rad/s (our addition)"),
-        term("ball_position", 2, 0.2, "perceived ball (x, y) in the heading frame (base yaw only, origin under the base), m; held out of view"),
+        term(
+            "ball_position",
+            2,
+            0.2,
+            "perceived ball (x, y) in the heading frame (base yaw only, origin under the base), m; held out of view",
+        ),
         term("ball_in_view", 1, 1.0, "1 while the camera delivers detections of the ball, else 0"),
         term(
             "ball_history",

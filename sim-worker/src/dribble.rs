@@ -321,11 +321,7 @@ impl Dribble {
         };
         let scenes = RobotScenes::with_terrains(robot, &terrains, opts)?;
         let Some(spec) = dribble_core::task::dribble_for_joints(scenes.n_joints()).filter(|_| scenes.n_joints() <= MAX_JOINTS) else {
-            bail!(
-                "dribble has tables for robots of 14 joints (the T1) or 12 (legs only); {} has {}",
-                robot.display(),
-                scenes.n_joints()
-            );
+            bail!("dribble has tables for robots of 14 joints (the T1) or 12 (legs only); {} has {}", robot.display(), scenes.n_joints());
         };
         let nj = spec.act;
         let joints = Joints::find(&scenes.scene(0).cfg.joints)?;
