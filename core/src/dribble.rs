@@ -56,6 +56,12 @@ pub struct DribbleConfig {
     /// the paper's "no active sensing" baseline: the head held at its default pose and the
     /// ball_in_view / ball_centered weights taken as 0.
     pub active_sensing: bool,
+    /// The head joints' target per unit action, rad: q* = default + head_action_scale · a on
+    /// the head (the legs keep the task's 0.4). Default 0.4. With 0.4 the head pitches at
+    /// most 23° down, and the D455's view (±29° vertically) then misses a ball within ~0.65 m
+    /// of the camera — every ball the feet touch (~0.3 m ahead); stage 2 uses 1.0 (57°, the
+    /// ball at the toes in view; the T1's pitch range is −20° to 70°).
+    pub head_action_scale: f32,
     /// Rough terrain.
     pub terrain: TerrainMix,
     /// Approach speed the chasing reward asks for far from the ball, m/s. Default 0.7.
@@ -93,6 +99,7 @@ impl Default for DribbleConfig {
             perception_latency_s: 0.04,
             perception_noise_m: 0.02,
             active_sensing: true,
+            head_action_scale: 0.4,
             terrain: TerrainMix::default(),
             approach_speed: 0.7,
             base_height_target: 0.62,
@@ -279,6 +286,7 @@ impl DribbleConfig {
             out.push(err("env.dribble.stage", self.stage, "1 or 2"));
         }
         check_range(out, "env.dribble.episode_s", f(self.episode_s), 0.1, 3600.0, "0.1 to 3600 s");
+        check_range(out, "env.dribble.head_action_scale", f(self.head_action_scale), 0.05, 2.0, "0.05 to 2 rad per unit action");
         let c = &self.command;
         for (field, r) in [("env.dribble.command.vx", c.vx), ("env.dribble.command.vy", c.vy)] {
             check_interval(out, field, r, [-5.0, 5.0], "[low, high] with -5 <= low <= high <= 5 m/s");

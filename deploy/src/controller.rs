@@ -391,10 +391,13 @@ impl Controller {
                 self.counters.actions_clipped += 1;
                 x = x.clamp(-spec.action.clip, spec.action.clip);
             }
-            if head_held && self.model.head.is_some_and(|h| k == h.yaw_joint || k == h.pitch_joint) {
+            let is_head = self.model.head.is_some_and(|h| k == h.yaw_joint || k == h.pitch_joint);
+            if head_held && is_head {
                 x = 0.0;
             }
-            out[k] = default[k] + spec.action.scale * x + ff[k];
+            // The dribble task's head moves by its own scale (`head_action_scale`), as in training.
+            let scale = if self.policy.task == TaskKind::Dribble && is_head { self.dribble.head_action_scale } else { spec.action.scale };
+            out[k] = default[k] + scale * x + ff[k];
         }
         // Training keeps the unclipped action as the last action.
         self.last_action.copy_from_slice(&a);

@@ -68,6 +68,12 @@ impl Joints {
         let leg_all = (0..names.len()).filter(|k| !head.contains(k)).collect();
         Ok(Self { legs, leg_all, head })
     }
+
+    /// The action-scale multiplier of each of `n` joints: the head's `head_action_scale` over
+    /// the task's scale, 1 on the legs.
+    fn action_multipliers(&self, n: usize, cfg: &DribbleConfig) -> Vec<f32> {
+        (0..n).map(|k| if self.head.contains(&k) { cfg.head_action_scale / DRIBBLE.action.scale } else { 1.0 }).collect()
+    }
 }
 
 /// What the reward formulas read of one scene after a step (everything raw, world frame unless
@@ -316,15 +322,17 @@ impl Dribble {
             decimation: step.decimation,
             action_scale: DRIBBLE.action.scale,
             action_clip: DRIBBLE.action.clip,
+            joint_action_scale: Vec::new(),
             randomization: randomization.cloned().unwrap_or_else(Randomization::none),
             seed,
         };
-        let scenes = RobotScenes::with_terrains(robot, &terrains, opts)?;
+        let mut scenes = RobotScenes::with_terrains(robot, &terrains, opts)?;
         let Some(spec) = dribble_core::task::dribble_for_joints(scenes.n_joints()).filter(|_| scenes.n_joints() <= MAX_JOINTS) else {
             bail!("dribble has tables for robots of 14 joints (the T1) or 12 (legs only); {} has {}", robot.display(), scenes.n_joints());
         };
         let nj = spec.act;
         let joints = Joints::find(&scenes.scene(0).cfg.joints)?;
+        scenes.set_joint_action_scale(joints.action_multipliers(nj, cfg));
         let limits = scenes.scene(0).joint_limits();
         let weights = weights_of(cfg);
         let camera = cfg.camera();
@@ -425,6 +433,7 @@ impl Dribble {
             );
         }
         self.cfg = cfg.clone();
+        self.scenes.set_joint_action_scale(self.joints.action_multipliers(self.spec.act, cfg));
         self.clock = GaitClock { period_s: cfg.gait_period_s, amplitude: cfg.gait_amplitude };
         self.camera = cfg.camera();
         self.weights = weights_of(cfg);
@@ -1034,6 +1043,26 @@ mod tests {
         let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
         assert_eq!((b.reward_terms[k("ball_in_view")], b.reward_terms[k("ball_centered")]), (0.0, 0.0));
         assert_eq!(b.action[0], 1.0, "the rollout keeps the policy's action");
+    }
+
+    #[test]
+    fn the_head_moves_by_its_own_action_scale() {
+        // A full pitch action holds the head at head_action_scale rad down (the legs keep 0.4).
+        let pitch_for = |scale: f32| {
+            let mut cfg = flat();
+            cfg.head_action_scale = scale;
+            let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 3, None, &cfg).expect("env");
+            let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
+            b.action.fill(0.0);
+            b.action[1] = 1.0;
+            for _ in 0..25 {
+                env.step(&mut b.slices());
+            }
+            env.state(0).q[1]
+        };
+        let (low, high) = (pitch_for(0.4), pitch_for(1.0));
+        assert!((low - 0.4).abs() < 0.05, "head pitch {low} rad at scale 0.4");
+        assert!((high - 1.0).abs() < 0.08, "head pitch {high} rad at scale 1.0");
     }
 
     #[test]

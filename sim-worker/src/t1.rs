@@ -26,6 +26,9 @@ pub struct ScenesOptions {
     pub action_scale: f32,
     /// Actions are clipped to ±this before scaling (booster_gym: 1); clipped values are counted.
     pub action_clip: f32,
+    /// Per-joint multipliers of `action_scale` (policy order; empty: 1 for every joint) — the
+    /// dribble task's head joints move farther per unit action than its legs.
+    pub joint_action_scale: Vec<f32>,
     /// The randomization ranges (the paper's by default).
     pub randomization: Randomization,
     /// Seed of every scene's draws (scene i uses its own stream).
@@ -39,6 +42,7 @@ impl Default for ScenesOptions {
             decimation: 10,
             action_scale: 1.0,
             action_clip: 1.0,
+            joint_action_scale: Vec::new(),
             randomization: Randomization::default(),
             seed: 0,
         }
@@ -64,6 +68,9 @@ impl ScenesOptions {
             if !(v.is_finite() && v > 0.0) {
                 out.push(format!("{field} = {v} is not allowed: a finite number > 0"));
             }
+        }
+        if let Some(v) = self.joint_action_scale.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            out.push(format!("joint_action_scale holds {v}, not allowed: each a finite number > 0"));
         }
         let longest = self.decimation as f32 * f.dt;
         if self.randomization.delay_s[1] > longest + 1e-6 {
@@ -318,6 +325,13 @@ impl RobotScenes {
         &self.balls[i]
     }
 
+    /// Sets the per-joint multipliers of the action scale (`ScenesOptions::joint_action_scale`:
+    /// policy order, one per joint, or empty for 1 everywhere).
+    pub fn set_joint_action_scale(&mut self, multipliers: Vec<f32>) {
+        assert!(multipliers.is_empty() || multipliers.len() == self.n_joints(), "joint_action_scale: one per joint or none");
+        self.opts.joint_action_scale = multipliers;
+    }
+
     /// One policy step of every scene. `actions` is `[m, n_joints]`; each entry is clipped to
     /// ±`action_clip` (counted) and becomes the target default + scale · draw · action, taking
     /// effect after the scene's delay. Pushes fall due here. Broken scenes are reset and
@@ -347,7 +361,8 @@ impl RobotScenes {
                     a = a.clamp(-clip, clip);
                 }
                 let ff = offsets.get(i * n + k).copied().unwrap_or(0.0);
-                let q = self.scenes[i].cfg.default_pose[k] + scale * a + ff;
+                let per_joint = self.opts.joint_action_scale.get(k).copied().unwrap_or(1.0);
+                let q = self.scenes[i].cfg.default_pose[k] + scale * per_joint * a + ff;
                 // The robot's safety clamp (deploy's), so that training sees what the robot does.
                 let [lo, hi] = self.limits[k];
                 self.targets[i * n + k] = if q < lo || q > hi {

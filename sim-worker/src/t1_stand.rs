@@ -92,6 +92,7 @@ impl T1Stand {
             decimation: step.decimation,
             action_scale: T1_STAND.action.scale,
             action_clip: T1_STAND.action.clip,
+            joint_action_scale: Vec::new(),
             randomization: randomization.cloned().unwrap_or_else(Randomization::none),
             seed,
         };
