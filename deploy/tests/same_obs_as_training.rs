@@ -32,9 +32,18 @@ fn robot_state(s: &SceneState, seq: u64) -> RobotState {
 }
 
 fn controller(model_dir: &str) -> (Controller, dribble_core::config::TrainConfig) {
+    controller_with(model_dir, |_| {})
+}
+
+/// The controller of `model_dir`'s policy with `change` applied to its task settings.
+fn controller_with(
+    model_dir: &str,
+    change: impl FnOnce(&mut dribble_core::dribble::DribbleConfig),
+) -> (Controller, dribble_core::config::TrainConfig) {
     let files = resolve_checkpoint(&repo().join(model_dir)).expect("checkpoint");
     let model = RobotModel::load(&repo().join("assets/t1/robot.toml")).expect("model");
-    let policy = Policy::load(&files, files.read_config().expect("config"), &model).expect("policy");
+    let mut policy = Policy::load(&files, files.read_config().expect("config"), &model).expect("policy");
+    change(&mut policy.dribble);
     let cfg = policy.cfg.clone();
     let kd = model.kd.clone();
     (Controller::new(policy, model, ControllerConfig { ramp_s: 0.0, damping_kd: kd, min_confidence: 0.3 }).expect("controller"), cfg)
@@ -55,6 +64,7 @@ fn lockstep<E: VecEnv>(
     ctl: &mut Controller,
     states: impl Fn(&E) -> SceneState,
     detect: impl Fn(&SceneState) -> Option<BallDetection>,
+    command: impl Fn(&E) -> [f32; 2],
     steps: usize,
 ) -> usize {
     let spec = env.spec();
@@ -73,8 +83,7 @@ fn lockstep<E: VecEnv>(
             ctl.detection(&d, &state);
         }
         env.observe(&mut b.slices());
-        let command = [b.obs[0], b.obs[1]];
-        let targets = ctl.step(&state, command);
+        let targets = ctl.step(&state, command(env));
         assert_close("observation", step, ctl.last_obs(), &b.obs);
         b.action.copy_from_slice(ctl.last_action());
         env.step(&mut b.slices());
@@ -97,17 +106,28 @@ fn deploy_observes_and_acts_as_the_stand_task_trained() {
     let (mut ctl, cfg) = controller("models/t1-stand");
     let step = PolicyStep::of(&cfg.env);
     let mut env = dribble_sim_worker::t1_stand::T1Stand::new(&repo().join("assets/t1/robot.toml"), step, 1, 5, None).expect("env");
-    let compared = lockstep(&mut env, &mut ctl, |e| e.scenes().state(0), |_| None, 60);
+    let compared = lockstep(&mut env, &mut ctl, |e| e.scenes().state(0), |_| None, |_| [0.0; 2], 60);
     assert!(compared >= 30, "only {compared} steps before the episode ended");
 }
 
 #[test]
 fn deploy_observes_and_acts_as_the_dribble_task_trained() {
-    let (mut ctl, cfg) = controller("models/dribble-stage1");
+    dribble_lockstep(0.4);
+}
+
+#[test]
+fn deploy_moves_the_head_by_the_task_s_head_action_scale_as_training_does() {
+    // Stage 2's head scale (1.0 rad per unit action, the legs' 0.4): every head target agrees.
+    dribble_lockstep(1.0);
+}
+
+fn dribble_lockstep(head_action_scale: f32) {
+    let (mut ctl, cfg) = controller_with("models/dribble-stage1", |d| d.head_action_scale = head_action_scale);
     let step = PolicyStep::of(&cfg.env);
     // A perception the robot side reproduces exactly: a frame every policy step, no latency,
     // no noise (the robot side's own latency and noise are its settings, not the builder's).
     let mut d = cfg.env.dribble.clone();
+    d.head_action_scale = head_action_scale;
     d.perception_rate_hz = 50.0;
     d.perception_latency_s = 0.0;
     d.perception_noise_m = 0.0;
@@ -126,6 +146,7 @@ fn deploy_observes_and_acts_as_the_dribble_task_trained() {
         }
         Some(m)
     };
-    let compared = lockstep(&mut env, &mut ctl, |e| e.scenes().state(0), detect, 80);
+    // The operator's command is the env's own (world frame; both turn it into the heading frame).
+    let compared = lockstep(&mut env, &mut ctl, |e| e.scenes().state(0), detect, |e| e.command(0), 80);
     assert!(compared >= 30, "only {compared} steps before the episode ended");
 }
