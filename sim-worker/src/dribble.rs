@@ -528,8 +528,8 @@ impl Dribble {
         let default = &self.scenes.scene(i).nominal().default_pose;
         let nj = self.spec.act;
         let mut rel = [0f32; MAX_JOINTS];
-        for (r, (q, d)) in rel.iter_mut().zip(s.q.iter().zip(default)) {
-            *r = q - d;
+        for (x, (q, d)) in rel.iter_mut().zip(s.q.iter().zip(default)) {
+            *x = q - d;
         }
         let rel = &rel[..nj];
         let q = s.base_orientation;
