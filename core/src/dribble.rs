@@ -649,22 +649,28 @@ mod tests {
         assert!(e.contains("right_hip_pitch"), "{e}");
     }
 
+    /// An upright robot facing +x under a +x command, with `q` as joint positions, velocities
+    /// and last action.
+    fn upright_inputs<'a>(q: &'a [f32], ball: &'a BallPerception, t: f32) -> ActorInputs<'a> {
+        ActorInputs {
+            command: [1.0, 0.0],
+            joint_pos_rel: q,
+            joint_vel: q,
+            base_orientation: [0.0, 0.0, 0.0, 1.0],
+            base_angvel: [0.0; 3],
+            ball,
+            t,
+            clock: GaitClock { period_s: 0.8, amplitude: 0.17 },
+            last_action: q,
+        }
+    }
+
     #[test]
     fn a_twelve_joint_robot_writes_the_twelve_joint_table() {
         let cfg = DribbleConfig::default();
         let sensor = BallSensor::new(cfg.camera(), cfg.perception());
         let q = [0.1; 12];
-        let inp = ActorInputs {
-            command: [1.0, 0.0],
-            joint_pos_rel: &q,
-            joint_vel: &q,
-            base_orientation: [0.0, 0.0, 0.0, 1.0],
-            base_angvel: [0.0; 3],
-            ball: &sensor.perception,
-            t: 0.0,
-            clock: GaitClock { period_s: 0.8, amplitude: 0.17 },
-            last_action: &q,
-        };
+        let inp = upright_inputs(&q, &sensor.perception, 0.0);
         let mut out = vec![0.0; crate::task::DRIBBLE_12.obs];
         write_actor_obs(&inp, &mut out);
         assert_eq!(out.len(), 80);
@@ -680,17 +686,7 @@ mod tests {
             sensor.step(f64::from(k) * 0.02, true, [2.0, -1.0], || 0.0);
         }
         let q = [0.1; 14];
-        let inp = ActorInputs {
-            command: [1.0, 0.0],
-            joint_pos_rel: &q,
-            joint_vel: &q,
-            base_orientation: [0.0, 0.0, 0.0, 1.0],
-            base_angvel: [0.0; 3],
-            ball: &sensor.perception,
-            t: 0.2,
-            clock: GaitClock { period_s: 0.8, amplitude: 0.17 },
-            last_action: &q,
-        };
+        let inp = upright_inputs(&q, &sensor.perception, 0.2);
         let mut out = vec![0.0; DRIBBLE.obs];
         write_actor_obs(&inp, &mut out);
         assert_eq!(DRIBBLE.obs, 86);

@@ -66,6 +66,16 @@ impl Fixture {
     }
 }
 
+/// A run of `config` trained to its end (it must exit 0): its fixture, run directory and id.
+fn finished_run(config: &str) -> (Fixture, PathBuf, RunId) {
+    let fx = Fixture::new(config);
+    let mut b = fx.broker(&["--runs-dir", "runs"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    b.wait_line("event=done", T);
+    assert!(b.wait_exit(T).success(), "{}", b.report());
+    (fx, run_dir, run_id)
+}
+
 /// The run directory and the run id the broker announced.
 fn run_of(p: &mut Proc, base: &Path) -> (PathBuf, RunId) {
     let line = p.wait_line("event=run_dir", T);
@@ -206,11 +216,7 @@ max_policy_lag = 0
 actor_hidden = [16, 16]
 critic_hidden = [16, 16]
 "#;
-    let fx = Fixture::new(config);
-    let mut b = fx.broker(&["--runs-dir", "runs"]);
-    let (run_dir, run_id) = run_of(&mut b, fx.path());
-    b.wait_line("event=done", T);
-    assert!(b.wait_exit(T).success(), "{}", b.report());
+    let (fx, run_dir, run_id) = finished_run(config);
     assert_eq!(column(&run_dir, "charts/policy_version"), [1.0, 2.0, 3.0]);
     assert_eq!(column(&run_dir, "env_steps").last(), Some(&(3.0 * 2.0 * 2.0 * 40.0)));
     // The T1's nominal gains fall within about 1.5 s (75 steps): episodes end and are reported.
@@ -394,11 +400,7 @@ max_policy_lag = 0
 actor_hidden = [16, 16]
 critic_hidden = [16, 16]
 "#;
-    let fx = Fixture::new(config);
-    let mut b = fx.broker(&["--runs-dir", "runs"]);
-    let (run_dir, run_id) = run_of(&mut b, fx.path());
-    b.wait_line("event=done", T);
-    assert!(b.wait_exit(T).success(), "{}", b.report());
+    let (fx, run_dir, run_id) = finished_run(config);
     assert_eq!(column(&run_dir, "charts/policy_version"), [1.0, 2.0, 3.0]);
     assert_eq!(column(&run_dir, "env_steps").last(), Some(&(3.0 * 2.0 * 3.0 * 50.0)));
     assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
@@ -476,11 +478,7 @@ minibatches = 2
 actor_hidden = [16, 16]
 critic_hidden = [16, 16]
 "#;
-    let fx = Fixture::new(config);
-    let mut b = fx.broker(&["--runs-dir", "runs"]);
-    let (run_dir, run_id) = run_of(&mut b, fx.path());
-    b.wait_line("event=done", T);
-    assert!(b.wait_exit(T).success(), "{}", b.report());
+    let (_fx, run_dir, run_id) = finished_run(config);
     assert_eq!(column(&run_dir, "charts/policy_version"), [1.0, 2.0]);
     assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
     let shapes = tensor_shapes(&run_dir.join("checkpoints/ckpt-00000002.safetensors"));
