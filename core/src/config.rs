@@ -555,7 +555,7 @@ impl TrainConfig {
         if let Some(n) = e.kind.spec().uses_robot.then(|| robot_joint_count(&e.robot)).flatten() {
             if e.kind.spec_for_joints(n).is_none() {
                 let allowed = match e.kind {
-                    TaskKind::Dribble => "a robot of 14 joints (the T1: 12 legs, 2 head) or 12 (legs only, e.g. assets/g1/robot.toml)",
+                    TaskKind::Dribble => crate::task::DRIBBLE_ROBOTS,
                     _ => "a robot of 14 joints (the T1)",
                 };
                 out.push(err("env.robot", format!("{} ({n} joints)", e.robot.display()), allowed));

@@ -248,8 +248,12 @@ pub const DRIBBLE: TaskSpec = dribble_spec(DRIBBLE_ACTOR, DRIBBLE_PRIVILEGED, T1
 /// paper's §IV-C): actor 80, critic 121.
 pub const DRIBBLE_12: TaskSpec = dribble_spec(DRIBBLE_12_ACTOR, DRIBBLE_12_PRIVILEGED, 12);
 
+/// The robots [`dribble_for_joints`] has tables for, as error messages say it.
+pub const DRIBBLE_ROBOTS: &str = "a robot of 14 joints (the T1: 12 legs, 2 head) or 12 (legs only, e.g. assets/g1/robot.toml)";
+
 /// The dribbling table for a robot of `joints` actuated joints, if there is one (14: the T1,
-/// 12: legs only). Adding a size is one line here and one pair of constants above.
+/// 12: legs only). Adding a size is one line here, one pair of constants above and a word in
+/// [`DRIBBLE_ROBOTS`].
 #[must_use]
 pub const fn dribble_for_joints(joints: usize) -> Option<TaskSpec> {
     match joints {

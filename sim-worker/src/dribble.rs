@@ -44,6 +44,7 @@ pub const OBS_DIM: usize = DRIBBLE.obs;
 pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 /// The most joints a dribbling robot may have (the per-step scratch arrays).
 const MAX_JOINTS: usize = 32;
+const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
 pub const N_TERMS: usize = 18;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
@@ -69,10 +70,10 @@ impl Joints {
         Ok(Self { legs, leg_all, head })
     }
 
-    /// The action-scale multiplier of each of `n` joints: the head's `head_action_scale` over
-    /// the task's scale, 1 on the legs.
-    fn action_multipliers(&self, n: usize, cfg: &DribbleConfig) -> Vec<f32> {
-        (0..n).map(|k| if self.head.contains(&k) { cfg.head_action_scale / DRIBBLE.action.scale } else { 1.0 }).collect()
+    /// The action-scale multiplier of each of `spec`'s joints: the head's `head_action_scale`
+    /// over the task's scale, 1 on the legs.
+    fn action_multipliers(&self, spec: &TaskSpec, cfg: &DribbleConfig) -> Vec<f32> {
+        (0..spec.act).map(|k| if self.head.contains(&k) { cfg.head_action_scale / spec.action.scale } else { 1.0 }).collect()
     }
 }
 
@@ -327,12 +328,12 @@ impl Dribble {
             seed,
         };
         let mut scenes = RobotScenes::with_terrains(robot, &terrains, opts)?;
-        let Some(spec) = dribble_core::task::dribble_for_joints(scenes.n_joints()).filter(|_| scenes.n_joints() <= MAX_JOINTS) else {
-            bail!("dribble has tables for robots of 14 joints (the T1) or 12 (legs only); {} has {}", robot.display(), scenes.n_joints());
+        let Some(spec) = dribble_core::task::dribble_for_joints(scenes.n_joints()) else {
+            bail!("{} has {} joints; dribble needs {}", robot.display(), scenes.n_joints(), dribble_core::task::DRIBBLE_ROBOTS);
         };
         let nj = spec.act;
         let joints = Joints::find(&scenes.scene(0).cfg.joints)?;
-        scenes.set_joint_action_scale(joints.action_multipliers(nj, cfg));
+        scenes.set_joint_action_scale(joints.action_multipliers(&spec, cfg));
         let limits = scenes.scene(0).joint_limits();
         let weights = weights_of(cfg);
         let camera = cfg.camera();
@@ -433,7 +434,7 @@ impl Dribble {
             );
         }
         self.cfg = cfg.clone();
-        self.scenes.set_joint_action_scale(self.joints.action_multipliers(self.spec.act, cfg));
+        self.scenes.set_joint_action_scale(self.joints.action_multipliers(&self.spec, cfg));
         self.clock = GaitClock { period_s: cfg.gait_period_s, amplitude: cfg.gait_amplitude };
         self.camera = cfg.camera();
         self.weights = weights_of(cfg);
