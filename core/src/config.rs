@@ -242,6 +242,10 @@ pub struct PpoConfig {
     /// Chunks produced by weights older than `current − max_policy_lag` are dropped (counted).
     /// A worker collects at most `max_policy_lag + 1` chunks per weights version. Default 1.
     pub max_policy_lag: u64,
+    /// Weight of the left–right symmetry loss, mean ‖μ(o) − M_a·μ(M_o·o)‖² over each minibatch
+    /// (`core/src/mirror.rs`: the policy acts mirrored in the mirrored state). Dribble only.
+    /// Default 0 (off).
+    pub mirror_coef: f64,
 }
 
 impl Default for PpoConfig {
@@ -261,6 +265,7 @@ impl Default for PpoConfig {
             minibatches: 4,
             norm_adv: true,
             max_policy_lag: 1,
+            mirror_coef: 0.0,
         }
     }
 }
@@ -580,6 +585,14 @@ impl TrainConfig {
         if p.max_policy_lag > 16 {
             out.push(err("ppo.max_policy_lag", p.max_policy_lag, "0 to 16"));
         }
+        check_range(&mut out, "ppo.mirror_coef", p.mirror_coef, 0.0, 1e3, "0 (off) to 1000");
+        if p.mirror_coef > 0.0 && e.kind != TaskKind::Dribble {
+            out.push(err("ppo.mirror_coef", p.mirror_coef, "0 unless env.kind = \"dribble\" (the only task with a mirror map)"));
+        } else if p.mirror_coef > 0.0 && robot_joint_count(&e.robot).is_some() {
+            if let Err(why) = crate::mirror::dribble_mirrors(&e.robot) {
+                out.push(err("ppo.mirror_coef", p.mirror_coef, &format!("0 for a robot without a left–right mirror ({why})")));
+            }
+        }
         let m = &self.model;
         for (field, h) in [("model.actor_hidden", &m.actor_hidden), ("model.critic_hidden", &m.critic_hidden)] {
             if h.is_empty() || h.iter().any(|&w| !(1..=8192).contains(&w)) {
@@ -648,6 +661,30 @@ mod tests {
         c.env.robot = PathBuf::from("nope.toml");
         let e = c.resolve_robot_path(Some(&cfg_dir), Some(&repo)).expect_err("missing");
         assert!(e.to_string().contains("env.robot") && e.to_string().contains("nope.toml"), "{e}");
+    }
+
+    #[test]
+    fn the_mirror_loss_needs_the_dribble_task_and_a_robot_with_a_mirror() {
+        let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut c = TrainConfig::from_toml("[env]\nkind = \"dribble\"\n[ppo]\nmirror_coef = 0.5\n").expect("parse");
+        for robot in ["assets/t1/robot.toml", "assets/g1/robot.toml"] {
+            c.env.robot = repo.join(robot);
+            assert!(c.validate().is_empty(), "{robot}: {:?}", c.validate());
+        }
+        let msgs = |c: &TrainConfig| c.validate().iter().map(ToString::to_string).collect::<Vec<_>>();
+        c.ppo.mirror_coef = -1.0;
+        assert!(msgs(&c).iter().any(|m| m.contains("ppo.mirror_coef = -1") && m.contains("0 (off)")), "{:?}", msgs(&c));
+        c.ppo.mirror_coef = 0.5;
+        c.env.kind = TaskKind::Pendulum;
+        assert!(msgs(&c).iter().any(|m| m.contains("ppo.mirror_coef = 0.5") && m.contains("dribble")), "{:?}", msgs(&c));
+        // A left joint without its right partner has no mirror.
+        let dir = tempfile::tempdir().expect("tempdir");
+        let t1 = std::fs::read_to_string(repo.join("assets/t1/robot.toml")).expect("t1");
+        std::fs::write(dir.path().join("robot.toml"), t1.replace("\"Right_Hip_Yaw\"", "\"Right_Hip_Twist\"")).expect("write");
+        let mjcf = std::fs::read_to_string(repo.join("assets/t1/t1.xml")).expect("mjcf");
+        std::fs::write(dir.path().join("t1.xml"), mjcf.replace("\"Right_Hip_Yaw\"", "\"Right_Hip_Twist\"")).expect("write");
+        c.env = EnvConfig { kind: TaskKind::Dribble, robot: dir.path().join("robot.toml"), ..c.env.clone() };
+        assert!(msgs(&c).iter().any(|m| m.contains("ppo.mirror_coef") && m.contains("Left_Hip_Yaw")), "{:?}", msgs(&c));
     }
 
     #[test]

@@ -132,11 +132,26 @@ pub struct CommandConfig {
     pub toward_ball_deg: f32,
     /// With `toward_ball_deg`: the speed range, m/s. Default [0.3, 1.0].
     pub speed: [f32; 2],
+    /// Share of the resamples within an episode that turn the command instead (a turn
+    /// curriculum like the turn test, ours): its direction turned left or right by an angle
+    /// uniform in `turn_deg`, its speed uniform in `speed`. Default 0 (off).
+    pub turn_share: f32,
+    /// With `turn_share`: the turn's angle range, degrees. Default [45, 90] (the turn test's).
+    pub turn_deg: [f32; 2],
 }
 
 impl Default for CommandConfig {
     fn default() -> Self {
-        Self { vx: [-1.0, 1.0], vy: [-1.0, 1.0], zero_share: 0.1, resample_s: 4.0, toward_ball_deg: 0.0, speed: [0.3, 1.0] }
+        Self {
+            vx: [-1.0, 1.0],
+            vy: [-1.0, 1.0],
+            zero_share: 0.1,
+            resample_s: 4.0,
+            toward_ball_deg: 0.0,
+            speed: [0.3, 1.0],
+            turn_share: 0.0,
+            turn_deg: [45.0, 90.0],
+        }
     }
 }
 
@@ -295,6 +310,8 @@ impl DribbleConfig {
         check_range(out, "env.dribble.command.resample_s", f(c.resample_s), 0.02, 3600.0, "0.02 to 3600 s");
         check_range(out, "env.dribble.command.toward_ball_deg", f(c.toward_ball_deg), 0.0, 180.0, "0 (off) to 180 degrees");
         check_interval(out, "env.dribble.command.speed", c.speed, [0.0, 5.0], "[low, high] with 0 <= low <= high <= 5 m/s");
+        check_range(out, "env.dribble.command.turn_share", f(c.turn_share), 0.0, 1.0, "0 (off) to 1");
+        check_interval(out, "env.dribble.command.turn_deg", c.turn_deg, [0.0, 180.0], "[low, high] with 0 <= low <= high <= 180 degrees");
         check_range(out, "env.dribble.gait_period_s", f(self.gait_period_s), 0.1, 10.0, "0.1 to 10 s");
         check_range(out, "env.dribble.gait_amplitude", f(self.gait_amplitude), 0.0, 1.0, "0 to 1 rad");
         check_range(out, "env.dribble.gait_feedforward", f(self.gait_feedforward), 0.0, 1.0, "0 (the paper's) to 1");

@@ -11,6 +11,7 @@ pub mod every;
 pub mod fonts;
 pub mod heartbeat;
 pub mod metrics_csv;
+pub mod mirror;
 pub mod randomization;
 pub mod robot_io;
 pub mod robot_model;

@@ -28,7 +28,8 @@ pub struct RobotModel {
     pub torque_limit: Vec<f32>,
     /// Position limits `[low, high]` from the MJCF `range`, rad.
     pub limits: Vec<[f32; 2]>,
-    /// The chain from the trunk to the camera, when the robot has a head camera.
+    /// The chain from the trunk to the camera, when the robot has a head camera (not for a
+    /// camera fixed to a body with `pitch_deg`, as on the G1's pelvis).
     pub head: Option<HeadChain>,
     /// The robot config file.
     pub path: PathBuf,
@@ -75,6 +76,9 @@ struct File {
 struct CameraEntry {
     body: String,
     offset: [f64; 3],
+    /// A camera fixed to its body, tipped down this much (the G1's pelvis mount): no head chain.
+    #[serde(default)]
+    pitch_deg: Option<f64>,
 }
 
 impl RobotModel {
@@ -104,7 +108,7 @@ impl RobotModel {
             })
             .collect::<Result<Vec<_>, String>>()?;
         let head = match &f.camera {
-            None => None,
+            None | Some(CameraEntry { pitch_deg: Some(_), .. }) => None,
             Some(c) => Some(head_chain(&xml, &f.joints, c).map_err(|e| format!("{}: {e}", mjcf_path.display()))?),
         };
         Ok(Self {

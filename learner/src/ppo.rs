@@ -53,6 +53,8 @@ pub struct UpdateStats {
     /// Approximate KL between the behaviour policy (the log-probs the workers stored) and the
     /// learner's policy before the update: 0 up to rounding when no chunk lags.
     pub behaviour_kl: f64,
+    /// The symmetry loss [`mirror_loss`] (unweighted; 0 with `mirror_coef` 0).
+    pub mirror_loss: f64,
 }
 
 /// Bounds of the adaptive learning rate (rsl_rl).
@@ -110,6 +112,35 @@ pub fn value_loss(values: &Tensor, old_values: &Tensor, returns: &Tensor, eps: f
     }
 }
 
+/// A signed permutation of the last dimension as tensors (`dribble_core::mirror::Mirror`).
+#[derive(Debug)]
+pub struct MirrorMap {
+    index: Tensor,
+    sign: Tensor,
+}
+
+impl MirrorMap {
+    /// The tensors of `m`.
+    #[must_use]
+    pub fn new(m: &dribble_core::mirror::Mirror) -> Self {
+        let index: Vec<i64> = m.source.iter().map(|&j| j as i64).collect();
+        Self { index: Tensor::from_slice(&index), sign: Tensor::from_slice(&m.sign) }
+    }
+
+    /// `x[..., source] · sign`.
+    pub fn apply(&self, x: &Tensor) -> Tensor {
+        x.index_select(-1, &self.index) * &self.sign
+    }
+}
+
+/// The left–right symmetry loss: mean over samples of ‖μ(o) − M_a·μ(M_o·o)‖² (squares summed
+/// over the actions): 0 when the policy's mirrored action in the mirrored state is its action.
+pub fn mirror_loss(actor: &Actor, obs: &Tensor, obs_mirror: &MirrorMap, act_mirror: &MirrorMap) -> Tensor {
+    let mean = actor.mean_action(obs);
+    let mirrored = act_mirror.apply(&actor.mean_action(&obs_mirror.apply(obs)));
+    (mean - mirrored).square().sum_dim_intlist(-1, false, Kind::Float).mean(Kind::Float)
+}
+
 /// rsl_rl's adaptive rule: ÷1.5 when `kl` > 2·`desired`, ×1.5 when 0 < `kl` < `desired`/2,
 /// within [[`LR_MIN`], [`LR_MAX`]].
 #[must_use]
@@ -147,6 +178,8 @@ pub struct Ppo {
     pub cfg: PpoConfig,
     /// Current learning rate.
     pub learning_rate: f64,
+    /// The observation and action mirrors of the symmetry loss (with `cfg.mirror_coef` > 0).
+    pub mirror: Option<(MirrorMap, MirrorMap)>,
 }
 
 impl std::fmt::Debug for Ppo {
@@ -162,7 +195,7 @@ impl Ppo {
         let actor = Actor::new(vs.root() / "actor", &spec.actor());
         let critic = Critic::new(vs.root() / "critic", spec);
         let opt = nn::Adam::default().build(&vs, cfg.learning_rate)?;
-        Ok(Self { vs, actor, critic, opt, cfg: cfg.clone(), learning_rate: cfg.learning_rate })
+        Ok(Self { vs, actor, critic, opt, cfg: cfg.clone(), learning_rate: cfg.learning_rate, mirror: None })
     }
 
     /// Sets the learning rate (resume, schedules).
@@ -227,7 +260,12 @@ impl Ppo {
                 let v = self.critic.value(&cobs.index_select(0, &idx));
                 let v_loss = value_loss(&v, &old_v.index_select(0, &idx), &returns.index_select(0, &idx), eps, self.cfg.clip_vloss);
                 let entropy = entropy.mean(Kind::Float);
-                let loss = &policy_loss - &entropy * self.cfg.ent_coef + &v_loss * self.cfg.vf_coef;
+                let mut loss = &policy_loss - &entropy * self.cfg.ent_coef + &v_loss * self.cfg.vf_coef;
+                if let (Some((mo, ma)), true) = (&self.mirror, self.cfg.mirror_coef > 0.0) {
+                    let m = mirror_loss(&self.actor, &obs.index_select(0, &idx), mo, ma);
+                    loss += &m * self.cfg.mirror_coef;
+                    s.mirror_loss += m.double_value(&[]);
+                }
 
                 self.opt.zero_grad();
                 loss.backward();
@@ -244,7 +282,7 @@ impl Ppo {
                 between_minibatches();
             }
         }
-        for x in [&mut s.policy_loss, &mut s.value_loss, &mut s.entropy, &mut s.clipfrac] {
+        for x in [&mut s.policy_loss, &mut s.value_loss, &mut s.entropy, &mut s.clipfrac, &mut s.mirror_loss] {
             *x /= count;
         }
         s.approx_kl = last_epoch_kl;

@@ -27,7 +27,7 @@ use tch::{Device, Kind, Tensor};
 use crate::checkpoint::{self, Checkpoint, CheckpointMeta};
 use crate::metrics::{reward_column, Row};
 use crate::model::ModelSpec;
-use crate::ppo::{Batch, Ppo, UpdateStats};
+use crate::ppo::{Batch, MirrorMap, Ppo, UpdateStats};
 use crate::writer::DiskWriter;
 
 /// Exit code for refused input (bad config, mismatched checkpoint).
@@ -264,6 +264,11 @@ impl Runner {
         tch::manual_seed(cfg.run.seed as i64);
         let spec = ModelSpec::for_config(&cfg);
         let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
+        if cfg.ppo.mirror_coef > 0.0 {
+            let (obs, act) =
+                dribble_core::mirror::dribble_mirrors(&cfg.env.robot).map_err(|e| BadInput(format!("ppo.mirror_coef: {e}")))?;
+            ppo.mirror = Some((MirrorMap::new(&obs), MirrorMap::new(&act)));
+        }
         let start_stage = cfg.start_stage();
         let mut progress = Progress {
             iteration: 0,
@@ -504,6 +509,7 @@ impl Runner {
             ("losses/approx_kl", s.approx_kl),
             ("losses/clipfrac", s.clipfrac),
             ("losses/explained_variance", s.explained_variance),
+            ("losses/mirror", s.mirror_loss),
             ("time/collect_s", c.seconds),
             ("time/learn_s", l.seconds),
         ]

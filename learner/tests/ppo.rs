@@ -1,8 +1,11 @@
 //! PPO's arithmetic against hand computation, on constructed batches: no simulator, no IPC.
 
 use dribble_core::config::{PpoConfig, Schedule};
+use dribble_core::mirror::Mirror;
 use dribble_learner::model::ModelSpec;
-use dribble_learner::ppo::{adapt_learning_rate, clipped_surrogate, gae, kl_and_clipfrac, value_loss, Batch, Ppo, LR_MAX, LR_MIN};
+use dribble_learner::ppo::{
+    adapt_learning_rate, clipped_surrogate, gae, kl_and_clipfrac, mirror_loss, value_loss, Batch, MirrorMap, Ppo, LR_MAX, LR_MIN,
+};
 use dribble_policy::Normalizer;
 use tch::{nn, Device, Kind, Tensor};
 
@@ -154,6 +157,81 @@ fn an_update_beats_between_every_minibatch_and_adapts_the_rate_once() {
     // target, so the rate is divided by 1.5 — once, for the whole update.
     assert!(s.approx_kl > 2.0 * PpoConfig::default().desired_kl, "{}", s.approx_kl);
     assert!((s.learning_rate - PpoConfig::default().learning_rate / 1.5).abs() < 1e-15, "{}", s.learning_rate);
+}
+
+/// Observations (x, y) mirrored to (x, −y); actions (a, b) to (−a, b).
+fn toy_mirrors() -> (MirrorMap, MirrorMap) {
+    let obs = Mirror { source: vec![0, 1], sign: vec![1.0, -1.0] };
+    let act = Mirror { source: vec![0, 1], sign: vec![-1.0, 1.0] };
+    (MirrorMap::new(&obs), MirrorMap::new(&act))
+}
+
+fn mirror_ppo(coef: f64) -> Ppo {
+    let spec = ModelSpec { obs_dim: 2, critic_obs_dim: 3, act_dim: 2, actor_hidden: vec![16], critic_hidden: vec![8], init_log_std: 0.0 };
+    let mut ppo = Ppo::new(&spec, &PpoConfig { mirror_coef: coef, schedule: Schedule::Fixed, ..PpoConfig::default() }).expect("ppo");
+    ppo.mirror = Some(toy_mirrors());
+    ppo
+}
+
+#[test]
+fn the_mirror_loss_is_the_squared_gap_to_the_mirrored_action_in_the_mirrored_state() {
+    tch::manual_seed(3);
+    let ppo = mirror_ppo(1.0);
+    let (mo, ma) = toy_mirrors();
+    let obs = Tensor::from_slice(&[0.5f32, 0.25, -1.0, 2.0]).view([2, 2]);
+    let got = tch::no_grad(|| mirror_loss(&ppo.actor, &obs, &mo, &ma)).double_value(&[]);
+    // By hand: μ at each observation and at its mirror image, the second's action mirrored.
+    let mu = |o: [f32; 2]| {
+        Vec::<f64>::try_from(tch::no_grad(|| ppo.actor.mean_action(&Tensor::from_slice(&o).view([1, 2]))).to_kind(Kind::Double).view([-1]))
+            .expect("mu")
+    };
+    let want = [[0.5f32, 0.25], [-1.0, 2.0]]
+        .iter()
+        .map(|&[x, y]| {
+            let (a, m) = (mu([x, y]), mu([x, -y]));
+            (a[0] + m[0]).powi(2) + (a[1] - m[1]).powi(2)
+        })
+        .sum::<f64>()
+        / 2.0;
+    assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+    assert!(got > 1e-6, "a fresh network is not symmetric: {got}");
+}
+
+#[test]
+fn updates_with_the_mirror_loss_make_the_policy_symmetric() {
+    tch::manual_seed(4);
+    let (t, n) = (8i64, 8i64);
+    let f = |shape: &[i64]| Tensor::randn(shape, (Kind::Float, Device::Cpu));
+    let batch = || Batch {
+        obs: f(&[t, n, 2]),
+        critic_obs: f(&[t, n, 3]),
+        next_critic_obs: f(&[t, n, 3]),
+        actions: f(&[t, n, 2]),
+        log_probs: f(&[t, n]) - 2.0,
+        rewards: f(&[t, n]),
+        terminated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+        truncated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+    };
+    let probe = f(&[256, 2]);
+    let (mo, ma) = toy_mirrors();
+    let gap = |ppo: &Ppo| tch::no_grad(|| mirror_loss(&ppo.actor, &probe, &mo, &ma)).double_value(&[]);
+    let run = |coef: f64| {
+        tch::manual_seed(4);
+        let mut ppo = mirror_ppo(coef);
+        let before = gap(&ppo);
+        let mut logged = 0.0;
+        for _ in 0..40 {
+            logged = ppo.update(&batch(), || {}).mirror_loss;
+        }
+        (before, gap(&ppo), logged)
+    };
+    let (before, with, logged) = run(10.0);
+    let (_, without, unlogged) = run(0.0);
+    println!("gap before {before}, after 40 updates with the loss {with}, without {without}");
+    // The output layer starts near 0 (gain 0.01), so a fresh policy is almost symmetric; PPO's
+    // updates on random advantages break the symmetry unless the loss holds it.
+    assert!(without > 10.0 * with, "the loss holds the symmetry: {with} with it, {without} without");
+    assert!(logged > 0.0 && unlogged == 0.0, "logged {logged}, off {unlogged}");
 }
 
 #[test]

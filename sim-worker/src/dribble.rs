@@ -211,6 +211,8 @@ pub struct DribbleCounters {
     pub lost: u64,
     /// Episodes cut short, unreported, by a change of task settings (a stage switch).
     pub restarted: u64,
+    /// Commands turned within an episode (`command.turn_share`).
+    pub turns: u64,
 }
 
 /// M dribbling scenes as a [`VecEnv`].
@@ -461,10 +463,18 @@ impl Dribble {
     }
 
     /// A command for scene `i` (its state now: `toward_ball_deg` draws around the robot → ball
-    /// direction).
-    fn sample_command(&mut self, i: usize) -> [f32; 2] {
+    /// direction). Within an episode (`resample`) a share `turn_share` turns the command now
+    /// left or right instead.
+    fn sample_command(&mut self, i: usize, resample: bool) -> [f32; 2] {
         let c = &self.cfg.command;
-        if self.rng.uniform(0.0, 1.0) < c.zero_share {
+        let now = self.runs[i].command;
+        if resample && c.turn_share > 0.0 && now[0].hypot(now[1]) > 1e-3 && self.rng.uniform(0.0, 1.0) < c.turn_share {
+            let side = if self.rng.uniform(0.0, 1.0) < 0.5 { -1.0 } else { 1.0 };
+            let angle = now[1].atan2(now[0]) + side * self.rng.uniform(c.turn_deg[0], c.turn_deg[1]).to_radians();
+            let speed = self.rng.uniform(c.speed[0], c.speed[1]);
+            self.counters.turns += 1;
+            [speed * angle.cos(), speed * angle.sin()]
+        } else if self.rng.uniform(0.0, 1.0) < c.zero_share {
             [0.0; 2]
         } else if c.toward_ball_deg > 0.0 {
             let s = &self.states[i];
@@ -490,7 +500,7 @@ impl Dribble {
         let z = t.nominal_height(x, y) + t.bump() + self.scenes.ball(i).params.radius + 0.005;
         self.scenes.place_ball(i, [x, y, z]);
         self.scenes.state_into(i, &mut self.states[i]);
-        let command = self.sample_command(i);
+        let command = self.sample_command(i, false);
         let r = &mut self.runs[i];
         r.sensor = BallSensor::new(self.camera, self.cfg.perception());
         r.command = command;
@@ -729,7 +739,7 @@ impl VecEnv for Dribble {
             } else {
                 m.fill(0.0);
                 if self.runs[i].steps.is_multiple_of(resample) {
-                    self.runs[i].command = self.sample_command(i);
+                    self.runs[i].command = self.sample_command(i, true);
                 }
             }
             self.times.lap(Stage::Reward, &mut t0);
@@ -1004,6 +1014,45 @@ mod tests {
             widest = widest.max(off);
         }
         assert!(widest > 10.0, "the angle is drawn, not fixed: widest {widest}°");
+    }
+
+    #[test]
+    fn the_turn_curriculum_turns_the_command_left_and_right_within_its_angles() {
+        let mut cfg = flat();
+        cfg.command.zero_share = 0.0;
+        cfg.command.toward_ball_deg = 30.0;
+        cfg.command.speed = [0.5, 0.9];
+        cfg.command.turn_share = 1.0;
+        cfg.command.turn_deg = [45.0, 90.0];
+        // A resample every other policy step (4 envs × 16 steps: 32 turns).
+        cfg.command.resample_s = 0.04;
+        let n = 4;
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), n, 3, None, &cfg).expect("env");
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, n));
+        let (mut left, mut right) = (0, 0);
+        for _ in 0..16 {
+            let before: Vec<[f32; 2]> = (0..n).map(|i| env.command(i)).collect();
+            env.step(&mut b.slices());
+            for (i, c0) in before.iter().enumerate() {
+                if b.terminated[i] + b.truncated[i] > 0.0 {
+                    continue;
+                }
+                let c1 = env.command(i);
+                if c1 == *c0 {
+                    continue;
+                }
+                let turn = dribble_core::evaluation::angle_diff(f64::from(c1[1].atan2(c1[0])), f64::from(c0[1].atan2(c0[0]))).to_degrees();
+                assert!((45.0 - 1e-3..=90.0 + 1e-3).contains(&turn.abs()), "command {c0:?} → {c1:?}: turned {turn}°");
+                assert!((0.5..=0.9).contains(&c1[0].hypot(c1[1])), "speed of {c1:?}");
+                if turn > 0.0 {
+                    left += 1;
+                } else {
+                    right += 1;
+                }
+            }
+        }
+        assert!(left > 5 && right > 5, "both ways: {left} left, {right} right");
+        assert_eq!(env.counters.turns, (left + right) as u64);
     }
 
     #[test]
