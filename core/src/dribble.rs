@@ -231,6 +231,11 @@ pub struct RewardWeights {
     /// tracking term): the base velocity along ĉ against the command's speed,
     /// exp(−(v_base·ĉ − ‖v_cmd‖)² / 0.25); for a zero command exp(−‖v_base‖² / 0.25).
     pub robot_velocity: f32,
+    /// The ball's progress along the command (ours): clamp(v_ball·ĉ / ‖v_cmd‖, −1, 1), linear
+    /// where `ball_velocity_projected`'s Gaussian is flat — after a 90° turn of the command a
+    /// ball still rolling the old way scores 0 and one starting the new way more at once; for
+    /// a zero command −min(‖v_ball‖, 1).
+    pub ball_progress: f32,
 }
 
 impl Default for RewardWeights {
@@ -254,6 +259,7 @@ impl Default for RewardWeights {
             ball_speed: 0.0,
             behind_ball: 0.0,
             robot_velocity: 0.0,
+            ball_progress: 0.0,
         }
     }
 }
@@ -261,7 +267,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 18] {
+    pub fn as_array(&self) -> [f32; 19] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -281,6 +287,7 @@ impl RewardWeights {
             self.ball_speed,
             self.behind_ball,
             self.robot_velocity,
+            self.ball_progress,
         ]
     }
 }

@@ -283,6 +283,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "ball_speed",
     "behind_ball",
     "robot_velocity",
+    "ball_progress",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

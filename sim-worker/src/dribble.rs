@@ -46,7 +46,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 18;
+pub const N_TERMS: usize = 19;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 9;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -157,6 +157,11 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let behind = (1.0 - (d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1])) + (1.0 - (d_hat[0] * heading[0] + d_hat[1] * heading[1]));
     let behind_ball = (-2.0 * behind).exp();
     let robot_velocity = along_command(r.base_linvel);
+    let ball_progress = if c_speed > 1e-3 {
+        ((r.ball_linvel[0] * c_hat[0] + r.ball_linvel[1] * c_hat[1]) / c_speed).clamp(-1.0, 1.0)
+    } else {
+        -ball_speed_now.min(1.0)
+    };
     [
         ref_joint_pos,
         orientation,
@@ -176,6 +181,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         ball_speed,
         behind_ball,
         robot_velocity,
+        ball_progress,
     ]
 }
 
@@ -937,6 +943,13 @@ mod tests {
         // Ball speed: the norm against the command's.
         assert!((with([0.0, 1.0], [1.0, 0.0])[k("ball_speed")] - 1.0).abs() < 1e-6);
         assert!(with([1.0, 0.0], [0.0, 0.0])[k("ball_speed")] < 0.2);
+        // Progress: linear along the command, capped at its speed, negative against it.
+        let g = k("ball_progress");
+        assert!((with([0.0, 1.0], [1.0, 0.0])[g]).abs() < 1e-6, "the old way after a 90° turn: 0");
+        assert!((with([0.0, 1.0], [1.0, 0.25])[g] - 0.25).abs() < 1e-6, "starting the new way: at once");
+        assert!((with([0.0, 0.5], [0.0, 2.0])[g] - 1.0).abs() < 1e-6, "capped at 1");
+        assert!((with([1.0, 0.0], [-0.5, 0.0])[g] + 0.5).abs() < 1e-6, "against the command");
+        assert!((with([0.0, 0.0], [0.3, 0.4])[g] + 0.5).abs() < 1e-6, "a zero command: the ball's speed, negated");
     }
 
     #[test]
