@@ -6,6 +6,7 @@ pub mod camera;
 pub mod config;
 pub mod curriculum;
 pub mod dribble;
+pub mod env_counts;
 pub mod evaluation;
 pub mod every;
 pub mod fonts;

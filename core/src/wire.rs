@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of every header in this module. Bump it whenever a field is added, removed, moved or
 /// changes meaning; receivers refuse samples whose version differs.
-pub const WIRE_VERSION: u32 = 4;
+pub const WIRE_VERSION: u32 = 5;
 
 /// Header of one rollout chunk: `n_steps` steps of `env_count` environments from one worker.
 ///
@@ -48,6 +48,9 @@ pub struct RolloutHeader {
     /// Nanoseconds the worker spent on this chunk per stage, indexed by
     /// `crate::stages::Stage as usize` (the wait for weights before it included).
     pub stage_ns: [u64; crate::stages::Stage::COUNT],
+    /// What the worker's envs counted during this chunk, indexed by
+    /// `crate::env_counts::EnvCount as usize`.
+    pub env_counts: [u64; crate::env_counts::EnvCount::COUNT],
 }
 
 /// The publisher asks the subscriber to acknowledge this chunk (connection handshake).
@@ -78,7 +81,7 @@ pub struct WeightsHeader {
     pub reserved: u32,
 }
 
-const _: () = assert!(core::mem::size_of::<RolloutHeader>() == 80 + 8 * crate::stages::Stage::COUNT);
+const _: () = assert!(core::mem::size_of::<RolloutHeader>() == 80 + 8 * (crate::stages::Stage::COUNT + crate::env_counts::EnvCount::COUNT));
 const _: () = assert!(core::mem::size_of::<WeightsHeader>() == 48);
 
 /// FNV-1a over a sequence of byte strings; the one hash used for layouts and payload checksums.

@@ -16,6 +16,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use dribble_core::config::TrainConfig;
 use dribble_core::curriculum::{StageMetrics, SwitchRule};
+use dribble_core::env_counts::{EnvCount, EnvCounts};
 use dribble_core::every::Every;
 use dribble_core::heartbeat::Heartbeat;
 use dribble_core::rollout::{Field, RolloutLayout};
@@ -184,6 +185,8 @@ struct Collected {
     stages: StageTimes,
     /// The longest any of those chunks' workers waited for weights before it, s.
     wait_max_s: f64,
+    /// What the envs counted in every chunk received (stale ones included).
+    counts: EnvCounts,
 }
 
 /// What one learn did.
@@ -368,6 +371,7 @@ impl Runner {
         let t0 = Instant::now();
         let (mut filled, mut lag_sum) = (0usize, 0u64);
         let (mut stages, mut wait_max_s) = (StageTimes::default(), 0.0f64);
+        let mut counts = EnvCounts::default();
         self.batch_stage = 0;
         let mut report = Every::after(Duration::from_secs(10));
         while filled < self.cfg.run.workers {
@@ -396,6 +400,8 @@ impl Runner {
                     continue;
                 }
             };
+            // Counted in the envs whether or not the chunk is used.
+            counts.add(&EnvCounts { n: sample.header().env_counts });
             let v = sample.header().policy_version;
             if v + self.cfg.ppo.max_policy_lag < self.progress.policy_version {
                 self.stale_chunks += 1;
@@ -409,7 +415,13 @@ impl Runner {
             self.buffers.fill_slot(&self.layout, filled, sample.payload());
             filled += 1;
         }
-        Ok(Some(Collected { seconds: t0.elapsed().as_secs_f64(), lag: lag_sum as f64 / self.cfg.run.workers as f64, stages, wait_max_s }))
+        Ok(Some(Collected {
+            seconds: t0.elapsed().as_secs_f64(),
+            lag: lag_sum as f64 / self.cfg.run.workers as f64,
+            stages,
+            wait_max_s,
+            counts,
+        }))
     }
 
     /// The PPO update on the collected batch, beating between minibatches.
@@ -520,6 +532,7 @@ impl Runner {
         let us = |st: Stage| c.stages.seconds(st) * 1e6 / self.cfg.batch_steps() as f64;
         row.extend(Stage::ALL.iter().map(|&st| (format!("stage/{}_us", st.name()), us(st))));
         row.push(("stage/wait_max_s".to_owned(), c.wait_max_s));
+        row.extend(EnvCount::ALL.iter().map(|&k| (format!("counts/{}", k.name()), c.counts.get(k) as f64)));
         let beside =
             [Stage::Actions, Stage::State, Stage::Observe, Stage::Reward, Stage::Reset, Stage::Send].iter().map(|&st| us(st)).sum::<f64>();
         let terms = self.cfg.env.kind.spec().reward_terms;

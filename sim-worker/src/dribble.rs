@@ -760,6 +760,15 @@ impl VecEnv for Dribble {
         self.times.take()
     }
 
+    fn counts(&self) -> dribble_core::env_counts::EnvCounts {
+        use dribble_core::env_counts::EnvCount;
+        let mut c = self.scenes.counters.env_counts();
+        c.set(EnvCount::BallLost, self.counters.lost);
+        c.set(EnvCount::EpisodesRestarted, self.counters.restarted);
+        c.set(EnvCount::CommandTurns, self.counters.turns);
+        c
+    }
+
     fn switch_stage(&mut self, stage: u32, cfg: &dribble_core::config::TrainConfig) -> Result<()> {
         self.apply_task(cfg.curriculum.task(stage, &cfg.env.dribble))
     }

@@ -2,6 +2,7 @@
 //! they share. A step's buffers are `dribble_core::rollout::StepSlices`: in a worker they are
 //! the loaned shared-memory chunk itself; elsewhere a `StepBuffers` owns them.
 
+use dribble_core::env_counts::EnvCounts;
 pub use dribble_core::rollout::{StepBuffers, StepSlices};
 use dribble_core::stages::StageTimes;
 use dribble_core::TaskSpec;
@@ -27,6 +28,11 @@ pub trait VecEnv {
     /// measure as physics).
     fn take_stage_times(&mut self) -> StageTimes {
         StageTimes::default()
+    }
+    /// What the envs counted since they were made (`dribble_core::env_counts`): clipped and
+    /// clamped values, rebuilt scenes, pushes, ...; none for an env that counts nothing.
+    fn counts(&self) -> EnvCounts {
+        EnvCounts::default()
     }
     /// Switches to curriculum stage `stage` (`dribble_core::curriculum`), its settings from
     /// `cfg`, and starts every episode afresh. Only the dribbling task has stages.

@@ -132,6 +132,22 @@ pub struct ScenesCounters {
     pub targets_clamped: u64,
 }
 
+impl ScenesCounters {
+    /// Its counts under their `metrics.csv` names.
+    #[must_use]
+    pub fn env_counts(&self) -> dribble_core::env_counts::EnvCounts {
+        use dribble_core::env_counts::{EnvCount, EnvCounts};
+        let mut c = EnvCounts::default();
+        c.set(EnvCount::BrokenResets, self.broken_resets);
+        c.set(EnvCount::ActionsClipped, self.actions_clipped);
+        c.set(EnvCount::ActionsNonFinite, self.actions_non_finite);
+        c.set(EnvCount::TargetsClamped, self.targets_clamped);
+        c.set(EnvCount::DelaysShortened, self.delays_shortened);
+        c.set(EnvCount::Pushes, self.pushes);
+        c
+    }
+}
+
 /// One scene's own draws.
 #[derive(Debug, Clone)]
 struct SceneDraw {

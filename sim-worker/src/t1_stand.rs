@@ -164,6 +164,9 @@ impl VecEnv for T1Stand {
     fn spec(&self) -> TaskSpec {
         T1_STAND
     }
+    fn counts(&self) -> dribble_core::env_counts::EnvCounts {
+        self.scenes.counters.env_counts()
+    }
     fn num_envs(&self) -> usize {
         self.last_action.len() / ACT_DIM
     }

@@ -73,13 +73,21 @@ pub struct WorkerStats {
     pub env_steps: u64,
     /// Time per stage over the whole run (`dribble_core::stages`).
     pub stages: StageTimes,
+    /// What the envs counted over the whole run (`dribble_core::env_counts`).
+    pub counts: dribble_core::env_counts::EnvCounts,
 }
 
 impl WorkerStats {
     /// `chunks=… env_steps=… µs per env step: actions=… physics=… …` (the exit line).
     #[must_use]
     pub fn line(&self) -> String {
-        format!("chunks={} env_steps={} us_per_env_step: {}", self.chunks, self.env_steps, self.stages.per_step_line(self.env_steps))
+        format!(
+            "chunks={} env_steps={} us_per_env_step: {} counts: {}",
+            self.chunks,
+            self.env_steps,
+            self.stages.per_step_line(self.env_steps),
+            self.counts.line()
+        )
     }
 }
 
@@ -135,6 +143,7 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
     while start.elapsed().as_secs_f64() < seconds {
         collect_chunk(env.as_mut(), &actor, &layout, &mut payload, &mut stats);
     }
+    stats.counts = env.counts();
     Ok((stats.env_steps as f64 / start.elapsed().as_secs_f64(), stats))
 }
 
@@ -230,8 +239,11 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
         times.add(&before_chunk);
         stats.stages.add(&before_chunk);
         let mut mark = Instant::now();
+        let counts = env.counts();
         let h = loan.header_mut();
         h.stage_ns = times.ns;
+        h.env_counts = counts.since(&stats.counts).n;
+        stats.counts = counts;
         h.policy_version = policy_version;
         h.task_stage = stage;
         h.env_begin = env_begin;

@@ -418,6 +418,24 @@ critic_hidden = [16, 16]
     }
     assert_eq!(column(&run_dir, "rewards/ball_velocity"), [0.0, 0.0, 0.0]);
     assert!(column(&run_dir, "rewards/action_rate").iter().all(|x| *x <= 0.0));
+    // The envs' counters reach metrics.csv: a fresh policy's actions (std e^−1 around ~0) pass
+    // the ±1 clip in ~0.7 % of 12,600 entries, and no more are counted than the workers did.
+    let clipped: f64 = column(&run_dir, "counts/actions_clipped").iter().sum();
+    let by_workers: u64 = (0..2)
+        .map(|w| {
+            let log = std::fs::read_to_string(run_dir.join("logs").join(format!("worker-{w}.log"))).unwrap_or_default();
+            log.lines()
+                .filter(|l| l.contains("stopped:"))
+                .filter_map(|l| l.split_whitespace().find_map(|t| t.strip_prefix("actions_clipped=")).and_then(|v| v.parse::<u64>().ok()))
+                .sum::<u64>()
+        })
+        .sum();
+    assert!(
+        clipped > 0.0 && clipped <= by_workers as f64,
+        "clipped {clipped} in metrics.csv, {by_workers} by the workers\n{}",
+        logs_of(&run_dir)
+    );
+    assert_eq!(column(&run_dir, "counts/ball_lost"), [0.0, 0.0, 0.0], "stage 1 has no ball-lost rule");
     assert!(run_id.leftover_files().is_empty());
 
     let out = fx.path().join("render");
