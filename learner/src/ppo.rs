@@ -135,8 +135,8 @@ impl MirrorMap {
 
 /// The left–right symmetry loss: mean over samples of ‖μ(o) − M_a·μ(M_o·o)‖² (squares summed
 /// over the actions): 0 when the policy's mirrored action in the mirrored state is its action.
-pub fn mirror_loss(actor: &Actor, obs: &Tensor, obs_mirror: &MirrorMap, act_mirror: &MirrorMap) -> Tensor {
-    let mean = actor.mean_action(obs);
+/// `mean` is μ(o), from the surrogate's forward pass.
+pub fn mirror_loss(actor: &Actor, obs: &Tensor, mean: &Tensor, obs_mirror: &MirrorMap, act_mirror: &MirrorMap) -> Tensor {
     let mirrored = act_mirror.apply(&actor.mean_action(&obs_mirror.apply(obs)));
     (mean - mirrored).square().sum_dim_intlist(-1, false, Kind::Float).mean(Kind::Float)
 }
@@ -254,7 +254,8 @@ impl Ppo {
                 let idx = perm.narrow(0, k * mb, mb.min(total - k * mb));
                 let mb_adv = adv.index_select(0, &idx);
                 let mb_adv = if self.cfg.norm_adv { (&mb_adv - mb_adv.mean(Kind::Float)) / (mb_adv.std(true) + 1e-8) } else { mb_adv };
-                let (lp, entropy) = self.actor.evaluate(&obs.index_select(0, &idx), &act.index_select(0, &idx));
+                let mb_obs = obs.index_select(0, &idx);
+                let (lp, entropy, mean) = self.actor.evaluate_with_mean(&mb_obs, &act.index_select(0, &idx));
                 let log_ratio = &lp - old_lp.index_select(0, &idx);
                 let policy_loss = clipped_surrogate(&mb_adv, &log_ratio.exp(), eps);
                 let v = self.critic.value(&cobs.index_select(0, &idx));
@@ -262,7 +263,7 @@ impl Ppo {
                 let entropy = entropy.mean(Kind::Float);
                 let mut loss = &policy_loss - &entropy * self.cfg.ent_coef + &v_loss * self.cfg.vf_coef;
                 if let (Some((mo, ma)), true) = (&self.mirror, self.cfg.mirror_coef > 0.0) {
-                    let m = mirror_loss(&self.actor, &obs.index_select(0, &idx), mo, ma);
+                    let m = mirror_loss(&self.actor, &mb_obs, &mean, mo, ma);
                     loss += &m * self.cfg.mirror_coef;
                     s.mirror_loss += m.double_value(&[]);
                 }

@@ -179,7 +179,7 @@ fn the_mirror_loss_is_the_squared_gap_to_the_mirrored_action_in_the_mirrored_sta
     let ppo = mirror_ppo(1.0);
     let (mo, ma) = toy_mirrors();
     let obs = Tensor::from_slice(&[0.5f32, 0.25, -1.0, 2.0]).view([2, 2]);
-    let got = tch::no_grad(|| mirror_loss(&ppo.actor, &obs, &mo, &ma)).double_value(&[]);
+    let got = tch::no_grad(|| mirror_loss(&ppo.actor, &obs, &ppo.actor.mean_action(&obs), &mo, &ma)).double_value(&[]);
     // By hand: μ at each observation and at its mirror image, the second's action mirrored.
     let mu = |o: [f32; 2]| {
         Vec::<f64>::try_from(tch::no_grad(|| ppo.actor.mean_action(&Tensor::from_slice(&o).view([1, 2]))).to_kind(Kind::Double).view([-1]))
@@ -214,7 +214,7 @@ fn updates_with_the_mirror_loss_make_the_policy_symmetric() {
     };
     let probe = f(&[256, 2]);
     let (mo, ma) = toy_mirrors();
-    let gap = |ppo: &Ppo| tch::no_grad(|| mirror_loss(&ppo.actor, &probe, &mo, &ma)).double_value(&[]);
+    let gap = |ppo: &Ppo| tch::no_grad(|| mirror_loss(&ppo.actor, &probe, &ppo.actor.mean_action(&probe), &mo, &ma)).double_value(&[]);
     let run = |coef: f64| {
         tch::manual_seed(4);
         let mut ppo = mirror_ppo(coef);

@@ -140,10 +140,16 @@ impl Actor {
     /// Log-probabilities `[n]` of `actions` and the entropy `[n]` of the distribution at `obs`,
     /// with gradients (PPO's ratio and entropy bonus).
     pub fn evaluate(&self, obs: &Tensor, actions: &Tensor) -> (Tensor, Tensor) {
+        let (log_prob, entropy, _) = self.evaluate_with_mean(obs, actions);
+        (log_prob, entropy)
+    }
+
+    /// [`Actor::evaluate`] and the mean action it used (the learner's symmetry loss reuses it).
+    pub fn evaluate_with_mean(&self, obs: &Tensor, actions: &Tensor) -> (Tensor, Tensor, Tensor) {
         let mean = self.mean_action(obs);
         let log_prob = gaussian_log_prob(&mean, &self.log_std, actions);
         let entropy = gaussian_entropy(&self.log_std).expand([obs.size()[0]], false);
-        (log_prob, entropy)
+        (log_prob, entropy, mean)
     }
 }
 

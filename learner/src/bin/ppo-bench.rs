@@ -4,7 +4,7 @@
 use clap::Parser;
 use dribble_core::config::PpoConfig;
 use dribble_learner::model::ModelSpec;
-use dribble_learner::ppo::{Batch, Ppo};
+use dribble_learner::ppo::{Batch, MirrorMap, Ppo};
 use tch::{Device, Kind, Tensor};
 
 /// Times `Ppo::update` on random data with the paper's networks.
@@ -35,6 +35,10 @@ struct Args {
     /// one copy from the sample (as the learner does) against to_vec + from_slice + copy.
     #[arg(long)]
     batch_copy: bool,
+    /// Time the update with the left–right symmetry loss at this weight as well (the T1's
+    /// dribbling mirror, so `--obs 86`), and print the ratio to the update without it.
+    #[arg(long)]
+    mirror_coef: Option<f64>,
 }
 
 fn batch_copy(a: &Args) {
@@ -93,9 +97,6 @@ fn main() -> anyhow::Result<()> {
         critic_hidden: vec![768, 256, 128],
         init_log_std: 0.0,
     };
-    let cfg =
-        PpoConfig { epochs: a.epochs, minibatches: a.minibatches, schedule: dribble_core::config::Schedule::Fixed, ..PpoConfig::default() };
-    let mut ppo = Ppo::new(&spec, &cfg)?;
     let opts = (Kind::Float, Device::Cpu);
     let (t, n) = (a.steps, a.envs);
     let batch = Batch {
@@ -108,15 +109,32 @@ fn main() -> anyhow::Result<()> {
         terminated: Tensor::zeros([t, n], opts),
         truncated: Tensor::zeros([t, n], opts),
     };
-    ppo.update(&batch, || {});
-    let mut times = Vec::new();
-    for _ in 0..a.repeats {
-        let start = std::time::Instant::now();
+    let time_update = |mirror_coef: f64| -> anyhow::Result<f64> {
+        let cfg = PpoConfig {
+            epochs: a.epochs,
+            minibatches: a.minibatches,
+            schedule: dribble_core::config::Schedule::Fixed,
+            mirror_coef,
+            ..PpoConfig::default()
+        };
+        let mut ppo = Ppo::new(&spec, &cfg)?;
+        if mirror_coef > 0.0 {
+            let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml");
+            let (obs, act) = dribble_core::mirror::dribble_mirrors(&robot).map_err(anyhow::Error::msg)?;
+            anyhow::ensure!(obs.len() as i64 == a.obs, "--mirror-coef needs --obs {} (the T1's dribbling observation)", obs.len());
+            ppo.mirror = Some((MirrorMap::new(&obs), MirrorMap::new(&act)));
+        }
         ppo.update(&batch, || {});
-        times.push(start.elapsed().as_secs_f64());
-    }
-    times.sort_by(f64::total_cmp);
-    let median = times[times.len() / 2];
+        let mut times = Vec::new();
+        for _ in 0..a.repeats {
+            let start = std::time::Instant::now();
+            ppo.update(&batch, || {});
+            times.push(start.elapsed().as_secs_f64());
+        }
+        times.sort_by(f64::total_cmp);
+        Ok(times[times.len() / 2])
+    };
+    let median = time_update(0.0)?;
     let samples = (t * n) as f64 * a.epochs as f64;
     println!(
         "tch update: {} samples x {} epochs, {} minibatches, median {median:.3} s -> {:.0} samples*epochs/s",
@@ -125,5 +143,13 @@ fn main() -> anyhow::Result<()> {
         a.minibatches,
         samples / median
     );
+    if let Some(coef) = a.mirror_coef {
+        let with = time_update(coef)?;
+        println!(
+            "with the mirror loss ({coef}): median {with:.3} s -> {:.0} samples*epochs/s, {:.2} x the update without it",
+            samples / with,
+            with / median
+        );
+    }
     Ok(())
 }
