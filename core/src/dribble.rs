@@ -227,9 +227,11 @@ pub struct RewardWeights {
     /// exp(−2[(1 − d̂·ĉ) + (1 − d̂·ĥ)]), d̂ the unit vector robot → ball, ĥ the heading; for a
     /// zero command ĉ is taken as ĥ (face the ball).
     pub behind_ball: f32,
-    /// The robot walking with the command (stage 2; DribbleBot's robot_ball_vel, as a
-    /// tracking term): the base velocity along ĉ against the command's speed,
-    /// exp(−(v_base·ĉ − ‖v_cmd‖)² / 0.25); for a zero command exp(−‖v_base‖² / 0.25).
+    /// The robot walking with the command behind the ball (stage 2; DribbleBot's
+    /// robot_ball_vel, as a tracking term): the base velocity along ĉ against the command's
+    /// speed, exp(−(v_base·ĉ − ‖v_cmd‖)² / 0.25), times max(0, d̂·ĉ) with d̂ the unit vector
+    /// robot → ball (session 10: ungated, the robot walked off a turned command's way and left
+    /// the ball); for a zero command exp(−‖v_base‖² / 0.25)·max(0, d̂·ĥ).
     pub robot_velocity: f32,
     /// The ball's progress along the command (ours): clamp(v_ball·ĉ / ‖v_cmd‖, −1, 1), linear
     /// where `ball_velocity_projected`'s Gaussian is flat — after a 90° turn of the command a

@@ -156,7 +156,9 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let d_hat = [to_ball[0] / dist, to_ball[1] / dist];
     let behind = (1.0 - (d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1])) + (1.0 - (d_hat[0] * heading[0] + d_hat[1] * heading[1]));
     let behind_ball = (-2.0 * behind).exp();
-    let robot_velocity = along_command(r.base_linvel);
+    // Walking with the command pays only behind the ball (the ball ahead along the command):
+    // ungated, the robot walked off the way a turned command pointed and left the ball.
+    let robot_velocity = along_command(r.base_linvel) * (d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1]).max(0.0);
     let ball_progress = if c_speed > 1e-3 {
         ((r.ball_linvel[0] * c_hat[0] + r.ball_linvel[1] * c_hat[1]) / c_speed).clamp(-1.0, 1.0)
     } else {
@@ -941,14 +943,22 @@ mod tests {
         assert!((with([s, s], [s, s])[p] - 1.0).abs() < 1e-6);
         // A zero command asks the ball to rest.
         assert!((with([0.0, 0.0], [0.0, 0.0])[p] - 1.0).abs() < 1e-6 && with([0.0, 0.0], [0.5, 0.0])[p] < 0.4);
-        // The robot's own velocity along the command.
+        // The robot's own velocity along the command, behind the ball (at (5, 0) from the
+        // robot at the origin): full for a command +x, nothing for one +y, beside the ball.
         let mut walking = upright_at(0.0, 0.0);
-        walking.command = [0.0, 0.8];
-        walking.base_linvel = [0.2, 0.8, 0.0];
+        walking.command = [0.8, 0.0];
+        walking.base_linvel = [0.8, 0.2, 0.0];
         let rv = k("robot_velocity");
         assert!((raw_terms(&walking, &cfg)[rv] - 1.0).abs() < 1e-6);
         walking.base_linvel = [0.0, 0.0, 0.0];
         assert!(raw_terms(&walking, &cfg)[rv] < 0.1, "standing still under a 0.8 m/s command");
+        walking.command = [0.0, 0.8];
+        walking.base_linvel = [0.2, 0.8, 0.0];
+        assert!(raw_terms(&walking, &cfg)[rv].abs() < 1e-6, "walking off the ball the command's way");
+        walking.command = [0.4, 0.4];
+        walking.base_linvel = [0.4, 0.4, 0.0];
+        let diagonal = raw_terms(&walking, &cfg)[rv];
+        assert!((diagonal - std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-5, "45° off behind the ball: cos 45°, {diagonal}");
         // Ball speed: the norm against the command's.
         assert!((with([0.0, 1.0], [1.0, 0.0])[k("ball_speed")] - 1.0).abs() < 1e-6);
         assert!(with([1.0, 0.0], [0.0, 0.0])[k("ball_speed")] < 0.2);
