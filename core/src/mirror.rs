@@ -101,30 +101,27 @@ impl Mirror {
         let mut out = Self { source: Vec::new(), sign: Vec::new() };
         for t in terms {
             let at = out.len();
+            let wrong = |expected: String| MirrorError::Width { name: t.name.to_owned(), width: t.width, expected };
             let fixed = |signs: &[f32]| -> Result<Vec<(usize, f32)>, MirrorError> {
                 if t.width == signs.len() {
-                    Ok(signs.iter().enumerate().map(|(k, &s)| (k, s)).collect())
+                    Ok(signs.iter().copied().enumerate().collect())
                 } else {
-                    Err(MirrorError::Width { name: t.name.to_owned(), width: t.width, expected: format!("{} values", signs.len()) })
+                    Err(wrong(format!("{} values", signs.len())))
                 }
             };
             let map: Vec<(usize, f32)> = match t.name {
                 // Planar (x, y) vectors in the heading frame, one or several.
                 "command" | "ball_position" | "ball_history" => {
                     if t.width % 2 != 0 {
-                        return Err(MirrorError::Width { name: t.name.to_owned(), width: t.width, expected: "(x, y) pairs".to_owned() });
+                        return Err(wrong("(x, y) pairs".to_owned()));
                     }
                     (0..t.width).map(|k| (k, if k % 2 == 1 { -1.0 } else { 1.0 })).collect()
                 }
                 "joint_pos" | "joint_vel" | "last_action" => {
                     if t.width != joints.len() {
-                        return Err(MirrorError::Width {
-                            name: t.name.to_owned(),
-                            width: t.width,
-                            expected: format!("{} joints", joints.len()),
-                        });
+                        return Err(wrong(format!("{} joints", joints.len())));
                     }
-                    joints.source.iter().zip(&joints.sign).map(|(&j, &s)| (j, s)).collect()
+                    joints.source.iter().copied().zip(joints.sign.iter().copied()).collect()
                 }
                 "base_euler" => fixed(&[-1.0, -1.0, 1.0])?,
                 "base_angvel" => fixed(&[-1.0, 1.0, -1.0])?,

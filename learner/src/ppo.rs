@@ -198,6 +198,18 @@ impl Ppo {
         Ok(Self { vs, actor, critic, opt, cfg: cfg.clone(), learning_rate: cfg.learning_rate, mirror: None })
     }
 
+    /// Takes the symmetry loss's mirrors from the dribbling robot config at `robot`
+    /// (`dribble_core::mirror::dribble_mirrors`); the error says why it has none.
+    pub fn set_dribble_mirrors(&mut self, robot: &std::path::Path) -> Result<(), String> {
+        let (obs, act) = dribble_core::mirror::dribble_mirrors(robot)?;
+        let obs_dim = self.actor.obs_norm.mean.size()[0];
+        if obs.len() as i64 != obs_dim {
+            return Err(format!("{}: its mirror maps {} observations, the actor takes {obs_dim}", robot.display(), obs.len()));
+        }
+        self.mirror = Some((MirrorMap::new(&obs), MirrorMap::new(&act)));
+        Ok(())
+    }
+
     /// Sets the learning rate (resume, schedules).
     pub fn set_learning_rate(&mut self, lr: f64) {
         self.learning_rate = lr;

@@ -28,7 +28,7 @@ use tch::{Device, Kind, Tensor};
 use crate::checkpoint::{self, Checkpoint, CheckpointMeta};
 use crate::metrics::{reward_column, Row};
 use crate::model::ModelSpec;
-use crate::ppo::{Batch, MirrorMap, Ppo, UpdateStats};
+use crate::ppo::{Batch, Ppo, UpdateStats};
 use crate::writer::DiskWriter;
 
 /// Exit code for refused input (bad config, mismatched checkpoint).
@@ -268,9 +268,7 @@ impl Runner {
         let spec = ModelSpec::for_config(&cfg);
         let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
         if cfg.ppo.mirror_coef > 0.0 {
-            let (obs, act) =
-                dribble_core::mirror::dribble_mirrors(&cfg.env.robot).map_err(|e| BadInput(format!("ppo.mirror_coef: {e}")))?;
-            ppo.mirror = Some((MirrorMap::new(&obs), MirrorMap::new(&act)));
+            ppo.set_dribble_mirrors(&cfg.env.robot).map_err(|e| BadInput(format!("ppo.mirror_coef: {e}")))?;
         }
         let start_stage = cfg.start_stage();
         let mut progress = Progress {

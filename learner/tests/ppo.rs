@@ -235,6 +235,18 @@ fn updates_with_the_mirror_loss_make_the_policy_symmetric() {
 }
 
 #[test]
+fn the_learner_takes_the_t1_s_mirrors_only_for_an_actor_of_its_size() {
+    let t1 = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml");
+    let spec = ModelSpec { obs_dim: 86, critic_obs_dim: 3, act_dim: 14, actor_hidden: vec![8], critic_hidden: vec![8], init_log_std: 0.0 };
+    let mut ppo = Ppo::new(&spec, &PpoConfig { mirror_coef: 0.5, ..PpoConfig::default() }).expect("ppo");
+    ppo.set_dribble_mirrors(&t1).expect("the T1's dribbling actor");
+    assert!(ppo.mirror.is_some());
+    let mut small = mirror_ppo(0.5);
+    let e = small.set_dribble_mirrors(&t1).expect_err("2 observations");
+    assert!(e.contains("86") && e.contains("takes 2"), "{e}");
+}
+
+#[test]
 fn the_normaliser_matches_a_two_pass_mean_and_variance() {
     tch::manual_seed(4);
     let vs = nn::VarStore::new(Device::Cpu);

@@ -154,11 +154,13 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let ball_velocity_projected = along_command(r.ball_linvel);
     let ball_speed = (-2.0 * (c_speed - ball_speed_now).powi(2)).exp();
     let d_hat = [to_ball[0] / dist, to_ball[1] / dist];
-    let behind = (1.0 - (d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1])) + (1.0 - (d_hat[0] * heading[0] + d_hat[1] * heading[1]));
+    // How far the ball lies ahead along the command: 1 straight ahead, 0 beside the robot.
+    let ball_ahead = d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1];
+    let behind = (1.0 - ball_ahead) + (1.0 - (d_hat[0] * heading[0] + d_hat[1] * heading[1]));
     let behind_ball = (-2.0 * behind).exp();
     // Walking with the command pays only behind the ball (the ball ahead along the command):
     // ungated, the robot walked off the way a turned command pointed and left the ball.
-    let robot_velocity = along_command(r.base_linvel) * (d_hat[0] * c_hat[0] + d_hat[1] * c_hat[1]).max(0.0);
+    let robot_velocity = along_command(r.base_linvel) * ball_ahead.max(0.0);
     let ball_progress = if c_speed > 1e-3 {
         ((r.ball_linvel[0] * c_hat[0] + r.ball_linvel[1] * c_hat[1]) / c_speed).clamp(-1.0, 1.0)
     } else {

@@ -4,7 +4,7 @@
 use clap::Parser;
 use dribble_core::config::PpoConfig;
 use dribble_learner::model::ModelSpec;
-use dribble_learner::ppo::{Batch, MirrorMap, Ppo};
+use dribble_learner::ppo::{Batch, Ppo};
 use tch::{Device, Kind, Tensor};
 
 /// Times `Ppo::update` on random data with the paper's networks.
@@ -120,9 +120,8 @@ fn main() -> anyhow::Result<()> {
         let mut ppo = Ppo::new(&spec, &cfg)?;
         if mirror_coef > 0.0 {
             let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml");
-            let (obs, act) = dribble_core::mirror::dribble_mirrors(&robot).map_err(anyhow::Error::msg)?;
-            anyhow::ensure!(obs.len() as i64 == a.obs, "--mirror-coef needs --obs {} (the T1's dribbling observation)", obs.len());
-            ppo.mirror = Some((MirrorMap::new(&obs), MirrorMap::new(&act)));
+            ppo.set_dribble_mirrors(&robot)
+                .map_err(|e| anyhow::anyhow!("--mirror-coef needs the T1's dribbling observation (--obs 86): {e}"))?;
         }
         ppo.update(&batch, || {});
         let mut times = Vec::new();
