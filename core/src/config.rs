@@ -246,6 +246,14 @@ pub struct PpoConfig {
     /// (`core/src/mirror.rs`: the policy acts mirrored in the mirrored state). Dribble only.
     /// Default 0 (off).
     pub mirror_coef: f64,
+    /// Decoupled PPO (Hilton et al. 2021, "Batch size-invariance for policy optimization"):
+    /// clip the ratio around the learner's policy at the update's start (the proximal policy)
+    /// instead of the behaviour policy that collected the batch, weight each sample by
+    /// π_prox/π_behaviour, and hold the adaptive schedule's KL against the proximal policy.
+    /// With `max_policy_lag` 0 it is plain PPO; with lag 1 the plain objective clips samples
+    /// that are stale by a version before the update has moved (docs/ARCHITECTURE.md, "PPO
+    /// recipe"). Default false.
+    pub decoupled: bool,
 }
 
 impl Default for PpoConfig {
@@ -266,6 +274,7 @@ impl Default for PpoConfig {
             norm_adv: true,
             max_policy_lag: 1,
             mirror_coef: 0.0,
+            decoupled: false,
         }
     }
 }

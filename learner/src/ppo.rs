@@ -41,8 +41,10 @@ pub struct UpdateStats {
     pub entropy: f64,
     /// Approximate KL(behaviour‖new) over the last epoch, the `(r − 1) − log r` estimator: how
     /// far the whole update moved the policy (what the adaptive schedule holds at its target).
+    /// With `decoupled`, KL(proximal‖new): the learner's policy before the update against after.
     pub approx_kl: f64,
-    /// Fraction of samples whose ratio was clipped.
+    /// Fraction of samples whose ratio (to the behaviour policy, or with `decoupled` to the
+    /// proximal one) was clipped.
     pub clipfrac: f64,
     /// 1 − Var(returns − values) / Var(returns) before the update.
     pub explained_variance: f64,
@@ -98,6 +100,15 @@ pub fn clipped_surrogate(advantages: &Tensor, ratio: &Tensor, eps: f64) -> Tenso
     let unclipped = -advantages * ratio;
     let clipped = -advantages * ratio.clamp(1.0 - eps, 1.0 + eps);
     unclipped.max_other(&clipped).mean(Kind::Float)
+}
+
+/// The decoupled clipped surrogate (Hilton et al. 2021): mean of
+/// w·max(−A·r, −A·clip(r, 1 − ε, 1 + ε)) with r = π/π_prox and w = π_prox/π_behaviour (no
+/// gradient through w). With π_prox = π_behaviour (w = 1) it is [`clipped_surrogate`].
+pub fn decoupled_surrogate(advantages: &Tensor, ratio_prox: &Tensor, weight: &Tensor, eps: f64) -> Tensor {
+    let unclipped = -advantages * ratio_prox;
+    let clipped = -advantages * ratio_prox.clamp(1.0 - eps, 1.0 + eps);
+    (unclipped.max_other(&clipped) * weight).mean(Kind::Float)
 }
 
 /// The value loss: ½·mean((V − R)²), or with `clip` ½·mean(max((V − R)², (V_clip − R)²)) where
@@ -253,7 +264,12 @@ impl Ppo {
             }
         };
 
-        let behaviour_kl = tch::no_grad(|| kl_and_clipfrac(&(self.actor.evaluate(&obs, &act).0 - &old_lp), self.cfg.clip_coef).0);
+        // The learner's policy before the update (the proximal policy of the decoupled objective).
+        let prox_lp = tch::no_grad(|| self.actor.evaluate(&obs, &act).0);
+        let behaviour_kl = kl_and_clipfrac(&(&prox_lp - &old_lp), self.cfg.clip_coef).0;
+        // Decoupled: the ratio and the KL against the proximal policy, each sample weighted by
+        // π_prox/π_behaviour; plain: both against the behaviour policy.
+        let (anchor_lp, weight) = if self.cfg.decoupled { (&prox_lp, Some((&prox_lp - &old_lp).exp())) } else { (&old_lp, None) };
         let mb = (total / self.cfg.minibatches as i64).max(1);
         let eps = self.cfg.clip_coef;
         let mut s = UpdateStats { explained_variance, behaviour_kl, ..UpdateStats::default() };
@@ -268,8 +284,11 @@ impl Ppo {
                 let mb_adv = if self.cfg.norm_adv { (&mb_adv - mb_adv.mean(Kind::Float)) / (mb_adv.std(true) + 1e-8) } else { mb_adv };
                 let mb_obs = obs.index_select(0, &idx);
                 let (lp, entropy, mean) = self.actor.evaluate_with_mean(&mb_obs, &act.index_select(0, &idx));
-                let log_ratio = &lp - old_lp.index_select(0, &idx);
-                let policy_loss = clipped_surrogate(&mb_adv, &log_ratio.exp(), eps);
+                let log_ratio = &lp - anchor_lp.index_select(0, &idx);
+                let policy_loss = match &weight {
+                    Some(w) => decoupled_surrogate(&mb_adv, &log_ratio.exp(), &w.index_select(0, &idx), eps),
+                    None => clipped_surrogate(&mb_adv, &log_ratio.exp(), eps),
+                };
                 let v = self.critic.value(&cobs.index_select(0, &idx));
                 let v_loss = value_loss(&v, &old_v.index_select(0, &idx), &returns.index_select(0, &idx), eps, self.cfg.clip_vloss);
                 let entropy = entropy.mean(Kind::Float);

@@ -4,7 +4,7 @@ use dribble_core::config::{PpoConfig, Schedule};
 use dribble_core::mirror::Mirror;
 use dribble_learner::model::ModelSpec;
 use dribble_learner::ppo::{
-    adapt_learning_rate, clipped_surrogate, gae, kl_and_clipfrac, mirror_loss, value_loss, Batch, MirrorMap, Ppo, LR_MAX, LR_MIN,
+    adapt_learning_rate, clipped_surrogate, decoupled_surrogate, gae, kl_and_clipfrac, mirror_loss, value_loss, Batch, MirrorMap, Ppo, LR_MAX, LR_MIN,
 };
 use dribble_policy::Normalizer;
 use tch::{nn, Device, Kind, Tensor};
@@ -101,6 +101,67 @@ fn the_clipped_surrogate_takes_the_pessimistic_side() {
     close(&clipped_surrogate(&adv, &ratio, 0.2), &[0.15]);
     // Inside the clip range it is the plain surrogate −mean(A·r).
     close(&clipped_surrogate(&adv, &Tensor::from_slice(&[1.1f32, 0.9, 1.0, 1.0]), 0.2), &[-(1.1 - 0.9 + 1.0 - 1.0) / 4.0]);
+}
+
+#[test]
+fn the_decoupled_surrogate_weights_each_sample_and_is_plain_ppo_at_weight_one() {
+    let adv = Tensor::from_slice(&[1.0f32, -1.0, 1.0, -1.0]);
+    let ratio = Tensor::from_slice(&[1.5f32, 1.5, 0.5, 0.5]);
+    // The per-sample terms of the clipped surrogate above (−1.2, 1.5, −0.5, 0.8), weighted.
+    let w = Tensor::from_slice(&[2.0f32, 0.5, 1.0, 1.0]);
+    close(&decoupled_surrogate(&adv, &ratio, &w, 0.2), &[(-1.2 * 2.0 + 1.5 * 0.5 - 0.5 + 0.8) / 4.0]);
+    close(&decoupled_surrogate(&adv, &ratio, &Tensor::ones([4], (Kind::Float, Device::Cpu)), 0.2), &[0.15]);
+}
+
+/// A random batch whose behaviour log-probs are the fresh policy's own minus `stale` (a lagged
+/// behaviour policy that made these actions less likely).
+fn lagged_batch(ppo: &Ppo, stale: f64) -> Batch {
+    let (t, n) = (8i64, 4i64);
+    let f = |shape: &[i64]| Tensor::randn(shape, (Kind::Float, Device::Cpu));
+    let (obs, actions) = (f(&[t, n, 2]), f(&[t, n, 1]));
+    let own = tch::no_grad(|| ppo.actor.evaluate(&obs.view([t * n, 2]), &actions.view([t * n, 1])).0).view([t, n]);
+    Batch {
+        obs,
+        critic_obs: f(&[t, n, 3]),
+        next_critic_obs: f(&[t, n, 3]),
+        actions,
+        log_probs: own - stale,
+        rewards: f(&[t, n]),
+        terminated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+        truncated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+    }
+}
+
+#[test]
+fn the_decoupled_update_is_plain_ppo_without_lag_and_measures_its_own_step_with_it() {
+    let cfg = |decoupled| PpoConfig { epochs: 3, minibatches: 4, schedule: Schedule::Adaptive, decoupled, ..PpoConfig::default() };
+    let params = |p: &Ppo| {
+        let mut named: Vec<_> = p.vs.variables().into_iter().collect();
+        named.sort_by(|a, b| a.0.cmp(&b.0));
+        let flat: Vec<Tensor> = named.iter().map(|(_, v)| v.view([-1])).collect();
+        Vec::<f64>::try_from(Tensor::cat(&flat, 0).to_kind(Kind::Double)).expect("params")
+    };
+    // No lag (the batch's log-probs are the learner's): both objectives take the same steps.
+    let run = |decoupled, stale| {
+        tch::manual_seed(11);
+        let mut ppo = small_ppo(cfg(decoupled));
+        let b = lagged_batch(&ppo, stale);
+        let s = ppo.update(&b, || {});
+        (s, params(&ppo))
+    };
+    let ((plain, p_plain), (dec, p_dec)) = (run(false, 0.0), run(true, 0.0));
+    let gap = p_plain.iter().zip(&p_dec).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(gap < 1e-6, "the same update without lag: parameters differ by {gap}");
+    assert!((plain.approx_kl - dec.approx_kl).abs() < 1e-9, "{} vs {}", plain.approx_kl, dec.approx_kl);
+    // Behaviour 0.7 nats behind: the plain objective sees every ratio at e^0.7 ≈ 2 before it
+    // moves — all clipped, a KL far above the target, the rate cut; the decoupled one clips
+    // and measures only its own step.
+    let ((plain, _), (dec, _)) = (run(false, 0.7), run(true, 0.7));
+    println!("lagged 0.7: plain kl {} clipfrac {}, decoupled kl {} clipfrac {}", plain.approx_kl, plain.clipfrac, dec.approx_kl, dec.clipfrac);
+    assert!(plain.clipfrac > 0.99 && plain.approx_kl > 2.0 * PpoConfig::default().desired_kl, "{plain:?}");
+    assert!(dec.clipfrac < 0.5 && dec.approx_kl < plain.approx_kl / 10.0, "{dec:?}");
+    assert!((plain.behaviour_kl - dec.behaviour_kl).abs() < 1e-9 && plain.behaviour_kl > 0.1, "both report the lag: {}", plain.behaviour_kl);
+    assert!(dec.learning_rate >= PpoConfig::default().learning_rate, "the rate is not cut for the lag: {}", dec.learning_rate);
 }
 
 #[test]
