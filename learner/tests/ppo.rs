@@ -4,7 +4,8 @@ use dribble_core::config::{PpoConfig, Schedule};
 use dribble_core::mirror::Mirror;
 use dribble_learner::model::ModelSpec;
 use dribble_learner::ppo::{
-    adapt_learning_rate, clipped_surrogate, decoupled_surrogate, gae, kl_and_clipfrac, mirror_loss, value_loss, Batch, MirrorMap, Ppo, LR_MAX, LR_MIN,
+    adapt_learning_rate, clipped_surrogate, decoupled_surrogate, gae, kl_and_clipfrac, mirror_loss, value_loss, Batch, MirrorMap, Ppo,
+    LR_MAX, LR_MIN,
 };
 use dribble_policy::Normalizer;
 use tch::{nn, Device, Kind, Tensor};
@@ -157,10 +158,17 @@ fn the_decoupled_update_is_plain_ppo_without_lag_and_measures_its_own_step_with_
     // moves — all clipped, a KL far above the target, the rate cut; the decoupled one clips
     // and measures only its own step.
     let ((plain, _), (dec, _)) = (run(false, 0.7), run(true, 0.7));
-    println!("lagged 0.7: plain kl {} clipfrac {}, decoupled kl {} clipfrac {}", plain.approx_kl, plain.clipfrac, dec.approx_kl, dec.clipfrac);
+    println!(
+        "lagged 0.7: plain kl {} clipfrac {}, decoupled kl {} clipfrac {}",
+        plain.approx_kl, plain.clipfrac, dec.approx_kl, dec.clipfrac
+    );
     assert!(plain.clipfrac > 0.99 && plain.approx_kl > 2.0 * PpoConfig::default().desired_kl, "{plain:?}");
     assert!(dec.clipfrac < 0.5 && dec.approx_kl < plain.approx_kl / 10.0, "{dec:?}");
-    assert!((plain.behaviour_kl - dec.behaviour_kl).abs() < 1e-9 && plain.behaviour_kl > 0.1, "both report the lag: {}", plain.behaviour_kl);
+    assert!(
+        (plain.behaviour_kl - dec.behaviour_kl).abs() < 1e-9 && plain.behaviour_kl > 0.1,
+        "both report the lag: {}",
+        plain.behaviour_kl
+    );
     assert!(dec.learning_rate >= PpoConfig::default().learning_rate, "the rate is not cut for the lag: {}", dec.learning_rate);
 }
 
