@@ -134,42 +134,33 @@ fn lagged_batch(ppo: &Ppo, stale: f64) -> Batch {
 }
 
 #[test]
-fn the_decoupled_update_is_plain_ppo_without_lag_and_measures_its_own_step_with_it() {
+fn the_decoupled_update_measures_its_own_step_where_plain_ppo_counts_the_lag() {
+    // (Without lag the two are the same objective: w = 1, the surrogate test above. The tests
+    // of this file run in parallel on tch's one global generator, so two updates here cannot
+    // be made to draw the same minibatches; what follows holds for any draw.)
     let cfg = |decoupled| PpoConfig { epochs: 3, minibatches: 4, schedule: Schedule::Adaptive, decoupled, ..PpoConfig::default() };
-    let params = |p: &Ppo| {
-        let mut named: Vec<_> = p.vs.variables().into_iter().collect();
-        named.sort_by(|a, b| a.0.cmp(&b.0));
-        let flat: Vec<Tensor> = named.iter().map(|(_, v)| v.view([-1])).collect();
-        Vec::<f64>::try_from(Tensor::cat(&flat, 0).to_kind(Kind::Double)).expect("params")
-    };
-    // No lag (the batch's log-probs are the learner's): both objectives take the same steps.
-    let run = |decoupled, stale| {
-        tch::manual_seed(11);
+    let run = |decoupled| {
         let mut ppo = small_ppo(cfg(decoupled));
-        let b = lagged_batch(&ppo, stale);
-        let s = ppo.update(&b, || {});
-        (s, params(&ppo))
+        let b = lagged_batch(&ppo, 0.7);
+        ppo.update(&b, || {})
     };
-    let ((plain, p_plain), (dec, p_dec)) = (run(false, 0.0), run(true, 0.0));
-    let gap = p_plain.iter().zip(&p_dec).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-    assert!(gap < 1e-6, "the same update without lag: parameters differ by {gap}");
-    assert!((plain.approx_kl - dec.approx_kl).abs() < 1e-9, "{} vs {}", plain.approx_kl, dec.approx_kl);
     // Behaviour 0.7 nats behind: the plain objective sees every ratio at e^0.7 ≈ 2 before it
     // moves — all clipped, a KL far above the target, the rate cut; the decoupled one clips
     // and measures only its own step.
-    let ((plain, _), (dec, _)) = (run(false, 0.7), run(true, 0.7));
+    let (plain, dec) = (run(false), run(true));
     println!(
         "lagged 0.7: plain kl {} clipfrac {}, decoupled kl {} clipfrac {}",
         plain.approx_kl, plain.clipfrac, dec.approx_kl, dec.clipfrac
     );
     assert!(plain.clipfrac > 0.99 && plain.approx_kl > 2.0 * PpoConfig::default().desired_kl, "{plain:?}");
     assert!(dec.clipfrac < 0.5 && dec.approx_kl < plain.approx_kl / 10.0, "{dec:?}");
-    assert!(
-        (plain.behaviour_kl - dec.behaviour_kl).abs() < 1e-9 && plain.behaviour_kl > 0.1,
-        "both report the lag: {}",
-        plain.behaviour_kl
-    );
+    // Both report the lag: e^0.7 − 1 − 0.7 for every sample.
+    let lag_kl = 0.7f64.exp() - 1.7;
+    for s in [&plain, &dec] {
+        assert!((s.behaviour_kl - lag_kl).abs() < 1e-4, "behaviour KL {} against {lag_kl}", s.behaviour_kl);
+    }
     assert!(dec.learning_rate >= PpoConfig::default().learning_rate, "the rate is not cut for the lag: {}", dec.learning_rate);
+    assert!(plain.learning_rate < PpoConfig::default().learning_rate, "plain PPO cuts it: {}", plain.learning_rate);
 }
 
 #[test]
