@@ -252,7 +252,8 @@ pub struct PpoConfig {
     /// π_prox/π_behaviour, and hold the adaptive schedule's KL against the proximal policy.
     /// With `max_policy_lag` 0 it is plain PPO; with lag 1 the plain objective clips samples
     /// that are stale by a version before the update has moved (docs/ARCHITECTURE.md, "PPO
-    /// recipe"). Default false.
+    /// recipe"). Use it with the adaptive schedule: with a fixed rate nothing slows the step
+    /// once the lag no longer clips it (two of three pendulum seeds diverged). Default false.
     pub decoupled: bool,
 }
 
