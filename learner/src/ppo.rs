@@ -95,20 +95,23 @@ pub fn gae(
     })
 }
 
-/// The clipped surrogate loss: mean of max(−A·r, −A·clip(r, 1 − ε, 1 + ε)).
-pub fn clipped_surrogate(advantages: &Tensor, ratio: &Tensor, eps: f64) -> Tensor {
+/// Per sample max(−A·r, −A·clip(r, 1 − ε, 1 + ε)): the pessimistic side of the surrogate.
+fn pessimistic_terms(advantages: &Tensor, ratio: &Tensor, eps: f64) -> Tensor {
     let unclipped = -advantages * ratio;
     let clipped = -advantages * ratio.clamp(1.0 - eps, 1.0 + eps);
-    unclipped.max_other(&clipped).mean(Kind::Float)
+    unclipped.max_other(&clipped)
+}
+
+/// The clipped surrogate loss: mean of max(−A·r, −A·clip(r, 1 − ε, 1 + ε)).
+pub fn clipped_surrogate(advantages: &Tensor, ratio: &Tensor, eps: f64) -> Tensor {
+    pessimistic_terms(advantages, ratio, eps).mean(Kind::Float)
 }
 
 /// The decoupled clipped surrogate (Hilton et al. 2021): mean of
 /// w·max(−A·r, −A·clip(r, 1 − ε, 1 + ε)) with r = π/π_prox and w = π_prox/π_behaviour (no
 /// gradient through w). With π_prox = π_behaviour (w = 1) it is [`clipped_surrogate`].
 pub fn decoupled_surrogate(advantages: &Tensor, ratio_prox: &Tensor, weight: &Tensor, eps: f64) -> Tensor {
-    let unclipped = -advantages * ratio_prox;
-    let clipped = -advantages * ratio_prox.clamp(1.0 - eps, 1.0 + eps);
-    (unclipped.max_other(&clipped) * weight).mean(Kind::Float)
+    (pessimistic_terms(advantages, ratio_prox, eps) * weight).mean(Kind::Float)
 }
 
 /// The value loss: ½·mean((V − R)²), or with `clip` ½·mean(max((V − R)², (V_clip − R)²)) where
