@@ -238,6 +238,12 @@ pub struct RewardWeights {
     /// ball still rolling the old way scores 0 and one starting the new way more at once; for
     /// a zero command −min(‖v_ball‖, 1).
     pub ball_progress: f32,
+    /// The ball at the robot's feet (ours, session 12): exp(−max(0, d − 0.35) / 0.2), d the
+    /// robot–ball distance (xy): 1 within 0.35 m (a ball at the toes is ~0.3 m from the base),
+    /// 0.47 at 0.5 m, 0.04 at 1 m. `ball_distance`'s exp(−d / 2) pays 0.78 at 0.5 m and 0.61
+    /// at 1 m, too flat to keep the robot from kicking the ball ahead and following it, and a
+    /// ball rolling ahead cannot be turned until the robot catches it.
+    pub ball_close: f32,
 }
 
 impl Default for RewardWeights {
@@ -262,6 +268,7 @@ impl Default for RewardWeights {
             behind_ball: 0.0,
             robot_velocity: 0.0,
             ball_progress: 0.0,
+            ball_close: 0.0,
         }
     }
 }
@@ -269,7 +276,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 19] {
+    pub fn as_array(&self) -> [f32; 20] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -290,6 +297,7 @@ impl RewardWeights {
             self.behind_ball,
             self.robot_velocity,
             self.ball_progress,
+            self.ball_close,
         ]
     }
 }

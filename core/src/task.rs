@@ -284,6 +284,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "behind_ball",
     "robot_velocity",
     "ball_progress",
+    "ball_close",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

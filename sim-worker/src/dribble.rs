@@ -46,7 +46,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 19;
+pub const N_TERMS: usize = 20;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 9;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -166,6 +166,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     } else {
         -ball_speed_now.min(1.0)
     };
+    let ball_close = (-(dist - 0.35).max(0.0) / 0.2).exp();
     [
         ref_joint_pos,
         orientation,
@@ -186,6 +187,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         behind_ball,
         robot_velocity,
         ball_progress,
+        ball_close,
     ]
 }
 
@@ -971,6 +973,25 @@ mod tests {
         assert!((with([0.0, 0.5], [0.0, 2.0])[g] - 1.0).abs() < 1e-6, "capped at 1");
         assert!((with([1.0, 0.0], [-0.5, 0.0])[g] + 0.5).abs() < 1e-6, "against the command");
         assert!((with([0.0, 0.0], [0.3, 0.4])[g] + 0.5).abs() < 1e-6, "a zero command: the ball's speed, negated");
+    }
+
+    #[test]
+    fn the_ball_at_the_feet_scores_one_and_a_ball_kicked_ahead_little() {
+        let cfg = DribbleConfig::default();
+        let c = DRIBBLE.reward_terms.iter().position(|t| *t == "ball_close").expect("term");
+        // The robot at the origin, the ball d m ahead (upright_at puts the ball at (5, 0)).
+        let at = |d: f32| {
+            let mut r = upright_at(0.0, 0.0);
+            r.ball_position = [d, 0.0, 0.11];
+            raw_terms(&r, &cfg)[c]
+        };
+        assert!((at(0.3) - 1.0).abs() < 1e-6, "at the toes");
+        assert!((at(0.55) - (-1.0f32).exp()).abs() < 1e-5, "0.2 m beyond the feet: 1/e");
+        assert!(at(1.0) < 0.05, "a metre ahead");
+        let far = DRIBBLE.reward_terms.iter().position(|t| *t == "ball_distance").expect("term");
+        let mut r = upright_at(0.0, 0.0);
+        r.ball_position = [1.0, 0.0, 0.11];
+        assert!(raw_terms(&r, &cfg)[far] > 0.6, "ball_distance barely tells 1 m from the feet");
     }
 
     #[test]
