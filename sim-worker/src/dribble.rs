@@ -1037,7 +1037,8 @@ mod tests {
         assert_eq!(env.weights[k("ref_joint_pos")], 0.0, "the reference-motion reward is removed");
         assert!(env.weights[k("ball_velocity_projected")] > 0.0);
         assert_eq!(env.counters.restarted, n as u64);
-        assert_eq!(env.config().ball_lost_distance, 4.0);
+        assert_eq!(env.config().ball_lost_distance, 2.5);
+        assert_eq!(env.weights[k("ball_close")], 4.0, "the ball at the feet");
         // And back (stage 1 is `env.dribble`); a terrain change is refused by name.
         env.switch_stage(1, &cfg).expect("switch back");
         assert!(env.runs[0].start_distance >= 9.0);
