@@ -978,20 +978,18 @@ mod tests {
     #[test]
     fn the_ball_at_the_feet_scores_one_and_a_ball_kicked_ahead_little() {
         let cfg = DribbleConfig::default();
-        let c = DRIBBLE.reward_terms.iter().position(|t| *t == "ball_close").expect("term");
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        let (c, far) = (k("ball_close"), k("ball_distance"));
         // The robot at the origin, the ball d m ahead (upright_at puts the ball at (5, 0)).
         let at = |d: f32| {
             let mut r = upright_at(0.0, 0.0);
             r.ball_position = [d, 0.0, 0.11];
-            raw_terms(&r, &cfg)[c]
+            raw_terms(&r, &cfg)
         };
-        assert!((at(0.3) - 1.0).abs() < 1e-6, "at the toes");
-        assert!((at(0.55) - (-1.0f32).exp()).abs() < 1e-5, "0.2 m beyond the feet: 1/e");
-        assert!(at(1.0) < 0.05, "a metre ahead");
-        let far = DRIBBLE.reward_terms.iter().position(|t| *t == "ball_distance").expect("term");
-        let mut r = upright_at(0.0, 0.0);
-        r.ball_position = [1.0, 0.0, 0.11];
-        assert!(raw_terms(&r, &cfg)[far] > 0.6, "ball_distance barely tells 1 m from the feet");
+        assert!((at(0.3)[c] - 1.0).abs() < 1e-6, "at the toes");
+        assert!((at(0.55)[c] - (-1.0f32).exp()).abs() < 1e-5, "0.2 m beyond the feet: 1/e");
+        assert!(at(1.0)[c] < 0.05, "a metre ahead");
+        assert!(at(1.0)[far] > 0.6, "ball_distance barely tells 1 m from the feet");
     }
 
     #[test]
