@@ -37,7 +37,8 @@ while [ $# -gt 0 ]; do
   esac
 done
 
-bash scripts/setup.sh >&2
+# DRIBBLE_SKIP_SETUP=1: the binaries are built already (the tests of this script).
+[ -n "${DRIBBLE_SKIP_SETUP:-}" ] || bash scripts/setup.sh >&2
 out=$(mktemp)
 trap 'rm -f "$out"' EXIT
 
@@ -62,7 +63,9 @@ join_hosts() {
 if [ ${#joins[@]} -gt 0 ]; then join_hosts & fi
 
 set +e
-target/release/broker train --config "$config" "${args[@]}" | tee "$out"
+# tee ignores Ctrl-C (the broker stops on it and says so): the run's last lines still reach
+# the terminal and "$out", and the broker never writes into a pipe whose reader has gone.
+target/release/broker train --config "$config" "${args[@]}" | (trap '' INT; exec tee "$out")
 status=${PIPESTATUS[0]}
 set -e
 run_dir=$(sed -n 's/^event=run_dir path=\([^ ]*\).*/\1/p' "$out" | tail -1)

@@ -56,6 +56,17 @@ pub struct TrainArgs {
     pub runs_dir: PathBuf,
 }
 
+/// Removes the files of runs whose processes are all gone (`dribble_core::run::dead_runs`),
+/// saying which; returns the number of paths removed.
+pub fn clean_dead_runs() -> usize {
+    let mut total = 0;
+    for (id, n) in dribble_core::run::remove_dead_runs() {
+        dribble_core::note!("broker: removed {n} files of run {id}, whose processes are gone");
+        total += n;
+    }
+    total
+}
+
 fn stop_requested() -> bool {
     dribble_core::signals::termination_requested()
 }
@@ -221,7 +232,7 @@ impl Supervised {
         // A beat left by the previous incarnation must not vouch for this one.
         let _ = fs::remove_file(&self.heartbeat);
         let spawned = (self.make)()?;
-        println!("event=spawned child={} pid={}", self.label, spawned.child.id());
+        dribble_core::say!("event=spawned child={} pid={}", self.label, spawned.child.id());
         self.child = Some(spawned);
         self.killed_as_hung = false;
         self.started = Instant::now();
@@ -297,11 +308,21 @@ fn sibling_binary(name: &str) -> Result<PathBuf> {
 /// Children get SIGTERM when the broker dies, however it dies (no orphaned workers).
 fn die_with_parent(cmd: &mut Command) -> &mut Command {
     use std::os::unix::process::CommandExt;
-    // SAFETY: the closure runs in the forked child before exec and only calls prctl(2) and
-    // getppid(2), both async-signal-safe.
+    // SAFETY: the closure runs in the forked child before exec and only calls prctl(2),
+    // sigemptyset/sigaddset and sigprocmask(2), all async-signal-safe.
     unsafe {
         cmd.pre_exec(|| {
             if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // SIGINT and SIGTERM wait (pending, not lost) until the child has installed its
+            // stop latch (`dribble_core::signals::install` unblocks them): a Ctrl-C right after
+            // the start stops it cleanly instead of killing it by the default action.
+            let mut set: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut set);
+            libc::sigaddset(&mut set, libc::SIGINT);
+            libc::sigaddset(&mut set, libc::SIGTERM);
+            if libc::sigprocmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
             Ok(())
@@ -367,11 +388,11 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     if report.alive_nodes > 0 {
         return Err(BadInput(format!("run {run_id} is already running ({} live processes)", report.alive_nodes)).into());
     }
-    eprintln!("broker: run {} in {} ({} workers)", run_id, run_dir.display(), cfg.run.workers);
-    println!("event=run_dir path={} run_id={run_id}", run_dir.display());
+    dribble_core::note!("broker: run {} in {} ({} workers)", run_id, run_dir.display(), cfg.run.workers);
+    dribble_core::say!("event=run_dir path={} run_id={run_id}", run_dir.display());
     dribble_core::signals::install();
-    // Beats of runs whose broker was killed (a live run beats every 0.25 s).
-    dribble_core::heartbeat::remove_stale(Duration::from_secs(24 * 3600));
+    // The files of runs whose processes are all gone (a broker killed with SIGKILL).
+    clean_dead_runs();
 
     let learner_bin = sibling_binary("learner")?;
     let worker_bin = sibling_binary("sim-worker")?;
@@ -400,7 +421,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
                     let mut last_error = None;
                     for line in BufReader::new(err).lines().map_while(Result::ok) {
                         let _ = writeln!(log, "{line}");
-                        eprintln!("{line}");
+                        dribble_core::note!("{line}");
                         if is_error_line(&line) {
                             last_error = Some(line.trim().to_owned());
                         }
@@ -413,13 +434,13 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     }
     if cfg.remote.enabled() {
         children.push(remote::learner_gateway_child(&run_dir, &run_id)?);
-        eprintln!(
+        dribble_core::note!(
             "broker: taking {} of {} workers from other hosts; on each worker host run:\n  {}",
             cfg.remote.remote_workers,
             cfg.run.workers,
             remote::join_command(&cfg, &run_id)
         );
-        println!("event=remote_listening run_id={run_id} endpoint={}", cfg.remote.listen);
+        dribble_core::say!("event=remote_listening run_id={run_id} endpoint={}", cfg.remote.listen);
     }
     for w in 0..cfg.run.workers - cfg.remote.remote_workers {
         children.push(worker_child(&worker_bin, &config_path, &run_id, w as u32, &logs));
@@ -429,7 +450,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     }
 
     let (outcome, leftover) = supervise_to_the_end(&mut children, &cfg.run, &run_id);
-    eprintln!(
+    dribble_core::note!(
         "broker: stopped ({}); restarts: {}; hung: {}; shared-memory files left: {leftover}",
         match &outcome {
             Ok(Outcome::Finished) => "training finished".to_owned(),
@@ -457,11 +478,18 @@ fn supervise_to_the_end(children: &mut [Supervised], run: &dribble_core::config:
         crash_loop_window: Duration::from_secs_f64(run.crash_loop_window_s),
     };
     let outcome = supervise(children, &rules);
+    let leftover = stop_and_clean(children, run_id);
+    (outcome, leftover)
+}
+
+/// Stops every child and removes what they left (heartbeats, shared memory); returns the
+/// number of files still left.
+fn stop_and_clean(children: &mut [Supervised], run_id: &RunId) -> usize {
     stop_all(children);
     for c in children.iter() {
         let _ = fs::remove_file(&c.heartbeat);
     }
-    (outcome, cleanup(run_id))
+    cleanup(run_id)
 }
 
 /// The broker's rules for its children.
@@ -485,8 +513,8 @@ fn kill_if_hung(c: &mut Supervised, timeout: Duration) {
     if age <= timeout || c.started.elapsed() <= timeout {
         return;
     }
-    eprintln!("broker: {} hung (no heartbeat for {age:.1?}); killing it", c.label);
-    println!("event=hung child={} pid={}", c.label, child.id());
+    dribble_core::note!("broker: {} hung (no heartbeat for {age:.1?}); killing it", c.label);
+    dribble_core::say!("event=hung child={} pid={}", c.label, child.id());
     c.hangs += 1;
     c.killed_as_hung = true;
     let _ = child.kill();
@@ -507,7 +535,7 @@ fn supervise(children: &mut [Supervised], rules: &Rules) -> Result<Outcome> {
         for c in children.iter_mut() {
             if let Some(when) = c.next_start {
                 if Instant::now() >= when {
-                    eprintln!("broker: restarting {} (restart {})", c.label, c.restarts);
+                    dribble_core::note!("broker: restarting {} (restart {})", c.label, c.restarts);
                     c.start()?;
                 }
                 continue;
@@ -529,15 +557,25 @@ fn supervise(children: &mut [Supervised], rules: &Rules) -> Result<Outcome> {
                 }
             }
             let how = describe(status);
+            if !c.primary && status.code() == Some(0) {
+                // A worker exits 0 only when stopped by a signal; the run's own stop was taken
+                // above, so the signal was sent to it alone: restart it, and do not count it
+                // toward the crash-loop rule.
+                dribble_core::note!("broker: {} stopped by a signal sent to it alone; restarting it", c.label);
+                dribble_core::say!("event=exited child={} status=stopped", c.label);
+                c.restarts += 1;
+                c.next_start = Some(Instant::now() + Duration::from_millis(500));
+                continue;
+            }
             if let Some(msg) = c.note_exit(&how, error, rules.crash_loop_exits, rules.crash_loop_window) {
-                println!("event=crash_loop child={}", c.label);
+                dribble_core::say!("event=crash_loop child={}", c.label);
                 anyhow::bail!(msg);
             }
             if c.started.elapsed() > Duration::from_secs(30) {
                 c.backoff = Duration::from_millis(500);
             }
-            eprintln!("broker: {} exited ({}); restart in {:?}", c.label, how, c.backoff);
-            println!("event=exited child={} status={}", c.label, how.replace(' ', "_"));
+            dribble_core::note!("broker: {} exited ({}); restart in {:?}", c.label, how, c.backoff);
+            dribble_core::say!("event=exited child={} status={}", c.label, how.replace(' ', "_"));
             c.restarts += 1;
             c.next_start = Some(Instant::now() + c.backoff);
             c.backoff = (c.backoff * 2).min(Duration::from_secs(8));
@@ -565,12 +603,27 @@ fn stop_all(children: &mut [Supervised]) {
         }
     }
     let deadline = Instant::now() + Duration::from_secs(15);
+    // Signals within the first 300 ms of the stop are the same press (a group Ctrl-C reaches
+    // the broker and its children; `timeout` passes a signal on to its child and its group);
+    // one after that is a second press.
+    let (started, mut pressed) = (Instant::now(), None);
+    let mut told = false;
     for c in children.iter_mut() {
         if let Some(Spawned { mut child, .. }) = c.child.take() {
             loop {
+                if pressed.is_none() && started.elapsed() >= Duration::from_millis(300) {
+                    pressed = Some(dribble_core::signals::count());
+                }
+                // A second Ctrl-C (or SIGTERM) while stopping: stop now.
+                let now = pressed.is_some_and(|n| dribble_core::signals::count() > n);
+                if now && !std::mem::replace(&mut told, true) {
+                    dribble_core::note!(
+                        "broker: a second signal: killing the children now (a final checkpoint not yet written is skipped; the newest one on disk stays)"
+                    );
+                }
                 match child.try_wait() {
                     Ok(Some(_)) | Err(_) => break,
-                    Ok(None) if Instant::now() > deadline => {
+                    Ok(None) if now || Instant::now() > deadline => {
                         let _ = child.kill();
                         let _ = child.wait();
                         break;

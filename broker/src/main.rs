@@ -123,6 +123,10 @@ enum Cmd {
         #[arg(long, hide = true)]
         wire_version: Option<u32>,
     },
+    /// Remove the shared-memory, iceoryx2 and heartbeat files of runs whose processes are all
+    /// gone (a broker killed with SIGKILL leaves them); says what was removed. `broker train`
+    /// does this at every start too.
+    Clean,
     /// Render runs' learning curves (metrics.csv) to a PNG; several runs are overlaid.
     Plot {
         /// Run directories.
@@ -142,6 +146,7 @@ enum Cmd {
 }
 
 fn main() {
+    dribble_core::signals::install();
     let cli = Cli::parse();
     // Zenoh reports bad certificates and closed links at warn and a wrong password only at debug
     // (on the accepting side); its info lines are noise here.
@@ -158,6 +163,13 @@ fn main() {
         Cmd::Train { config, name, workers, seed, set, resume, init, stage, runs_dir } => {
             dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, init, stage, runs_dir })
         }
+        Cmd::Clean => {
+            let removed = dribble_broker::clean_dead_runs();
+            if removed == 0 {
+                dribble_core::note!("broker clean: no files of dead runs");
+            }
+            Ok(std::path::PathBuf::from("/dev/shm"))
+        }
         Cmd::Plot { runs, out, columns, labels } => {
             dribble_broker::plot::plot(&dribble_broker::plot::PlotArgs { runs, out, columns, labels })
         }
@@ -165,7 +177,7 @@ fn main() {
             let args = dribble_remote::certs::CertsArgs { out: out.clone(), learner_addresses: learner_address, hosts, days };
             dribble_remote::certs::make(&args).map_err(|e| BadInput(format!("{e:#}")).into()).map(|files| {
                 for f in &files {
-                    eprintln!("broker: wrote {}", f.display());
+                    dribble_core::note!("broker: wrote {}", f.display());
                 }
                 out
             })
@@ -203,9 +215,9 @@ fn main() {
         }
     };
     match result {
-        Ok(dir) => println!("event=done path={}", dir.display()),
+        Ok(dir) => dribble_core::say!("event=done path={}", dir.display()),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            dribble_core::note!("error: {e:#}");
             std::process::exit(if e.is::<BadInput>() || e.is::<dribble_remote::Refused>() { EXIT_BAD_INPUT } else { 1 });
         }
     }

@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use dribble_core::config::TrainConfig;
 use dribble_core::RunId;
 
-use crate::{die_with_parent, log_file, sibling_binary, stop_all, timestamp, worker_child, BadInput, Outcome, Spawned, Supervised};
+use crate::{die_with_parent, log_file, sibling_binary, timestamp, worker_child, BadInput, Outcome, Spawned, Supervised};
 
 /// The line a worker host runs to join run `run_id` (printed by `broker train`).
 #[must_use]
@@ -91,8 +91,15 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
     let dir = dir.canonicalize()?;
     let local_run = RunId::unique(&args.host);
     dribble_core::signals::install();
-    eprintln!("broker: joining run {} at {} as {} with {} workers ({})", args.run, args.endpoint, args.host, args.workers, dir.display());
-    println!("event=run_dir path={} run_id={local_run}", dir.display());
+    dribble_core::note!(
+        "broker: joining run {} at {} as {} with {} workers ({})",
+        args.run,
+        args.endpoint,
+        args.host,
+        args.workers,
+        dir.display()
+    );
+    dribble_core::say!("event=run_dir path={} run_id={local_run}", dir.display());
 
     let gw_args = vec![
         "gateway-host".into(),
@@ -125,7 +132,9 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
     let mut report = Instant::now();
     while !config_path.exists() {
         if crate::stop_requested() {
-            stop_all(&mut children);
+            // Stopped before the join: the gateway's heartbeat and files go too.
+            let leftover = crate::stop_and_clean(&mut children, &local_run);
+            dribble_core::note!("broker: host {} stopped (interrupted before joining); shared-memory files left: {leftover}", args.host);
             return Ok(dir);
         }
         if let Some(Spawned { child, .. }) = children[0].child.as_mut() {
@@ -136,7 +145,7 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
         }
         if report.elapsed() > Duration::from_secs(10) {
             report = Instant::now();
-            eprintln!("broker: waiting for the learner at {}", args.endpoint);
+            dribble_core::note!("broker: waiting for the learner at {}", args.endpoint);
         }
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -150,7 +159,7 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
         children.push(w);
     }
     let (outcome, leftover) = crate::supervise_to_the_end(&mut children, &cfg.run, &local_run);
-    eprintln!(
+    dribble_core::note!(
         "broker: host {} stopped ({}); shared-memory files left: {leftover}",
         args.host,
         match &outcome {

@@ -25,6 +25,25 @@ pub mod transport;
 pub mod wire;
 
 pub use run::{RunId, RunIdError};
+
+/// `println!` that never panics: with stdout closed (the reader of a pipe gone, as `tee` after
+/// the Ctrl-C that also stops the run) the line is lost, not the process.
+#[macro_export]
+macro_rules! say {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($t)*);
+    }};
+}
+
+/// `eprintln!` that never panics (see [`say!`]).
+#[macro_export]
+macro_rules! note {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stderr(), $($t)*);
+    }};
+}
 pub use task::{TaskKind, TaskSpec};
 pub use transport::{
     Backpressure, RolloutPublisher, RolloutSample, RolloutSpec, RolloutSubscriber, Transport, TransportError, WeightsPublisher,

@@ -175,6 +175,91 @@ pub fn cleanup_dead_nodes(run: &RunId) -> Result<CleanupReport, crate::Transport
     Ok(report)
 }
 
+/// The run id in a file name of a run made by [`RunId::unique`]: `dr_<id>_…` (iceoryx2's) or
+/// `dribble-heartbeat_<id>_<label>`, the id being `<stem>-<pid>-<nanos>`; with its pid.
+fn run_in_file_name(name: &str) -> Option<(RunId, u32)> {
+    let rest = name.strip_prefix("dr_").or_else(|| name.strip_prefix("dribble-heartbeat_"))?;
+    // The id ends at the first `_` after `-<digits>-<digits>`.
+    let bytes = rest.as_bytes();
+    for (end, _) in rest.match_indices('_') {
+        let id = &rest[..end];
+        let mut parts = id.rsplitn(3, '-');
+        let (Some(nanos), Some(pid), Some(stem)) = (parts.next(), parts.next(), parts.next()) else { continue };
+        let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+        if digits(nanos) && digits(pid) && !stem.is_empty() && bytes.get(end) == Some(&b'_') {
+            return Some((RunId::new(id).ok()?, pid.parse().ok()?));
+        }
+    }
+    None
+}
+
+/// When process `pid` started, as seconds since the epoch (`None`: no such process).
+fn process_start_s(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Field 22 (starttime, clock ticks after boot), counted after the command's closing ')'.
+    let after = stat.rsplit_once(')')?.1;
+    let ticks: f64 = after.split_whitespace().nth(19)?.parse().ok()?;
+    let boot: f64 = std::fs::read_to_string("/proc/stat").ok()?.lines().find_map(|l| l.strip_prefix("btime "))?.trim().parse().ok()?;
+    // SAFETY: sysconf has no memory effects.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+    (hz > 0).then(|| boot + ticks / hz as f64)
+}
+
+fn modified_s(p: &Path) -> Option<f64> {
+    let m = std::fs::symlink_metadata(p).and_then(|m| m.modified()).ok()?;
+    m.duration_since(std::time::UNIX_EPOCH).ok().map(|d| d.as_secs_f64())
+}
+
+/// The runs (ids from [`RunId::unique`]) whose files are on this machine though no process of
+/// theirs is: no live iceoryx2 node, and the pid in the id gone or reused (a process that
+/// started after the run's oldest file), each with its files (`/dev/shm`, the iceoryx2 root,
+/// heartbeats). Runs of other id forms (tests' fixed ids) are never listed.
+#[must_use]
+pub fn dead_runs() -> Vec<(RunId, Vec<PathBuf>)> {
+    let mut files: std::collections::BTreeMap<String, (RunId, u32, Vec<PathBuf>)> = std::collections::BTreeMap::new();
+    let mut visit = |dir: &Path, recurse: bool| {
+        let mut found = Vec::new();
+        collect_with_prefix(dir, "d", recurse, &mut found);
+        for p in found {
+            let Some(name) = p.file_name().map(|n| n.to_string_lossy().into_owned()) else { continue };
+            if let Some((id, pid)) = run_in_file_name(&name) {
+                files.entry(id.0.clone()).or_insert_with(|| (id, pid, Vec::new())).2.push(p);
+            }
+        }
+    };
+    visit(Path::new("/dev/shm"), false);
+    visit(Path::new(ICEORYX2_ROOT), true);
+    files
+        .into_values()
+        .filter(|(id, pid, paths)| {
+            if node_census(id).is_ok_and(|(alive, _)| alive > 0) {
+                return false;
+            }
+            let oldest = paths.iter().filter_map(|p| modified_s(p)).fold(f64::INFINITY, f64::min);
+            // Alive and started before the run's files: the run's own process.
+            !process_start_s(*pid).is_some_and(|start| start <= oldest + 2.0)
+        })
+        .map(|(id, _, paths)| (id, paths))
+        .collect()
+}
+
+/// Removes the files of every run [`dead_runs`] lists (files first, then directories); returns
+/// the runs and how many of their paths were removed.
+#[must_use]
+pub fn remove_dead_runs() -> Vec<(RunId, usize)> {
+    dead_runs()
+        .into_iter()
+        .map(|(id, mut paths)| {
+            paths.sort_by_key(|p| std::cmp::Reverse(p.components().count()));
+            let removed = paths
+                .iter()
+                .filter(|p| if p.is_dir() { std::fs::remove_dir_all(p).is_ok() } else { std::fs::remove_file(p).is_ok() })
+                .count();
+            (id, removed)
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -193,6 +278,22 @@ mod tests {
         let run = RunId::new("r1").expect("valid");
         let name = run.service_name("rollouts").expect("valid name");
         assert_eq!(name.as_str(), "dribble/r1/rollouts");
+    }
+
+    #[test]
+    fn the_run_id_and_its_pid_are_read_back_from_its_file_names() {
+        let id = RunId::unique("dribble-s2_x");
+        let pid = std::process::id();
+        for name in [format!("{}abc_def", id.prefix()), format!("dribble-heartbeat_{id}_worker-0")] {
+            assert_eq!(run_in_file_name(&name), Some((id.clone(), pid)), "{name}");
+        }
+        for other in ["dr_fixed_rollouts", "dribble-heartbeat_t1_learner", "iox2_x", "dr_a-1_b"] {
+            assert_eq!(run_in_file_name(other), None, "{other}");
+        }
+        // This process started before now: a run with its pid and a file from now is alive.
+        let start = process_start_s(pid).expect("our own start");
+        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).expect("clock").as_secs_f64();
+        assert!(start <= now + 1.0 && start > now - 86_400.0 * 30.0, "{start} {now}");
     }
 
     #[test]

@@ -68,6 +68,17 @@ fn ice<E: std::fmt::Debug>(op: &'static str) -> impl FnOnce(E) -> TransportError
     move |e| TransportError::Iceoryx { op, detail: format!("{e:?}") }
 }
 
+/// A listener's wait: `Ok(true)` when a signal interrupted it. iceoryx2 reports SIGINT and
+/// SIGTERM as an error of the wait; that is a stop request (latched in `crate::signals`, which
+/// the caller's loop reads), never a failure.
+fn interrupted<T>(r: Result<T, iceoryx2::port::listener::ListenerWaitError>, op: &'static str) -> Result<bool, TransportError> {
+    match r {
+        Ok(_) => Ok(false),
+        Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(true),
+        Err(e) => Err(ice(op)(e)),
+    }
+}
+
 /// What a rollout publisher does when the learner's buffer is full.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Backpressure {
@@ -190,6 +201,7 @@ impl Transport {
     /// first (a crashed predecessor), so a restarted process can take its slot. SIGINT and
     /// SIGTERM are caught by the node and reported by [`Transport::termination_requested`].
     pub fn open(run: &RunId, node_name: &str) -> Result<Self, TransportError> {
+        crate::signals::install();
         let config = run.iceoryx_config()?;
         let name = NodeName::new(node_name).map_err(|e| TransportError::Name { name: node_name.to_owned(), reason: format!("{e:?}") })?;
         let node = NodeBuilder::new().name(&name).config(&config).create::<ipc::Service>().map_err(ice("create node"))?;
@@ -546,9 +558,10 @@ impl RolloutPublisher {
         let me = self.worker_id as usize;
         loop {
             let mut acked = false;
-            self.acks
-                .timed_wait(|e| acked |= e.id.as_value() == me, Duration::from_millis(10))
-                .map_err(ice("wait for the learner's acknowledgement"))?;
+            interrupted(
+                self.acks.timed_wait(|e| acked |= e.id.as_value() == me, Duration::from_millis(10)),
+                "wait for the learner's acknowledgement",
+            )?;
             if acked {
                 self.handshake_pending = false;
                 return Ok(());
@@ -670,7 +683,9 @@ impl RolloutSubscriber {
             if left.is_zero() {
                 return Ok(None);
             }
-            self.listener.timed_wait(|_| {}, left).map_err(ice("wait for rollouts"))?;
+            if interrupted(self.listener.timed_wait(|_| {}, left), "wait for rollouts")? {
+                return Ok(None);
+            }
         }
     }
 }
@@ -835,7 +850,9 @@ impl WeightsSubscriber {
             if left.is_zero() {
                 return Ok(None);
             }
-            self.listener.timed_wait(|_| {}, left).map_err(ice("wait for weights"))?;
+            if interrupted(self.listener.timed_wait(|_| {}, left), "wait for weights")? {
+                return Ok(None);
+            }
         }
     }
 }

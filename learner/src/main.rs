@@ -13,10 +13,20 @@ struct Cli {
 }
 
 fn main() {
+    dribble_core::signals::install();
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
-    if let Err(e) = dribble_learner::train::run(&LearnerArgs { run_dir: cli.run_dir, run_id: cli.run_id }) {
-        eprintln!("error: {e:#}");
+    let result = dribble_learner::train::run(&LearnerArgs { run_dir: cli.run_dir, run_id: cli.run_id });
+    if let Err(e) = &result {
+        if dribble_core::signals::termination_requested() && !e.is::<BadInput>() {
+            // A stop while starting (no iteration yet, so no checkpoint to write): not a failure.
+            let by = dribble_core::signals::last().unwrap_or("a signal");
+            dribble_core::say!("learner stopped by {by} before its first iteration ({e:#})");
+            return;
+        }
+    }
+    if let Err(e) = result {
+        dribble_core::note!("error: {e:#}");
         std::process::exit(if e.is::<BadInput>() { EXIT_BAD_INPUT } else { 1 });
     }
 }

@@ -52,7 +52,7 @@ impl DiskWriter {
                         Job::Metrics(row) => sink.record(&row)?,
                         Job::Checkpoint { ckpt, keep, is_best } => {
                             let path = checkpoint::save(&ckpt_dir, &ckpt, keep, is_best)?;
-                            println!("checkpoint iteration={} path={}", ckpt.meta.iteration, path.display());
+                            dribble_core::say!("checkpoint iteration={} path={}", ckpt.meta.iteration, path.display());
                         }
                     }
                 }

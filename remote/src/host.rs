@@ -194,7 +194,7 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
             break r;
         }
         if waiting.due() {
-            eprintln!("gateway: waiting for the learner at {}", args.endpoint);
+            dribble_core::note!("gateway: waiting for the learner at {}", args.endpoint);
         }
         std::thread::sleep(Duration::from_millis(500));
     };
@@ -205,8 +205,8 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
     status.worker_base = reply.worker_base;
     crate::write_atomic(&args.dir.join("config.toml"), &reply.config_toml)?;
     crate::write_atomic(&args.dir.join("join.json"), &serde_json::to_string(&serde_json::json!({ "worker_base": reply.worker_base }))?)?;
-    eprintln!("gateway: joined run {run} as {} (worker ids from {})", args.host, reply.worker_base);
-    println!("event=joined host={} worker_base={}", args.host, reply.worker_base);
+    dribble_core::note!("gateway: joined run {run} as {} (worker ids from {})", args.host, reply.worker_base);
+    dribble_core::say!("event=joined host={} worker_base={}", args.host, reply.worker_base);
 
     let transport = Transport::open(&local_run, "gateway")?;
     let mut local = transport.rollout_subscriber(&cfg.rollout_spec())?;
@@ -267,8 +267,8 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
             match s.kind() {
                 SampleKind::Delete => {
                     status.connected = false;
-                    eprintln!("gateway: lost the learner (liveliness token removed)");
-                    println!("event=learner_lost host={}", args.host);
+                    dribble_core::note!("gateway: lost the learner (liveliness token removed)");
+                    dribble_core::say!("event=learner_lost host={}", args.host);
                 }
                 SampleKind::Put => rejoin |= !status.connected,
             }
@@ -280,8 +280,8 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
                 status.joins += 1;
                 rejoin = false;
                 starved_since = None;
-                eprintln!("gateway: rejoined the run");
-                println!("event=rejoined host={}", args.host);
+                dribble_core::note!("gateway: rejoined the run");
+                dribble_core::say!("event=rejoined host={}", args.host);
                 if let Some(w) = fetch_weights(&session)? {
                     let _ = wtx_fetch.send((w, false));
                 }
@@ -314,7 +314,7 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
             // Every grant lost, or a learner gateway restarted behind an unbroken link: join
             // again, which resets the credits from what this host has sent.
             if since.elapsed() > Duration::from_secs(10) {
-                eprintln!("gateway: no credit for {:?}; joining again", since.elapsed());
+                dribble_core::note!("gateway: no credit for {:?}; joining again", since.elapsed());
                 rejoin = true;
                 starved_since = None;
             }
@@ -329,8 +329,8 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
     let thread_result = weights_thread.join();
     write_status(&mut status);
     if done.load(Ordering::SeqCst) {
-        eprintln!("gateway: the run is over");
-        println!("event=run_over host={}", args.host);
+        dribble_core::note!("gateway: the run is over");
+        dribble_core::say!("event=run_over host={}", args.host);
     }
     drop(local);
     let _ = session.close().wait();

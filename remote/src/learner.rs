@@ -79,8 +79,8 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
     let zcfg = crate::zconf::learner(&r.listen, &certs, run.as_str(), link)?;
     let session = zenoh::open(zcfg).wait().map_err(|e| anyhow::anyhow!("open the Zenoh session on {}: {e}", r.listen))?;
     let rid = run.as_str().to_owned();
-    eprintln!("gateway: listening on {} for run {rid}", r.listen);
-    println!("event=gateway_listening endpoint={} run_id={rid}", r.listen);
+    dribble_core::note!("gateway: listening on {} for run {rid}", r.listen);
+    dribble_core::say!("event=gateway_listening endpoint={} run_id={rid}", r.listen);
 
     let _token = session.liveliness().declare_token(key(&rid, "alive/learner")).wait().map_err(z)?;
     let (tx, rx) = crossbeam::channel::unbounded::<(String, ZBytes)>();
@@ -156,8 +156,8 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
             let host = host_of(s.key_expr().as_str());
             match s.kind() {
                 SampleKind::Put => {
-                    eprintln!("gateway: host {host} is alive");
-                    println!("event=host_alive host={host}");
+                    dribble_core::note!("gateway: host {host} is alive");
+                    dribble_core::say!("event=host_alive host={host}");
                 }
                 SampleKind::Delete => {
                     if let Some(h) = status.hosts.get_mut(&host) {
@@ -167,8 +167,8 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
                             h.publishers.clear();
                         }
                     }
-                    eprintln!("gateway: host {host} is gone (liveliness token removed); dropped from the run");
-                    println!("event=host_dropped host={host}");
+                    dribble_core::note!("gateway: host {host} is gone (liveliness token removed); dropped from the run");
+                    dribble_core::say!("event=host_dropped host={host}");
                 }
             }
         }
@@ -177,11 +177,11 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
             let req: Option<JoinRequest> = q.payload().and_then(|p| serde_json::from_slice(&p.to_bytes()).ok());
             let reply = answer_join(&mut status, &mut slots, &cfg, &text, &host, req);
             if reply.error.is_empty() {
-                eprintln!("gateway: host {host} joined (worker ids from {})", reply.worker_base);
-                println!("event=host_joined host={host} worker_base={}", reply.worker_base);
+                dribble_core::note!("gateway: host {host} joined (worker ids from {})", reply.worker_base);
+                dribble_core::say!("event=host_joined host={host} worker_base={}", reply.worker_base);
             } else {
-                eprintln!("gateway: refused the join of {host}: {}", reply.error);
-                println!("event=join_refused host={host}");
+                dribble_core::note!("gateway: refused the join of {host}: {}", reply.error);
+                dribble_core::say!("event=join_refused host={host}");
             }
             let body = serde_json::to_vec(&reply).unwrap_or_default();
             if let Err(e) = q.reply(q.key_expr().clone(), body).wait() {
@@ -209,8 +209,8 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
                     h.granted += 1;
                     credit(&host, h.granted);
                     if refusal_logged.get(&host).is_none_or(|t| t.elapsed() > Duration::from_secs(10)) {
-                        eprintln!("gateway: refused a chunk of {host}: {e}");
-                        println!("event=chunk_refused host={host} reason={}", reason(&e));
+                        dribble_core::note!("gateway: refused a chunk of {host}: {e}");
+                        dribble_core::say!("event=chunk_refused host={host} reason={}", reason(&e));
                         refusal_logged.insert(host.clone(), Instant::now());
                     }
                     continue;

@@ -20,7 +20,7 @@ const LINK: Link = Link { block_timeout_s: 5.0, lease_s: 10.0 };
 pub fn raw_sink(listen: &str, certs: &Path, run: &str, messages: u64, timeout: Duration) -> Result<(u64, f64)> {
     let session = zenoh::open(zconf::learner(listen, certs, run, LINK)?).wait().map_err(z)?;
     let sub = session.declare_subscriber(key(run, "rollouts/*")).wait().map_err(z)?;
-    println!("sink_ready=1");
+    dribble_core::say!("sink_ready=1");
     let (mut n, mut bytes, mut first) = (0u64, 0u64, None::<Instant>);
     let deadline = Instant::now() + timeout;
     while n < messages {
@@ -74,7 +74,7 @@ pub fn forge(endpoint: &str, certs: &Path, host: &str, victim: &str, run: &str, 
         n += 1;
         std::thread::sleep(Duration::from_millis(50));
     }
-    println!("forged={n}");
+    dribble_core::say!("forged={n}");
     let _ = session.close().wait();
     Ok(())
 }

@@ -22,6 +22,7 @@ struct Cli {
 }
 
 fn main() -> anyhow::Result<()> {
+    dribble_core::signals::install();
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     if let Some(seconds) = cli.standalone_s {
@@ -33,15 +34,24 @@ fn main() -> anyhow::Result<()> {
             anyhow::bail!("{e}");
         }
         let (sps, stats) = dribble_sim_worker::worker::run_standalone(&cfg, cli.worker_id, seconds)?;
-        println!("standalone_sps={sps:.1}");
-        println!("standalone {}", stats.line());
+        dribble_core::say!("standalone_sps={sps:.1}");
+        dribble_core::say!("standalone {}", stats.line());
         // Peak resident memory of this process (Linux).
         let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
         let hwm_kb: u64 =
             status.lines().find_map(|l| l.strip_prefix("VmHWM:")).and_then(|v| v.split_whitespace().next()?.parse().ok()).unwrap_or(0);
-        println!("standalone_peak_rss_mib={}", hwm_kb / 1024);
+        dribble_core::say!("standalone_peak_rss_mib={}", hwm_kb / 1024);
         return Ok(());
     }
     let args = dribble_sim_worker::worker::WorkerArgs { config: cli.config, run_id: cli.run_id, worker_id: cli.worker_id };
-    dribble_sim_worker::worker::run(&args).map(|_| ())
+    match dribble_sim_worker::worker::run(&args) {
+        Ok(_) => Ok(()),
+        // A stop that came while starting or in a wait that gave up: a stop, not a failure.
+        Err(e) if dribble_core::signals::termination_requested() => {
+            let by = dribble_core::signals::last().unwrap_or("a signal");
+            dribble_core::say!("worker {} stopped by {by} ({e:#})", args.worker_id);
+            Ok(())
+        }
+        Err(e) => Err(e),
+    }
 }

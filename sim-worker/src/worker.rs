@@ -187,7 +187,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let mut version: Option<(u32, u64)> = None;
     let mut chunks_on_version = 0u64;
     let mut stats = WorkerStats::default();
-    println!("worker {} ready: {e} envs × {} steps per chunk", args.worker_id, layout.n_steps);
+    dribble_core::say!("worker {} ready: {e} envs × {} steps per chunk", args.worker_id, layout.n_steps);
 
     let mut heartbeat = dribble_core::heartbeat::Heartbeat::new(&run, &format!("worker-{}", args.worker_id));
     // Time of the next chunk: its wait for weights, and the previous chunk's send.
@@ -216,7 +216,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
                 if s != stage {
                     // The learner moved the curriculum on: collect with the new stage's task.
                     env.switch_stage(s, &cfg)?;
-                    println!("event=stage_switch worker={} from={stage} to={s} policy_version={}", args.worker_id, id.1);
+                    dribble_core::say!("event=stage_switch worker={} from={stage} to={s} policy_version={}", args.worker_id, id.1);
                     stage = s;
                 }
             }
@@ -260,7 +260,8 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
         chunks_on_version += 1;
         pending.lap(Stage::Send, &mut mark);
     }
-    println!("worker {} stopped: {} dropped={}", args.worker_id, stats.line(), publisher.dropped());
+    let by = dribble_core::signals::last().map_or(String::new(), |s| format!(" by {s}"));
+    dribble_core::say!("worker {} stopped{by}: {} dropped={}", args.worker_id, stats.line(), publisher.dropped());
     Ok(stats)
 }
 
