@@ -138,6 +138,15 @@ pub struct CommandConfig {
     pub turn_share: f32,
     /// With `turn_share`: the turn's angle range, degrees. Default [45, 90] (the turn test's).
     pub turn_deg: [f32; 2],
+    /// Share of episodes that are a turn test (ours, 2026-12-17): a non-zero first command,
+    /// held; at a time uniform in `held_turn_at_s` it turns left or right by an angle uniform
+    /// in `held_turn_deg` (the speed kept) and is held to the episode's end; no resampling in
+    /// those episodes. They report `episode/turn_*`. Default 0 (off).
+    pub held_turn_share: f32,
+    /// With `held_turn_share`: when the turn comes, s after the episode's start. Default [3, 8].
+    pub held_turn_at_s: [f32; 2],
+    /// With `held_turn_share`: the turn's angle range, degrees. Default [45, 90].
+    pub held_turn_deg: [f32; 2],
 }
 
 impl Default for CommandConfig {
@@ -151,6 +160,9 @@ impl Default for CommandConfig {
             speed: [0.3, 1.0],
             turn_share: 0.0,
             turn_deg: [45.0, 90.0],
+            held_turn_share: 0.0,
+            held_turn_at_s: [3.0, 8.0],
+            held_turn_deg: [45.0, 90.0],
         }
     }
 }
@@ -244,6 +256,13 @@ pub struct RewardWeights {
     /// at 1 m, too flat to keep the robot from kicking the ball ahead and following it, and a
     /// ball rolling ahead cannot be turned until the robot catches it.
     pub ball_close: f32,
+    /// The ball's direction of motion against the command's (ours, 2026-12-17; DribbleBot's
+    /// vel_angle): s·½[exp(−θ²/0.05) + exp(−θ²/0.5)], θ the angle between v_ball and v_cmd
+    /// (rad), s = min(1, ‖v_ball‖ / 0.3) (a ball at rest has no direction); 0 for a zero
+    /// command. 1 on the command's line, 0.74 at 10°, 0.44 at 20°, 0.15 at 45°: the terms
+    /// above are projections and norms, which pay a ball 10–20° off the command 90–97 % of
+    /// one on it.
+    pub ball_direction: f32,
 }
 
 impl Default for RewardWeights {
@@ -269,6 +288,7 @@ impl Default for RewardWeights {
             robot_velocity: 0.0,
             ball_progress: 0.0,
             ball_close: 0.0,
+            ball_direction: 0.0,
         }
     }
 }
@@ -276,7 +296,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 20] {
+    pub fn as_array(&self) -> [f32; 21] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -298,6 +318,7 @@ impl RewardWeights {
             self.robot_velocity,
             self.ball_progress,
             self.ball_close,
+            self.ball_direction,
         ]
     }
 }
@@ -329,6 +350,11 @@ impl DribbleConfig {
         check_interval(out, "env.dribble.command.speed", c.speed, [0.0, 5.0], "[low, high] with 0 <= low <= high <= 5 m/s");
         check_range(out, "env.dribble.command.turn_share", f(c.turn_share), 0.0, 1.0, "0 (off) to 1");
         check_interval(out, "env.dribble.command.turn_deg", c.turn_deg, [0.0, 180.0], "[low, high] with 0 <= low <= high <= 180 degrees");
+        check_range(out, "env.dribble.command.held_turn_share", f(c.held_turn_share), 0.0, 1.0, "0 (off) to 1");
+        let allowed = "[low, high] with 1.5 <= low <= high, the turn at least 1.5 s after the start (the metric's window before it)";
+        check_interval(out, "env.dribble.command.held_turn_at_s", c.held_turn_at_s, [1.5, 3600.0], allowed);
+        let allowed = "[low, high] with 1 <= low <= high <= 180 degrees";
+        check_interval(out, "env.dribble.command.held_turn_deg", c.held_turn_deg, [1.0, 180.0], allowed);
         check_range(out, "env.dribble.gait_period_s", f(self.gait_period_s), 0.1, 10.0, "0.1 to 10 s");
         check_range(out, "env.dribble.gait_amplitude", f(self.gait_amplitude), 0.0, 1.0, "0 to 1 rad");
         check_range(out, "env.dribble.gait_feedforward", f(self.gait_feedforward), 0.0, 1.0, "0 (the paper's) to 1");

@@ -231,6 +231,9 @@ const fn dribble_spec(actor: &'static [ObsTerm], privileged: &'static [ObsTerm],
             "ball_distance_start",
             "ball_lost",
             "ball_velocity_error",
+            "turn_completed",
+            "turn_error",
+            "turn_sign",
         ],
     }
 }
@@ -285,6 +288,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "robot_velocity",
     "ball_progress",
     "ball_close",
+    "ball_direction",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

@@ -122,10 +122,13 @@ struct Progress {
     stage: u32,
 }
 
-/// The last 20 finished episodes, for the mean return, length and the task's episode metrics.
+/// The last 20 finished episodes, for the mean return and length, and per episode metric its
+/// last 20 values that apply (a metric that does not apply to an episode is NaN: the
+/// `turn_*` metrics of episodes without a held turn).
 #[derive(Debug, Default)]
 struct EpisodeWindow {
-    recent: VecDeque<(f64, f64, Vec<f64>)>,
+    recent: VecDeque<(f64, f64)>,
+    metrics: Vec<VecDeque<f64>>,
     total: u64,
 }
 
@@ -144,11 +147,20 @@ impl EpisodeWindow {
         let ended_metrics =
             if width > 0 { Vec::<f32>::try_from(metrics.reshape([-1, width]).index_select(0, &ended).reshape([-1]))? } else { Vec::new() };
         let width = width as usize;
+        self.metrics.resize_with(width, VecDeque::new);
         for (k, (r, l)) in ended_rets.iter().zip(&ended_lens).enumerate() {
-            let m = ended_metrics.get(k * width..(k + 1) * width).unwrap_or_default().iter().map(|x| f64::from(*x)).collect();
-            self.recent.push_back((f64::from(*r), f64::from(*l), m));
+            self.recent.push_back((f64::from(*r), f64::from(*l)));
             if self.recent.len() > Self::LEN {
                 self.recent.pop_front();
+            }
+            let row = ended_metrics.get(k * width..(k + 1) * width).unwrap_or_default();
+            for (window, x) in self.metrics.iter_mut().zip(row) {
+                if x.is_finite() {
+                    window.push_back(f64::from(*x));
+                    if window.len() > Self::LEN {
+                        window.pop_front();
+                    }
+                }
             }
         }
         self.total += ended_lens.len() as u64;
@@ -164,13 +176,11 @@ impl EpisodeWindow {
         (self.recent.iter().map(|e| e.0).sum::<f64>() / n, self.recent.iter().map(|e| e.1).sum::<f64>() / n)
     }
 
-    /// Mean of episode metric `k` (NaN before the first episode).
+    /// Mean of episode metric `k` over its last values (NaN before it first applied).
     fn metric_mean(&self, k: usize) -> f64 {
-        let v: Vec<f64> = self.recent.iter().filter_map(|e| e.2.get(k).copied()).collect();
-        if v.is_empty() {
-            f64::NAN
-        } else {
-            v.iter().sum::<f64>() / v.len() as f64
+        match self.metrics.get(k) {
+            Some(v) if !v.is_empty() => v.iter().sum::<f64>() / v.len() as f64,
+            _ => f64::NAN,
         }
     }
 }
@@ -249,7 +259,7 @@ fn init_from_checkpoint(ppo: &mut Ppo, spec: &ModelSpec, cfg: &TrainConfig) -> R
         });
     }
     tracing::info!(from = %weights.display(), iteration = meta.iteration, "initialised the networks from another run");
-    println!(
+    dribble_core::say!(
         "initialised from={} iteration={} std={}",
         weights.display(),
         meta.iteration,
@@ -300,7 +310,7 @@ impl Runner {
                 stage: meta.task_stage.unwrap_or(start_stage),
             };
             tracing::info!(meta.iteration, meta.policy_version, meta.env_steps, "resumed from {}", weights.display());
-            println!("resumed iteration={} policy_version={}", meta.iteration, meta.policy_version);
+            dribble_core::say!("resumed iteration={} policy_version={}", meta.iteration, meta.policy_version);
         } else if !cfg.run.init_from.is_empty() {
             init_from_checkpoint(&mut ppo, &spec, &cfg)?;
         }
@@ -318,7 +328,7 @@ impl Runner {
         let buffers = BatchBuffers::new(&layout, cfg.run.workers);
         let writer = DiskWriter::start(&args.run_dir, progress.iteration)?;
         let heartbeat = Heartbeat::new(&run, "learner");
-        println!("learner ready: batch {} steps, {} floats per chunk", cfg.batch_steps(), layout.len());
+        dribble_core::say!("learner ready: batch {} steps, {} floats per chunk", cfg.batch_steps(), layout.len());
         Ok(Self {
             cfg,
             spec,
@@ -472,8 +482,8 @@ impl Runner {
             m.in_view_fraction
         );
         // To the run's terminal and learner.log (stderr) and to learner.out.
-        eprintln!("{line}");
-        println!("{line}");
+        dribble_core::note!("{line}");
+        dribble_core::say!("{line}");
         Ok(())
     }
 
@@ -545,7 +555,7 @@ impl Runner {
             row.push(("curriculum/stage".to_owned(), f64::from(self.batch_stage)));
             row.push(("curriculum/switch_held".to_owned(), self.switch.as_ref().map_or(f64::NAN, |r| f64::from(r.held()))));
         }
-        eprintln!(
+        dribble_core::note!(
             "it {:>5} | steps {:>9} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s | worker µs/step physics {:.0} infer {:.0} rest {beside:.0} wait {:.0}",
             p.iteration,
             p.env_steps,
@@ -562,7 +572,12 @@ impl Runner {
             us(Stage::Infer),
             us(Stage::Wait)
         );
-        println!("iteration={} env_steps={} policy_version={} mean_return={mean_return:.3}", p.iteration, p.env_steps, p.policy_version);
+        dribble_core::say!(
+            "iteration={} env_steps={} policy_version={} mean_return={mean_return:.3}",
+            p.iteration,
+            p.env_steps,
+            p.policy_version
+        );
         self.writer.metrics(row, &mut self.heartbeat)?;
         Ok(mean_return)
     }
@@ -616,7 +631,16 @@ impl Runner {
         if it == 0 && !stopped {
             bail!("learner stopped before the first iteration");
         }
-        println!("learner finished iteration={it} env_steps={}", self.progress.env_steps);
+        match dribble_core::signals::last().filter(|_| stopped) {
+            Some(sig) if it > 0 => {
+                dribble_core::say!(
+                    "learner stopped by {sig} iteration={it} env_steps={} (final checkpoint written)",
+                    self.progress.env_steps
+                )
+            }
+            Some(sig) => dribble_core::say!("learner stopped by {sig} before its first iteration (no checkpoint)"),
+            None => dribble_core::say!("learner finished iteration={it} env_steps={}", self.progress.env_steps),
+        }
         Ok(())
     }
 }

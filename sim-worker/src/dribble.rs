@@ -46,9 +46,9 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 20;
+pub const N_TERMS: usize = 21;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
-pub const N_METRICS: usize = 9;
+pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
 
 /// Where the reward formulas find the joints, by name in the robot config.
@@ -167,6 +167,13 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         -ball_speed_now.min(1.0)
     };
     let ball_close = (-(dist - 0.35).max(0.0) / 0.2).exp();
+    let ball_direction = if c_speed > 1e-3 && ball_speed_now > 1e-6 {
+        let cos = ((r.ball_linvel[0] * c_hat[0] + r.ball_linvel[1] * c_hat[1]) / ball_speed_now).clamp(-1.0, 1.0);
+        let theta = cos.acos();
+        (ball_speed_now / 0.3).min(1.0) * 0.5 * ((-theta * theta / 0.05).exp() + (-theta * theta / 0.5).exp())
+    } else {
+        0.0
+    };
     [
         ref_joint_pos,
         orientation,
@@ -188,7 +195,76 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         robot_velocity,
         ball_progress,
         ball_close,
+        ball_direction,
     ]
+}
+
+/// The turn-test episodes' window (`command.held_turn_share`), s: the ball's direction before
+/// the turn over this long before it, ...
+pub const TURN_BEFORE_S: f32 = 1.5;
+/// ... and after it from this long after the turn (the turn test's settle time) ...
+pub const TURN_SETTLE_S: f32 = 1.0;
+/// ... to this long after it (the turn test's 4 s).
+pub const TURN_WINDOW_S: f32 = 4.0;
+
+fn policy_steps(s: f32) -> u32 {
+    (s / POLICY_PERIOD_S as f32).round() as u32
+}
+
+/// A turn-test episode's turn and what the ball did around it: the training-time turn metric
+/// (`episode/turn_completed`, `turn_error`, `turn_sign`), the direction of the ball's
+/// displacement over [turn − 1.5 s, turn] against that over [turn + 1 s, turn + 4 s] — the
+/// chords of `dribble_core::evaluation::turn_result`'s two line fits.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeldTurn {
+    /// The policy step after which the command turns (steps taken).
+    pub at_step: u32,
+    /// The turn, rad, left positive.
+    pub angle: f32,
+    before: [f32; 2],
+    after: [f32; 2],
+}
+
+impl HeldTurn {
+    /// A turn after `at_step` policy steps by `angle` rad.
+    #[must_use]
+    pub fn new(at_step: u32, angle: f32) -> Self {
+        Self { at_step, angle, before: [0.0; 2], after: [0.0; 2] }
+    }
+
+    /// Takes the ball's velocity after `steps` policy steps.
+    pub fn observe(&mut self, steps: u32, ball_velocity: [f32; 2]) {
+        let (t, b, s, w) = (steps, self.at_step, policy_steps(TURN_SETTLE_S), policy_steps(TURN_WINDOW_S));
+        let sum = if t + policy_steps(TURN_BEFORE_S) > b && t <= b {
+            &mut self.before
+        } else if t > b + s && t <= b + w {
+            &mut self.after
+        } else {
+            return;
+        };
+        sum[0] += ball_velocity[0];
+        sum[1] += ball_velocity[1];
+    }
+
+    /// The ball's direction change, rad (left positive), once `steps` cover the window.
+    #[must_use]
+    pub fn change(&self, steps: u32) -> Option<f32> {
+        if steps < self.at_step + policy_steps(TURN_WINDOW_S) {
+            return None;
+        }
+        let d = self.after[1].atan2(self.after[0]) - self.before[1].atan2(self.before[0]);
+        Some((d + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI)
+    }
+
+    /// (completed, relative direction error, sign agreement) after `steps`; the last two NaN
+    /// when the episode ended before the window did.
+    #[must_use]
+    pub fn metrics(&self, steps: u32) -> [f32; 3] {
+        match self.change(steps) {
+            Some(c) => [1.0, (c - self.angle).abs() / self.angle.abs(), if c * self.angle > 0.0 { 1.0 } else { 0.0 }],
+            None => [0.0, f32::NAN, f32::NAN],
+        }
+    }
 }
 
 /// One env's episode beside the physics.
@@ -208,6 +284,8 @@ struct Episode {
     start_distance: f32,
     /// Σ of ‖v_cmd − v_ball‖ over the steps, m/s (DexDribbler's tracking error).
     velocity_error_sum: f32,
+    /// A turn-test episode's turn (`command.held_turn_share`): no resampling, one turn.
+    held: Option<HeldTurn>,
 }
 
 /// What the task counted since it started (all envs).
@@ -360,6 +438,7 @@ impl Dribble {
             in_view_offset: None,
             start_distance: 0.0,
             velocity_error_sum: 0.0,
+            held: None,
         };
         let mut env = Self {
             scenes,
@@ -488,7 +567,16 @@ impl Dribble {
             [speed * angle.cos(), speed * angle.sin()]
         } else if self.rng.uniform(0.0, 1.0) < c.zero_share {
             [0.0; 2]
-        } else if c.toward_ball_deg > 0.0 {
+        } else {
+            self.moving_command(i)
+        }
+    }
+
+    /// A command drawn without the zero share: around the robot → ball direction
+    /// (`toward_ball_deg`), else uniform in `vx` × `vy`.
+    fn moving_command(&mut self, i: usize) -> [f32; 2] {
+        let c = &self.cfg.command;
+        if c.toward_ball_deg > 0.0 {
             let s = &self.states[i];
             let toward = (s.ball_position[1] - s.base_position[1]).atan2(s.ball_position[0] - s.base_position[0]);
             let angle = toward + self.rng.uniform(-c.toward_ball_deg, c.toward_ball_deg).to_radians();
@@ -497,6 +585,19 @@ impl Dribble {
         } else {
             [self.rng.uniform(c.vx[0], c.vx[1]), self.rng.uniform(c.vy[0], c.vy[1])]
         }
+    }
+
+    /// A turn-test episode's first command and turn (`command.held_turn_share`), or `None`.
+    fn draw_held_turn(&mut self, i: usize) -> Option<([f32; 2], HeldTurn)> {
+        let c = self.cfg.command.clone();
+        if c.held_turn_share <= 0.0 || self.rng.uniform(0.0, 1.0) >= c.held_turn_share {
+            return None;
+        }
+        let command = self.moving_command(i);
+        let at = policy_steps(self.rng.uniform(c.held_turn_at_s[0], c.held_turn_at_s[1]));
+        let side = if self.rng.uniform(0.0, 1.0) < 0.5 { -1.0 } else { 1.0 };
+        let angle = side * self.rng.uniform(c.held_turn_deg[0], c.held_turn_deg[1]).to_radians();
+        Some((command, HeldTurn::new(at, angle)))
     }
 
     /// Starts env `i`'s episode: a fresh randomization draw, the robot at the origin with a
@@ -512,10 +613,12 @@ impl Dribble {
         let z = t.nominal_height(x, y) + t.bump() + self.scenes.ball(i).params.radius + 0.005;
         self.scenes.place_ball(i, [x, y, z]);
         self.scenes.state_into(i, &mut self.states[i]);
-        let command = self.sample_command(i, false);
+        let held = self.draw_held_turn(i);
+        let command = held.map_or_else(|| self.sample_command(i, false), |h| h.0);
         let r = &mut self.runs[i];
         r.sensor = BallSensor::new(self.camera, self.cfg.perception());
         r.command = command;
+        r.held = held.map(|h| h.1);
         r.steps = 0;
         r.visible_steps = 0;
         r.speed_sum = 0.0;
@@ -722,6 +825,9 @@ impl VecEnv for Dribble {
             r.visible_steps += u32::from(r.in_view_offset.is_some());
             r.speed_sum += (inputs.base_linvel[0] * to_ball[0] + inputs.base_linvel[1] * to_ball[1]) / dist.max(1e-6);
             r.velocity_error_sum += (inputs.command[0] - inputs.ball_linvel[0]).hypot(inputs.command[1] - inputs.ball_linvel[1]);
+            if let Some(h) = &mut r.held {
+                h.observe(r.steps, [inputs.ball_linvel[0], inputs.ball_linvel[1]]);
+            }
             self.times.lap(Stage::Reward, &mut t0);
             let c = &mut out.next_critic_obs[i * n_critic..(i + 1) * n_critic];
             self.write_obs(i, &mut scratch, c);
@@ -733,6 +839,7 @@ impl VecEnv for Dribble {
             if ended {
                 let r = &self.runs[i];
                 let steps = r.steps.max(1) as f32;
+                let turn = r.held.map_or([f32::NAN; 3], |h| h.metrics(r.steps));
                 m.copy_from_slice(&[
                     dist,
                     if dist < self.cfg.reach_distance { 1.0 } else { 0.0 },
@@ -743,6 +850,9 @@ impl VecEnv for Dribble {
                     r.start_distance,
                     if lost { 1.0 } else { 0.0 },
                     r.velocity_error_sum / steps,
+                    turn[0],
+                    turn[1],
+                    turn[2],
                 ]);
                 self.counters.episodes += 1;
                 self.counters.falls += u64::from(fell);
@@ -750,7 +860,15 @@ impl VecEnv for Dribble {
                 self.counters.reached += u64::from(dist < self.cfg.reach_distance);
             } else {
                 m.fill(0.0);
-                if self.runs[i].steps.is_multiple_of(resample) {
+                let r = &mut self.runs[i];
+                if let Some(h) = r.held {
+                    if r.steps == h.at_step {
+                        let (sin, cos) = h.angle.sin_cos();
+                        let c = r.command;
+                        r.command = [c[0] * cos - c[1] * sin, c[0] * sin + c[1] * cos];
+                        self.counters.turns += 1;
+                    }
+                } else if r.steps.is_multiple_of(resample) {
                     self.runs[i].command = self.sample_command(i, true);
                 }
             }
@@ -973,6 +1091,224 @@ mod tests {
         assert!((with([0.0, 0.5], [0.0, 2.0])[g] - 1.0).abs() < 1e-6, "capped at 1");
         assert!((with([1.0, 0.0], [-0.5, 0.0])[g] + 0.5).abs() < 1e-6, "against the command");
         assert!((with([0.0, 0.0], [0.3, 0.4])[g] + 0.5).abs() < 1e-6, "a zero command: the ball's speed, negated");
+    }
+
+    #[test]
+    fn ball_velocity_direction_and_the_penalties_have_their_exact_values() {
+        let cfg = DribbleConfig::default();
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        let with = |cmd: [f32; 2], v: [f32; 2]| {
+            let mut r = upright_at(0.0, 0.0);
+            r.command = cmd;
+            r.ball_linvel = [v[0], v[1], 0.0];
+            raw_terms(&r, &cfg)
+        };
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-5;
+        // ball_velocity: exp(−‖v_cmd − v_ball‖² / 0.25).
+        let bv = k("ball_velocity");
+        assert!(close(with([1.0, 0.0], [1.0, 0.0])[bv], 1.0));
+        assert!(close(with([1.0, 0.0], [0.5, 0.0])[bv], (-1.0f32).exp()), "0.5 m/s short: e^−1");
+        assert!(close(with([0.0, 1.0], [1.0, 0.0])[bv], (-8.0f32).exp()), "a 90° turn ignored: e^−8");
+        assert!(close(with([0.0, 0.0], [0.3, 0.4])[bv], (-1.0f32).exp()), "a zero command: the ball's speed");
+        // ball_direction: s·½[exp(−θ²/0.05) + exp(−θ²/0.5)], s = min(1, ‖v‖/0.3).
+        let dir = k("ball_direction");
+        let expect = |deg: f32| {
+            let t = deg.to_radians();
+            0.5 * ((-t * t / 0.05).exp() + (-t * t / 0.5).exp())
+        };
+        for (deg, value) in [(0.0, 1.0), (10.0, 0.7423), (20.0, 0.4356), (45.0, 0.1456), (90.0, 0.0036)] {
+            assert!((expect(deg) - value).abs() < 1e-4, "{deg}°: {}", expect(deg));
+            for side in [1.0f32, -1.0] {
+                let a = (side * deg).to_radians();
+                let got = with([0.8, 0.0], [1.1 * a.cos(), 1.1 * a.sin()])[dir];
+                assert!((got - value).abs() < 1e-4, "{}°: {got}", side * deg);
+            }
+        }
+        assert!(close(with([0.0, 0.5], [0.0, 0.15])[dir], 0.5), "a slow ball on the line: its speed over 0.3 m/s");
+        assert_eq!(with([0.0, 0.0], [1.0, 0.0])[dir], 0.0, "a zero command has no direction");
+        assert_eq!(with([1.0, 0.0], [0.0, 0.0])[dir], 0.0, "a ball at rest has none");
+        // The penalties are the raw quantities (their weights are negative).
+        let mut r = upright_at(0.0, 0.0);
+        r.action_rate = 0.37;
+        r.torque_sq = 1234.5;
+        r.joints_at_limit = 3.0;
+        let t = raw_terms(&r, &cfg);
+        assert_eq!([t[k("action_rate")], t[k("torques")], t[k("joint_limits")]], [0.37, 1234.5, 3.0]);
+    }
+
+    /// The command terms of the stage-2 reward (weighted, summed) with the robot 0.3 m behind
+    /// the ball, both moving at `speed` m/s the way `moving_deg` points, under a 1 m/s command
+    /// turned by `command_deg` from +x.
+    fn command_reward(weights: &[f32; N_TERMS], command_deg: f32, moving_deg: f32, speed: f32) -> f32 {
+        let (c, m) = (command_deg.to_radians(), moving_deg.to_radians());
+        let mut r = upright_at(0.0, 0.0);
+        let half = 0.5 * m;
+        r.base_orientation = [0.0, 0.0, half.sin(), half.cos()];
+        r.ball_position = [0.3 * m.cos(), 0.3 * m.sin(), 0.11];
+        r.base_linvel = [speed * m.cos(), speed * m.sin(), 0.0];
+        r.ball_linvel = r.base_linvel;
+        r.command = [c.cos(), c.sin()];
+        let cfg = DribbleConfig::default();
+        let raw = raw_terms(&r, &cfg);
+        let command_terms =
+            ["ball_velocity", "ball_velocity_projected", "ball_speed", "behind_ball", "robot_velocity", "ball_progress", "ball_direction"];
+        command_terms.iter().map(|n| DRIBBLE.reward_terms.iter().position(|t| t == n).expect("term")).map(|k| weights[k] * raw[k]).sum()
+    }
+
+    #[test]
+    fn the_stage_2_reward_pays_a_correct_turn_clearly_more_than_ignoring_it() {
+        // The weights of models/dribble-stage2-close (no direction term) against the stage-2
+        // config's: the share of a correct turn's command reward that ignoring the turn keeps
+        // (dribbling on straight at the same speed), and dribbling on straight 30 % faster.
+        let shipped = {
+            let mut w = DribbleConfig::default().rewards;
+            (w.ball_velocity, w.ball_velocity_projected, w.ball_speed, w.behind_ball) = (2.0, 3.0, 0.5, 1.5);
+            (w.robot_velocity, w.ball_progress, w.ball_close, w.ball_direction) = (3.0, 3.0, 4.0, 0.0);
+            w.as_array()
+        };
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs/dribble-stage2.toml");
+        let cfg = dribble_core::config::TrainConfig::from_toml(&std::fs::read_to_string(path).expect("stage-2 config")).expect("parse");
+        let now = cfg.env.dribble.rewards.as_array();
+        let kept = |w: &[f32; N_TERMS], deg: f32, speed: f32| command_reward(w, deg, 0.0, speed) / command_reward(w, deg, deg, 1.0);
+        // The table (hypothesis 1 of the turn issue), both ways round.
+        let table: Vec<[f32; 4]> = [10.0f32, 20.0, 40.0, 90.0]
+            .iter()
+            .map(|&deg| [kept(&shipped, deg, 1.0), kept(&now, deg, 1.0), kept(&shipped, deg, 1.3), kept(&now, deg, 1.3)])
+            .collect();
+        for (row, side) in table.iter().zip([10.0f32, 20.0, 40.0, 90.0]) {
+            let mirrored = [kept(&shipped, -side, 1.0), kept(&now, -side, 1.0), kept(&shipped, -side, 1.3), kept(&now, -side, 1.3)];
+            for (a, b) in row.iter().zip(mirrored) {
+                assert!((a - b).abs() < 1e-5, "left and right alike: {row:?} {mirrored:?}");
+            }
+        }
+        let [s10, s20, s40, s90] = [table[0][0], table[1][0], table[2][0], table[3][0]];
+        let [n10, n20, n40, n90] = [table[0][1], table[1][1], table[2][1], table[3][1]];
+        // The shipped reward barely sees a small turn: straight on keeps 97 % at 10°, 89 % at 20°.
+        assert!(s10 > 0.95 && s20 > 0.85 && (0.55..0.7).contains(&s40) && s90 < 0.1, "{table:?}");
+        // The stage-2 config's pays a correct turn clearly more at every angle.
+        assert!(now[DRIBBLE.reward_terms.iter().position(|t| *t == "ball_direction").expect("term")] > 0.0);
+        // (92 % at 10°, 79 % at 20°, 55 % at 40°: better, not yet sharp.)
+        assert!(n10 < 0.93 && n20 < 0.8 && n40 < 0.56 && n90 < 0.1, "{table:?}");
+        assert!(n10 < s10 - 0.04 && n20 < s20 - 0.08 && n40 < s40 - 0.08, "{table:?}");
+        // Dribbling on straight and faster is no way out: still well under a correct turn.
+        for row in &table[..3] {
+            assert!(row[2] < 0.85 && row[3] < 0.8 && row[3] < row[2], "{table:?}");
+        }
+        assert!(table[3][2] < 0.1 && table[3][3] < 0.1, "{table:?}");
+    }
+
+    #[test]
+    fn a_held_turn_measures_the_ball_s_turn_over_the_turn_test_s_window() {
+        let at = 250; // 5 s
+        let steps = |s: f32| policy_steps(s);
+        // The ball rolls +x, and from 1 s after the turn on at 60° (the turn asked 90°).
+        let run = |angle: f32, after_deg: f32, until: u32| {
+            let mut h = HeldTurn::new(at, angle);
+            let a = after_deg.to_radians();
+            for t in 1..=until {
+                let v = if t <= at + steps(0.5) {
+                    [0.8, 0.0]
+                } else if t <= at + steps(TURN_SETTLE_S) {
+                    [0.0, -3.0]
+                } else {
+                    [0.8 * a.cos(), 0.8 * a.sin()]
+                };
+                h.observe(t, v);
+            }
+            h
+        };
+        let h = run(90f32.to_radians(), 60.0, at + steps(TURN_WINDOW_S));
+        let c = h.change(at + steps(TURN_WINDOW_S)).expect("the window is over");
+        assert!((c.to_degrees() - 60.0).abs() < 1e-3, "the settle time is not counted: {}", c.to_degrees());
+        let [done, err, sign] = h.metrics(at + steps(TURN_WINDOW_S));
+        assert_eq!(done, 1.0);
+        assert!((err - 1.0 / 3.0).abs() < 1e-4 && sign == 1.0, "{err} {sign}");
+        // The wrong way: error above 1, sign 0; right 45° asked, right 45° done: 0.
+        let [_, err, sign] = run(90f32.to_radians(), -20.0, 2000).metrics(2000);
+        assert!((err - 110.0 / 90.0).abs() < 1e-4 && sign == 0.0, "{err} {sign}");
+        let [_, err, sign] = run(-45f32.to_radians(), -45.0, 2000).metrics(2000);
+        assert!(err < 1e-4 && sign == 1.0, "{err} {sign}");
+        // Before the window ends: not completed, no error.
+        let m = run(1.0, 60.0, at + steps(TURN_WINDOW_S) - 1).metrics(at + steps(TURN_WINDOW_S) - 1);
+        assert!(m[0] == 0.0 && m[1].is_nan() && m[2].is_nan(), "{m:?}");
+        // Only 1.5 s before the turn count: a ball going −y long before does not.
+        let mut h = HeldTurn::new(at, 0.5);
+        for t in 1..=at + steps(TURN_WINDOW_S) {
+            let v = if t + steps(TURN_BEFORE_S) <= at {
+                [0.0, -1.0]
+            } else if t <= at {
+                [1.0, 0.0]
+            } else {
+                [0.5f32.cos(), 0.5f32.sin()]
+            };
+            h.observe(t, v);
+        }
+        assert!((h.change(at + steps(TURN_WINDOW_S)).expect("over") - 0.5).abs() < 1e-4);
+    }
+
+    #[test]
+    fn held_turn_episodes_turn_their_command_once_and_report_the_turn_metrics() {
+        let mut cfg = flat();
+        cfg.command.zero_share = 1.0; // the other episodes' commands are zero: told apart
+        cfg.command.toward_ball_deg = 20.0;
+        cfg.command.held_turn_share = 0.5;
+        cfg.command.held_turn_at_s = [1.5, 1.6];
+        cfg.command.held_turn_deg = [60.0, 70.0];
+        cfg.episode_s = 6.0;
+        let n = 8;
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), n, 5, None, &cfg).expect("env");
+        // Stiff ankles: the T1 stands under a zero action past its turn (it falls in ~1.5 s
+        // with the nominal ankle gains).
+        for i in 0..n {
+            env.scenes_mut().scene_mut(i).override_kp("Ankle", 400.0);
+        }
+        let held: Vec<bool> = (0..n).map(|i| env.runs[i].held.is_some()).collect();
+        assert!(held.iter().any(|h| *h) && held.iter().any(|h| !*h), "{held:?}");
+        let first: Vec<[f32; 2]> = (0..n).map(|i| env.command(i)).collect();
+        for i in 0..n {
+            assert_eq!(held[i], first[i] != [0.0, 0.0], "held-turn episodes start with a moving command");
+        }
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, n));
+        let metric = |name: &str| DRIBBLE.episode_metrics.iter().position(|m| *m == name).expect("metric");
+        let mut reported = vec![None; n];
+        for _ in 0..policy_steps(6.0) {
+            let before: Vec<[f32; 2]> = (0..n).map(|i| env.command(i)).collect();
+            env.step(&mut b.slices());
+            for i in 0..n {
+                let ended = b.terminated[i] + b.truncated[i] > 0.0;
+                if ended {
+                    if reported[i].is_none() {
+                        let m = &b.episode_metrics[i * N_METRICS..(i + 1) * N_METRICS];
+                        reported[i] = Some([m[metric("turn_completed")], m[metric("turn_error")], m[metric("turn_sign")]]);
+                    }
+                    continue;
+                }
+                if reported[i].is_some() {
+                    continue;
+                }
+                let c = env.command(i);
+                if c != before[i] {
+                    assert!(held[i], "only held-turn episodes change their command");
+                    let turn =
+                        dribble_core::evaluation::angle_diff(f64::from(c[1].atan2(c[0])), f64::from(before[i][1].atan2(before[i][0])));
+                    assert!((60.0 - 1e-3..=70.0 + 1e-3).contains(&turn.to_degrees().abs()), "turned {}°", turn.to_degrees());
+                    assert!((c[0].hypot(c[1]) - before[i][0].hypot(before[i][1])).abs() < 1e-5, "the speed is kept");
+                    let steps = env.runs[i].steps;
+                    assert!((75..=80).contains(&steps), "at 1.5–1.6 s: step {steps}");
+                }
+            }
+        }
+        assert_eq!(env.counters.turns, held.iter().filter(|h| **h).count() as u64, "one turn each");
+        for i in 0..n {
+            let m = reported[i].expect("every episode ended");
+            if held[i] {
+                // Falls with a zero action may come before the window ends; then not completed.
+                assert!(m[0] == 0.0 || m[0] == 1.0, "{m:?}");
+                assert_eq!(m[1].is_finite(), m[0] == 1.0, "{m:?}");
+            } else {
+                assert!(m.iter().all(|x| x.is_nan()), "episodes without a held turn: NaN, {m:?}");
+            }
+        }
     }
 
     #[test]

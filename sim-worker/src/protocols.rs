@@ -73,6 +73,7 @@ impl Bench<'_> {
         t.ball_distance = [BALL_START[0], BALL_START[0]];
         t.ball_bearing_deg = [0.0, 0.0];
         t.command.resample_s = 3600.0;
+        t.command.held_turn_share = 0.0;
         t.command.zero_share = 0.0;
         t.command.toward_ball_deg = 0.0;
         t.ball_lost_distance = 0.0;
@@ -154,6 +155,48 @@ pub const TURN_RADIUS: f64 = 0.4;
 /// The turn cases: (name, signed angle in degrees, left positive).
 pub const TURNS: [(&str, f64); 4] = [("left 45°", 45.0), ("left 90°", 90.0), ("right 45°", -45.0), ("right 90°", -90.0)];
 
+/// The paper-style window: the turn test's roll-out ends this long after the turn, s.
+pub const TURN_HOLD_S: f64 = 4.0;
+
+/// The turn test's scripted operator for one roll-out: `base` until the ball first enters the
+/// trigger circle, then `base` turned by `angle_deg` (left positive) for `hold_s`, then `None`
+/// (the roll-out is over).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TurnOperator {
+    /// The command before the turn, m/s.
+    pub base: [f32; 2],
+    /// The turn, degrees, left positive.
+    pub angle_deg: f64,
+    /// How long the turned command is held, s.
+    pub hold_s: f64,
+    /// When the ball entered the circle, s (`None` until it does).
+    pub turned_at: Option<f64>,
+}
+
+impl TurnOperator {
+    /// An operator that has not turned yet.
+    #[must_use]
+    pub fn new(base: [f32; 2], angle_deg: f64, hold_s: f64) -> Self {
+        Self { base, angle_deg, hold_s, turned_at: None }
+    }
+
+    /// The command at `t` with the ball at `ball` (m).
+    pub fn command(&mut self, t: f64, ball: [f64; 2]) -> Option<[f32; 2]> {
+        if self.turned_at.is_none() && (ball[0] - TURN_CENTRE.0).hypot(ball[1] - TURN_CENTRE.1) < TURN_RADIUS {
+            self.turned_at = Some(t);
+        }
+        match self.turned_at {
+            None => Some(self.base),
+            Some(t0) if t - t0 > self.hold_s => None,
+            Some(_) => {
+                let (sin, cos) = (self.angle_deg.to_radians() as f32).sin_cos();
+                let b = self.base;
+                Some([b[0] * cos - b[1] * sin, b[0] * sin + b[1] * cos])
+            }
+        }
+    }
+}
+
 /// One turn-test roll-out.
 #[derive(Debug, Clone)]
 pub struct TurnTrial {
@@ -161,41 +204,53 @@ pub struct TurnTrial {
     pub case: usize,
     /// The commanded speed (1 m/s with the perturbation), m/s.
     pub speed: f64,
-    /// The result (`None`: the ball never reached the turn circle, or too short a track after).
+    /// The result over the paper-style window ([`TURN_HOLD_S`]; `None`: the ball never reached
+    /// the turn circle, or too short a track after).
     pub result: Option<TurnResult>,
+    /// With a longer hold: the line after the turn fitted over its second half instead.
+    pub long_result: Option<TurnResult>,
     /// The robot fell.
     pub fell: bool,
     /// The recording.
     pub recording: Recording,
 }
 
+/// A turn-test recording's results: the paper-style window (the track up to [`TURN_HOLD_S`]
+/// after the ball entered the circle, the second line from `settle_s` on) and, for a track
+/// held `hold_s` > [`TURN_HOLD_S`], the second line fitted from `hold_s / 2` after the turn on.
+#[must_use]
+pub fn turn_results(
+    track: &[TrackPoint],
+    settle_s: f64,
+    hold_s: f64,
+    commanded_deg: f64,
+    speed: f64,
+) -> (Option<TurnResult>, Option<TurnResult>) {
+    let Some(k) = first_inside(track, TURN_CENTRE, TURN_RADIUS) else {
+        return (None, None);
+    };
+    let t_turn = track[k].t;
+    let window: Vec<TrackPoint> = track.iter().copied().take_while(|p| p.t <= t_turn + TURN_HOLD_S + 1e-9).collect();
+    let paper = turn_result(&window, k, settle_s, commanded_deg, speed);
+    let long = (hold_s > TURN_HOLD_S + 1e-9).then(|| turn_result(track, k, hold_s / 2.0, commanded_deg, speed)).flatten();
+    (paper, long)
+}
+
 /// The turn test: the ball 0.5 m ahead of the robot, command +x at 1 m/s (each roll-out's
 /// command perturbed by up to ±0.1 m/s per axis); when the ball enters the 0.4 m circle 1.5 m
-/// past its start the command turns by the case's angle; 4 s after the turn (or at 15 s) the
-/// roll-out ends. `per_case` roll-outs per case (the paper: 5). The line after the turn is
-/// fitted from `settle_s` after the turn on.
-pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64) -> Result<Vec<TurnTrial>> {
+/// past its start the command turns by the case's angle ([`TurnOperator`]); `hold_s` after the
+/// turn (the paper-style 4 s, or longer) or at 11 s + `hold_s` the roll-out ends. `per_case`
+/// roll-outs per case (the paper: 5). The line after the turn is fitted from `settle_s` after
+/// the turn on ([`turn_results`]).
+pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64) -> Result<Vec<TurnTrial>> {
     let n = TURNS.len() * per_case;
     let mut rng = SplitMix::new(bench.seed ^ 0x7475_726e);
     let noise: Vec<[f32; 2]> = (0..n).map(|_| [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)]).collect();
-    let centre = TURN_CENTRE;
-    let mut turned_at: Vec<Option<f64>> = vec![None; n];
-    let recs = bench.run(n, 15.0, |i, t, env| {
-        let s = env.state(i);
-        let (_, angle) = TURNS[i / per_case];
-        let ball = xy(s.ball_position);
-        if turned_at[i].is_none() && (f64::from(ball[0]) - centre.0).hypot(f64::from(ball[1]) - centre.1) < TURN_RADIUS {
-            turned_at[i] = Some(t);
-        }
-        let base = [1.0 + noise[i][0], noise[i][1]];
-        match turned_at[i] {
-            None => Some(base),
-            Some(t0) if t - t0 > 4.0 => None,
-            Some(_) => {
-                let a = angle.to_radians() as f32;
-                Some([base[0] * a.cos() - base[1] * a.sin(), base[0] * a.sin() + base[1] * a.cos()])
-            }
-        }
+    let mut ops: Vec<TurnOperator> =
+        (0..n).map(|i| TurnOperator::new([1.0 + noise[i][0], noise[i][1]], TURNS[i / per_case].1, hold_s)).collect();
+    let recs = bench.run(n, 11.0 + hold_s, |i, t, env| {
+        let ball = env.state(i).ball_position;
+        ops[i].command(t, [f64::from(ball[0]), f64::from(ball[1])])
     })?;
     Ok(recs
         .into_iter()
@@ -203,32 +258,89 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64) -> Result<Ve
         .map(|(i, rec)| {
             let case = i / per_case;
             let speed = f64::from((1.0 + noise[i][0]).hypot(noise[i][1]));
-            let turn = first_inside(&rec.ball, centre, TURN_RADIUS);
-            let result = turn.and_then(|k| turn_result(&rec.ball, k, settle_s, TURNS[case].1, speed));
-            TurnTrial { case, speed, result, fell: rec.fell, recording: rec }
+            let (result, long_result) = turn_results(&rec.ball, settle_s, hold_s, TURNS[case].1, speed);
+            TurnTrial { case, speed, result, long_result, fell: rec.fell, recording: rec }
         })
         .collect())
+}
+
+/// The ball's heading against time since the turn, per roll-out that turned: the direction of
+/// its displacement over ±0.25 s around each sample, relative to its heading before the turn
+/// (the line fit), degrees, left positive, unwrapped; rows (t since the turn, s; angle).
+#[must_use]
+pub fn heading_since_turn(track: &[TrackPoint]) -> Vec<(f64, f64)> {
+    let Some(k) = first_inside(track, TURN_CENTRE, TURN_RADIUS) else {
+        return Vec::new();
+    };
+    let Some(before) = dribble_core::evaluation::fit_direction(&track[..k]) else {
+        return Vec::new();
+    };
+    let half = (0.25 / DT).round() as usize;
+    let mut out = Vec::new();
+    let mut last = 0.0;
+    for j in k.saturating_sub(half * 4).max(half)..track.len().saturating_sub(half) {
+        let (a, b) = (track[j - half], track[j + half]);
+        if (b.x - a.x).hypot(b.y - a.y) < 0.02 {
+            continue;
+        }
+        let rel = dribble_core::evaluation::angle_diff((b.y - a.y).atan2(b.x - a.x), before).to_degrees();
+        // Unwrapped: the nearest turn of the circle to the last value.
+        let rel = rel + 360.0 * ((last - rel) / 360.0).round();
+        last = rel;
+        out.push((track[j].t - track[k].t, rel));
+    }
+    out
 }
 
 /// The turn test's table (the paper's: per case the mean direction change and its relative
 /// error against the commanded turn, the mean ball speed and its relative error against the
 /// mean commanded speed; over the roll-outs that reached the turn) and the per-roll-out CSV
-/// (each roll-out's own errors).
+/// (each roll-out's own errors). With a longer hold, a second table of the long window.
 #[must_use]
 pub fn turn_report(trials: &[TurnTrial]) -> (String, String) {
+    let mut md = turn_table(trials, |t| t.result);
+    if trials.iter().any(|t| t.long_result.is_some()) {
+        md.push_str("\nThe long window (the turned command held longer, the second line fitted over the second half of the hold):\n\n");
+        md.push_str(&turn_table(trials, |t| t.long_result));
+    }
+    let mut csv = String::from(
+        "rollout,turn,commanded_speed_m_s,completed,change_deg,direction_rel_error,mean_speed_m_s,speed_rel_error,fell,long_change_deg,long_direction_rel_error\n",
+    );
+    for (i, t) in trials.iter().enumerate() {
+        let r = t.result;
+        let f = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
+        let _ = writeln!(
+            csv,
+            "{i},{},{:.3},{},{},{},{},{},{},{},{}",
+            TURNS[t.case].0,
+            t.speed,
+            u8::from(r.is_some()),
+            f(r.map(|r| r.change_deg)),
+            f(r.map(|r| r.direction_rel_error)),
+            f(r.map(|r| r.mean_speed)),
+            f(r.map(|r| r.speed_rel_error)),
+            u8::from(t.fell),
+            f(t.long_result.map(|r| r.change_deg)),
+            f(t.long_result.map(|r| r.direction_rel_error)),
+        );
+    }
+    (md, csv)
+}
+
+/// One turn table over the results `pick` chooses.
+fn turn_table(trials: &[TurnTrial], pick: impl Fn(&TurnTrial) -> Option<TurnResult>) -> String {
     let mut md = String::from(
         "| turn | completed | mean direction change | direction rel. error | mean ball speed | speed rel. error | falls |\n|---|---|---|---|---|---|---|\n",
     );
     let mean = |v: &[f64]| if v.is_empty() { f64::NAN } else { v.iter().sum::<f64>() / v.len() as f64 };
     for (c, (name, commanded)) in TURNS.iter().enumerate() {
         let of: Vec<&TurnTrial> = trials.iter().filter(|t| t.case == c).collect();
-        let done: Vec<&TurnTrial> = of.iter().copied().filter(|t| t.result.is_some()).collect();
-        let results: Vec<&TurnResult> = done.iter().filter_map(|t| t.result.as_ref()).collect();
+        let done: Vec<(&TurnTrial, TurnResult)> = of.iter().filter_map(|t| pick(t).map(|r| (*t, r))).collect();
         // As the paper's table: the errors of the means (43.58° for 45° is 3.16 %).
-        let change = mean(&results.iter().map(|r| r.change_deg).collect::<Vec<_>>());
+        let change = mean(&done.iter().map(|(_, r)| r.change_deg).collect::<Vec<_>>());
         let dir = (change - commanded).abs() / commanded.abs();
-        let speed = mean(&results.iter().map(|r| r.mean_speed).collect::<Vec<_>>());
-        let asked = mean(&done.iter().map(|t| t.speed).collect::<Vec<_>>());
+        let speed = mean(&done.iter().map(|(_, r)| r.mean_speed).collect::<Vec<_>>());
+        let asked = mean(&done.iter().map(|(t, _)| t.speed).collect::<Vec<_>>());
         let serr = (speed - asked).abs() / asked;
         let _ = writeln!(
             md,
@@ -240,25 +352,48 @@ pub fn turn_report(trials: &[TurnTrial]) -> (String, String) {
             of.iter().filter(|t| t.fell).count()
         );
     }
-    let mut csv =
-        String::from("rollout,turn,commanded_speed_m_s,completed,change_deg,direction_rel_error,mean_speed_m_s,speed_rel_error,fell\n");
+    md
+}
+
+/// The ball's heading since the turn ([`heading_since_turn`]) of every roll-out as CSV, and
+/// its mean per case and 0.1 s bin as a plot with the commanded angles.
+pub fn turn_heading(path_csv: &std::path::Path, path_png: &std::path::Path, trials: &[TurnTrial]) -> Result<()> {
+    use plotters::prelude::*;
+    let mut csv = String::from("rollout,turn,t_since_turn_s,heading_change_deg\n");
+    let mut bins: Vec<std::collections::BTreeMap<i64, (f64, usize)>> = vec![Default::default(); TURNS.len()];
     for (i, t) in trials.iter().enumerate() {
-        let r = t.result;
-        let f = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
-        let _ = writeln!(
-            csv,
-            "{i},{},{:.3},{},{},{},{},{},{}",
-            TURNS[t.case].0,
-            t.speed,
-            u8::from(r.is_some()),
-            f(r.map(|r| r.change_deg)),
-            f(r.map(|r| r.direction_rel_error)),
-            f(r.map(|r| r.mean_speed)),
-            f(r.map(|r| r.speed_rel_error)),
-            u8::from(t.fell)
-        );
+        for (ts, a) in heading_since_turn(&t.recording.ball) {
+            let _ = writeln!(csv, "{i},{},{ts:.2},{a:.2}", TURNS[t.case].0);
+            let e = bins[t.case].entry((ts / 0.1).round() as i64).or_insert((0.0, 0));
+            e.0 += a;
+            e.1 += 1;
+        }
     }
-    (md, csv)
+    std::fs::write(path_csv, csv)?;
+    crate::render::register_font()?;
+    let t1 = bins.iter().flat_map(|b| b.keys().last().copied()).max().unwrap_or(40) as f64 * 0.1;
+    let root = BitMapBackend::new(path_png, (960, 560)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("turn test: the ball's heading change since the turn (mean per case; dashed: commanded)", ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(52)
+        .build_cartesian_2d(-1.0..t1.max(1.0), -120.0..120.0)?;
+    chart.configure_mesh().x_desc("s since the turn").y_desc("degrees, left positive").label_style(("sans-serif", 14)).draw()?;
+    let palette = [RGBColor(31, 119, 180), RGBColor(255, 127, 14), RGBColor(44, 160, 44), RGBColor(214, 39, 40)];
+    for (c, (name, commanded)) in TURNS.iter().enumerate() {
+        let colour = palette[c];
+        let line: Vec<(f64, f64)> = bins[c].iter().map(|(k, (sum, n))| (*k as f64 * 0.1, sum / *n as f64)).collect();
+        chart
+            .draw_series(LineSeries::new(line, colour.stroke_width(2)))?
+            .label(*name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(3)));
+        chart.draw_series(DashedLineSeries::new([(0.0, *commanded), (t1, *commanded)], 6, 4, colour.stroke_width(1)))?;
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).label_font(("sans-serif", 14)).draw()?;
+    root.present()?;
+    Ok(())
 }
 
 /// The turn test's ball tracks, one colour per case, with the trigger circle.
@@ -602,6 +737,7 @@ mod tests {
             case,
             speed: 1.0,
             result: Some(TurnResult { change_deg, direction_rel_error: 0.0, mean_speed, speed_rel_error: 0.0 }),
+            long_result: None,
             fell: false,
             recording: Recording::default(),
         };
@@ -610,12 +746,84 @@ mod tests {
         let trials = [
             trial(0, 42.58, 0.85),
             trial(0, 44.58, 0.946),
-            TurnTrial { case: 2, speed: 1.0, result: None, fell: true, recording: Recording::default() },
+            TurnTrial { case: 2, speed: 1.0, result: None, long_result: None, fell: true, recording: Recording::default() },
         ];
         let (md, csv) = turn_report(&trials);
         assert!(md.contains("| left 45° | 2 of 2 | 43.58° | 3.16 % | 0.898 m/s | 10.2 % | 0 |"), "{md}");
         assert!(md.contains("| right 45° | 0 of 1 |") && md.contains("| 1 |"), "{md}");
         assert_eq!(csv.lines().count(), 4);
+    }
+
+    #[test]
+    fn the_turn_operator_turns_once_when_the_ball_enters_the_circle_and_holds_for_its_window() {
+        let close = |c: Option<[f32; 2]>, want: [f32; 2]| c.is_some_and(|c| (c[0] - want[0]).abs() < 1e-6 && (c[1] - want[1]).abs() < 1e-6);
+        // The circle: 0.4 m around (2.0, 0).
+        assert_eq!(TURN_CENTRE, (2.0, 0.0));
+        let mut op = TurnOperator::new([1.0, 0.0], 90.0, TURN_HOLD_S);
+        assert_eq!(op.command(0.0, [0.5, 0.0]), Some([1.0, 0.0]));
+        assert_eq!(op.command(1.0, [1.59, 0.0]), Some([1.0, 0.0]), "0.41 m from the centre: not yet");
+        assert!(close(op.command(1.1, [1.7, 0.1]), [0.0, 1.0]), "inside: turned left");
+        assert_eq!(op.turned_at, Some(1.1));
+        // Held where the ball goes (out of the circle and back), never triggered again.
+        assert!(close(op.command(3.0, [5.0, 5.0]), [0.0, 1.0]) && close(op.command(3.1, [2.0, 0.0]), [0.0, 1.0]));
+        assert_eq!(op.turned_at, Some(1.1));
+        assert!(close(op.command(5.1, [5.0, 5.0]), [0.0, 1.0]), "4 s after the turn: the last command");
+        assert_eq!(op.command(5.12, [5.0, 5.0]), None, "then the roll-out is over");
+        // A right turn of a perturbed command: rotated by −45°, its speed kept.
+        let mut op = TurnOperator::new([1.0, 0.1], -45.0, 10.0);
+        let s = std::f32::consts::FRAC_1_SQRT_2;
+        assert!(close(op.command(2.0, [2.3, 0.0]), [s * 1.1, s * (0.1 - 1.0)]), "{:?}", op.command(2.0, [2.3, 0.0]));
+        assert!(op.command(11.9, [0.0, 0.0]).is_some() && op.command(12.1, [0.0, 0.0]).is_none(), "a 10 s hold");
+    }
+
+    /// A constructed ball track: +x at 1 m/s from the ball's start into the circle, then 0.5 s
+    /// going −y (a touch during the settle time), then `mid_deg` until 4 s after the turn, then
+    /// `late_deg` until `hold_s` after it.
+    fn turning_track(mid_deg: f64, late_deg: f64, hold_s: f64) -> Vec<TrackPoint> {
+        let (mut x, mut y, mut t) = (f64::from(BALL_START[0]), 0.0, 0.0);
+        let mut track = vec![];
+        let mut turned: Option<f64> = None;
+        while turned.is_none_or(|t0| t <= t0 + hold_s + 1e-9) {
+            t += DT;
+            let since = turned.map(|t0| t - t0);
+            let a: f64 = match since {
+                None => 0.0,
+                Some(s) if s <= 0.5 => -90.0,
+                Some(s) if s <= TURN_HOLD_S => mid_deg,
+                Some(_) => late_deg,
+            };
+            x += DT * a.to_radians().cos();
+            y += DT * a.to_radians().sin();
+            track.push(TrackPoint { t, x, y });
+            if turned.is_none() && (x - TURN_CENTRE.0).hypot(y - TURN_CENTRE.1) < TURN_RADIUS {
+                turned = Some(t);
+            }
+        }
+        track
+    }
+
+    #[test]
+    fn the_turn_results_split_at_circle_entry_fit_after_the_settle_time_and_the_long_window_late() {
+        let track = turning_track(30.0, 45.0, 10.0);
+        let (paper, long) = turn_results(&track, 1.0, 10.0, 45.0, 1.0);
+        let (paper, long) = (paper.expect("the ball turned"), long.expect("a 10 s hold"));
+        assert!((paper.change_deg - 30.0).abs() < 0.5, "the paper-style window sees 1–4 s: {paper:?}");
+        assert!((paper.direction_rel_error - 15.0 / 45.0).abs() < 0.01, "{paper:?}");
+        assert!((long.change_deg - 45.0).abs() < 0.5, "the long window sees 5–10 s: {long:?}");
+        assert!((paper.mean_speed - 1.0).abs() < 0.02 && paper.speed_rel_error < 0.02, "{paper:?}");
+        // A right turn: negative; no long window without a long hold.
+        let track = turning_track(-40.0, -40.0, TURN_HOLD_S);
+        let (paper, long) = turn_results(&track, 1.0, TURN_HOLD_S, -45.0, 1.0);
+        assert!((paper.expect("turned").change_deg + 40.0).abs() < 0.5 && long.is_none());
+        // A ball that never reaches the circle: nothing.
+        let beside: Vec<TrackPoint> = (0..200).map(|k| TrackPoint { t: f64::from(k) * DT, x: 0.5, y: f64::from(k) * 0.01 }).collect();
+        assert_eq!(turn_results(&beside, 1.0, 10.0, 90.0, 1.0), (None, None));
+        // The heading against time: −90° in the touch, 30° after it, 45° late.
+        let track = turning_track(30.0, 45.0, 10.0);
+        let h = heading_since_turn(&track);
+        let at = |s: f64| h.iter().min_by(|a, b| (a.0 - s).abs().total_cmp(&(b.0 - s).abs())).expect("samples").1;
+        assert!(at(-0.5).abs() < 0.5 && (at(2.5) - 30.0).abs() < 0.5 && (at(7.0) - 45.0).abs() < 0.5, "{:?}", [at(-0.5), at(2.5), at(7.0)]);
+        assert!(at(0.25) < -60.0, "the touch: {}", at(0.25));
     }
 
     #[test]

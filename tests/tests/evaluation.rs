@@ -49,6 +49,46 @@ fn every_protocol_runs_on_a_committed_policy_and_writes_its_tables_and_plots() {
     }
 }
 
+/// The policy the README ships (`models/README.md` names it).
+fn shipped() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-close")
+}
+
+#[test]
+fn the_shipped_policy_turns_the_ball_the_commanded_way_in_every_turn_test_case_within_a_long_hold() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("turn");
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(shipped())
+        .args(["--protocol", "turn", "--trials", "2", "--turn-hold-s", "6", "--out"])
+        .arg(&out)
+        .output()
+        .expect("dribble-eval");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+    assert!(text.contains("The long window"), "a hold over 4 s adds the long window's table:\n{text}");
+    let csv = std::fs::read_to_string(out.join("turn.csv")).expect("turn.csv");
+    let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).expect(n);
+    for line in csv.lines().skip(1) {
+        let v: Vec<&str> = line.split(',').collect();
+        assert_eq!(v[col("completed")], "1", "every roll-out reaches the turn: {line}");
+        assert_eq!(v[col("fell")], "0", "{line}");
+        // The long window (the second half of the hold): the ball has turned the commanded
+        // way. (Within the paper's 4 s this policy's right turns are not there yet: +0.5° to
+        // +8° at this seed; docs/RESULTS.md.)
+        let sign = if v[col("turn")].starts_with("left") { 1.0 } else { -1.0 };
+        let change: f64 = v[col("long_change_deg")].parse().expect("long_change_deg");
+        assert!(sign * change > 5.0, "turned the commanded way by more than 5°: {line}");
+        let paper: f64 = v[col("change_deg")].parse().expect("change_deg");
+        assert!(paper.abs() < 90.0, "{line}");
+    }
+    let heading = std::fs::read_to_string(out.join("turn-heading.csv")).expect("turn-heading.csv");
+    assert!(heading.lines().count() > 8 * 100, "the heading of every roll-out through its 6 s hold");
+    assert!(out.join("turn-heading.png").metadata().expect("png").len() > 5000);
+}
+
 #[test]
 fn bad_evaluation_flags_are_refused_by_name() {
     let r = Command::new(bin("dribble-eval")).arg("--checkpoint").arg(stage1()).args(["--protocol", "penalty"]).output().expect("run");
@@ -62,6 +102,14 @@ fn bad_evaluation_flags_are_refused_by_name() {
         .expect("run");
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("--trials"), "{err}");
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(stage1())
+        .args(["--protocol", "turn", "--turn-hold-s", "2"])
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--turn-hold-s") && err.contains("4 to 60 s"), "{err}");
     let dir = tempfile::tempdir().expect("tempdir");
     let r = Command::new(bin("render-episode"))
         .arg("--checkpoint")

@@ -56,6 +56,11 @@ struct Args {
     /// Protocols: the turn test fits its second line from this long after the turn on, s.
     #[arg(long, default_value_t = 1.0)]
     settle_s: f64,
+    /// Protocols: the turn test holds the turned command this long, s (the paper-style window
+    /// is 4 s; longer, e.g. 10, adds a table with the second line fitted over the hold's second
+    /// half, to tell a slow turner from one that never turns; `turn-heading.png` shows both).
+    #[arg(long, default_value_t = protocols::TURN_HOLD_S, value_parser = hold_seconds)]
+    turn_hold_s: f64,
     /// The turn test's table from roll-outs run elsewhere (`scripts/turn_test_mujoco.sh`: MuJoCo
     /// through deploy): directories each with `case.toml` (turn_deg, speed) and
     /// `robot/robot.csv`; writes `turn.md`, `turn.csv` and `turn-tracks.png` into `--out`.
@@ -288,11 +293,12 @@ fn run_protocols(
     if all || a.protocol == Protocol::Turn {
         let per = a.trials.unwrap_or(5) as usize;
         println!("turn test: {} roll-outs", 4 * per);
-        let trials = protocols::turn_test(&bench, per, a.settle_s)?;
+        let trials = protocols::turn_test(&bench, per, a.settle_s, a.turn_hold_s)?;
         let (md, csv) = protocols::turn_report(&trials);
         std::fs::write(a.out.join("turn.csv"), csv)?;
-        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at 1 m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on; lines fitted before the turn and from {} s after it. Paper (MuJoCo): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.settle_s);
+        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at 1 m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on and is held {} s; lines fitted before the turn and from {} s after it to 4 s after it. Paper (MuJoCo): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.turn_hold_s, a.settle_s);
         protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
+        protocols::turn_heading(&a.out.join("turn-heading.csv"), &a.out.join("turn-heading.png"), &trials)?;
     }
     if all || a.protocol == Protocol::Target {
         let per = a.trials.unwrap_or(15) as usize;
@@ -343,6 +349,16 @@ fn run_protocols(
     Ok(())
 }
 
+/// `--turn-hold-s`: from the paper-style 4 s to 60 s.
+fn hold_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    if (protocols::TURN_HOLD_S..=60.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} s; allowed: {} to 60 s", protocols::TURN_HOLD_S))
+    }
+}
+
 /// One row per target or obstacle trial.
 fn outcomes_csv(trials: &[protocols::TargetTrial]) -> String {
     use std::fmt::Write as _;
@@ -374,7 +390,7 @@ fn outcomes_csv(trials: &[protocols::TargetTrial]) -> String {
 /// `--turn-tracks`: the turn test's table from robot-side recordings (`robot.csv`: the ball's
 /// truth at every state message; the roll-out is the part under the policy, mode 2).
 fn turn_from_tracks(a: &Args) -> Result<()> {
-    use dribble_core::evaluation::{first_inside, turn_result, TrackPoint};
+    use dribble_core::evaluation::TrackPoint;
     let mut trials = Vec::new();
     for dir in &a.turn_tracks {
         let case_text =
@@ -404,15 +420,15 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
             rec.ball.push(TrackPoint { t: v[t] - start, x: v[bx], y: v[by] });
             rec.fell |= v[z] < 0.45;
         }
-        let result = first_inside(&rec.ball, protocols::TURN_CENTRE, protocols::TURN_RADIUS)
-            .and_then(|k| turn_result(&rec.ball, k, a.settle_s, turn_deg, speed));
-        trials.push(protocols::TurnTrial { case, speed, result, fell: rec.fell, recording: rec });
+        let (result, long_result) = protocols::turn_results(&rec.ball, a.settle_s, a.turn_hold_s, turn_deg, speed);
+        trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, recording: rec });
     }
     std::fs::create_dir_all(&a.out)?;
     let (md, csv) = protocols::turn_report(&trials);
     std::fs::write(a.out.join("turn.csv"), csv)?;
     std::fs::write(a.out.join("turn.md"), &md)?;
     protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
+    protocols::turn_heading(&a.out.join("turn-heading.csv"), &a.out.join("turn-heading.png"), &trials)?;
     print!("{md}");
     println!("wrote {}", a.out.join("turn.md").display());
     Ok(())
