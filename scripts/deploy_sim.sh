@@ -4,22 +4,25 @@
 # then the plots.
 #
 #   scripts/deploy_sim.sh [--robot mujoco|rapier] [--checkpoint DIR] [--seconds S] [--ball X,Y]
-#                         [--script COMMANDS.csv] [--out DIR] [-- extra robot-side flags]
+#                         [--script COMMANDS.csv|none] [--out DIR] [-- extra robot-side flags]
 #
-# Defaults: the shipped dribbling policy (models/dribble-stage1), 20 s, the ball at 4,1 m, the
-# camera's field of view as the policy was trained (the checkpoint's env.dribble.fov_scale), no
-# operator command (stage 1 walks to the ball). --script plays a command file
-# (t_s,vx,vy[,buttons]) through `operator`. Output: runs/deploy-sim-<time>/{robot,deploy}/ with
-# deploy's cycles.csv, summary.toml and targets.png, ball.png, in_view.png, track.png.
+# Defaults: the shipped dribbling policy (models/dribble-stage2-close), 18 s, the ball 0.5 m
+# ahead, the camera's field of view as the policy was trained (the checkpoint's
+# env.dribble.fov_scale), and a scripted turning command played through `operator`
+# (assets/commands/turns.csv: ahead at 0.8 m/s, 45° left at 6 s, 90° right of that at 12 s).
+# --script plays another command file (t_s,vx,vy[,buttons]); `--script none` sends no command
+# (a stage-1 policy walks to the ball: `--checkpoint models/dribble-stage1 --ball 4,1 --script
+# none`). Output: runs/deploy-sim-<time>/{robot,deploy}/ with deploy's cycles.csv,
+# summary.toml and targets.png, ball.png, in_view.png, track.png.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
 
 robot=mujoco
-checkpoint=models/dribble-stage1
-seconds=20
-ball=4,1
-script=""
+checkpoint=models/dribble-stage2-close
+seconds=18
+ball=0.5,0
+script=assets/commands/turns.csv
 out=""
 extra=()
 while [ $# -gt 0 ]; do
@@ -31,12 +34,14 @@ while [ $# -gt 0 ]; do
     --script) script="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --) shift; extra+=("$@"); break ;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) echo "deploy_sim.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
 case "$robot" in mujoco|rapier) ;; *) echo "deploy_sim.sh: --robot is mujoco or rapier, not '$robot'" >&2; exit 2 ;; esac
 [ -f "$checkpoint/config.toml" ] || { echo "deploy_sim.sh: $checkpoint/config.toml not found (a run directory or models/<name>)" >&2; exit 2; }
+[ "$script" = none ] && script=""
+[ -z "$script" ] || [ -f "$script" ] || { echo "deploy_sim.sh: --script $script: no such file (t_s,vx,vy[,buttons] lines, or none)" >&2; exit 2; }
 [ -x target/release/deploy ] || bash scripts/setup.sh >&2
 out="${out:-runs/deploy-sim-$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$out"

@@ -24,7 +24,7 @@ for side in rapier mujoco; do
   for c in "${cases[@]}"; do
     policy="${c%%:*}"; ball="${c#*:}"
     dir="$out/$side-$policy-${ball/,/_}"
-    args=(--robot "$side" --checkpoint "models/$policy" --seconds "$seconds" --out "$dir")
+    args=(--robot "$side" --checkpoint "models/$policy" --seconds "$seconds" --out "$dir" --script none)
     [ -n "$ball" ] && args+=(--ball "$ball")
     [ -z "$ball" ] && args+=(--ball 100,100)
     echo "deploy_sim2sim: $side $policy ${ball:-no ball}" >&2

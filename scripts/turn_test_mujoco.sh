@@ -32,7 +32,7 @@ for turn in 45 90 -45 -90; do
     read -r vx vy < <(python3 -c "import random; r = random.Random($k); print(1 + r.uniform(-0.1, 0.1), r.uniform(-0.1, 0.1))")
     dir="$out/turn${turn}-$r"
     echo "turn_test_mujoco: turn $turn°, roll-out $r, command ($vx, $vy)" >&2
-    bash scripts/deploy_sim.sh --robot mujoco --checkpoint "$checkpoint" --seconds 20 --ball 0.5,0 --out "$dir" \
+    bash scripts/deploy_sim.sh --robot mujoco --checkpoint "$checkpoint" --seconds 20 --ball 0.5,0 --script none --out "$dir" \
       -- --turn "$turn" --turn-command "$vx,$vy" --seed "$k" > "$dir.log" 2>&1 || { echo "failed: see $dir.log" >&2; exit 1; }
     speed=$(python3 -c "import math; print(math.hypot($vx, $vy))")
     printf 'turn_deg = %s.0\nspeed = %s\n' "$turn" "$speed" > "$dir/case.toml"
