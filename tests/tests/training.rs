@@ -425,7 +425,7 @@ critic_hidden = [16, 16]
         .map(|w| {
             let log = std::fs::read_to_string(run_dir.join("logs").join(format!("worker-{w}.log"))).unwrap_or_default();
             log.lines()
-                .filter(|l| l.contains("stopped:"))
+                .filter(|l| l.starts_with("worker ") && l.contains(" stopped"))
                 .filter_map(|l| l.split_whitespace().find_map(|t| t.strip_prefix("actions_clipped=")).and_then(|v| v.parse::<u64>().ok()))
                 .sum::<u64>()
         })
