@@ -16,6 +16,14 @@ use std::time::{Duration, Instant};
 use dribble_core::RunId;
 use dribble_tests::{fields, Proc};
 
+/// The tests here run one at a time: a broker's start removes the files of dead runs, so
+/// another test's start must not come between a SIGKILL and the check of what it left.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// Generous deadlines: a loaded 2-core machine may be slow; a process that ignores its stop
 /// never ends at all (the broker's own SIGKILL fallback is caught by the stop lines instead).
 const T: Duration = Duration::from_secs(120);
@@ -241,6 +249,7 @@ fn resumes(run_dir: &Path, exact: bool) {
 /// from a fixed seed (printed, so a failure can be replayed).
 #[test]
 fn twenty_runs_stopped_in_every_usual_way_stop_cleanly_and_leave_nothing() {
+    let _serial = serial();
     let mut seed = 0x5eed_u64;
     let mut draw = move || {
         seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
@@ -269,6 +278,7 @@ fn twenty_runs_stopped_in_every_usual_way_stop_cleanly_and_leave_nothing() {
 
 #[test]
 fn sigterm_to_one_worker_restarts_that_worker_and_the_run_goes_on() {
+    let _serial = serial();
     let mut run = start(PENDULUM, false);
     wait_rows(&run, 2);
     let (_, w1) = run.pids[2].clone();
@@ -288,6 +298,7 @@ fn sigterm_to_one_worker_restarts_that_worker_and_the_run_goes_on() {
 
 #[test]
 fn a_killed_broker_leaves_files_that_the_next_run_and_broker_clean_remove() {
+    let _serial = serial();
     let mut run = start(PENDULUM, false);
     wait_rows(&run, 1);
     // SIGKILL to the whole group: nobody gets to clean up.
@@ -325,6 +336,7 @@ fn a_killed_broker_leaves_files_that_the_next_run_and_broker_clean_remove() {
 /// learning curves, exit 0, and no panic.
 #[test]
 fn ctrl_c_of_the_launch_script_ends_quietly_with_the_stop_line_and_the_curves() {
+    let _serial = serial();
     let dir = tempfile::tempdir().expect("tempdir");
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let mut cmd = Command::new("bash");
