@@ -31,18 +31,6 @@ pub fn path(run: &RunId, label: &str) -> PathBuf {
     dir().join(format!("dribble-heartbeat_{run}_{label}"))
 }
 
-/// Removes heartbeat files of any run whose last beat is older than `older_than` (runs whose broker
-/// was killed before it could remove them); returns how many.
-pub fn remove_stale(older_than: Duration) -> usize {
-    let Ok(entries) = std::fs::read_dir(dir()) else { return 0 };
-    entries
-        .flatten()
-        .filter(|e| e.file_name().to_string_lossy().starts_with("dribble-heartbeat_"))
-        .filter(|e| age(&e.path()).is_some_and(|a| a > older_than))
-        .filter(|e| std::fs::remove_file(e.path()).is_ok())
-        .count()
-}
-
 /// Age of the last beat in `file` (`None`: no beat yet, or unreadable).
 #[must_use]
 pub fn age(file: &Path) -> Option<Duration> {

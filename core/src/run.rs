@@ -180,13 +180,12 @@ pub fn cleanup_dead_nodes(run: &RunId) -> Result<CleanupReport, crate::Transport
 fn run_in_file_name(name: &str) -> Option<(RunId, u32)> {
     let rest = name.strip_prefix("dr_").or_else(|| name.strip_prefix("dribble-heartbeat_"))?;
     // The id ends at the first `_` after `-<digits>-<digits>`.
-    let bytes = rest.as_bytes();
     for (end, _) in rest.match_indices('_') {
         let id = &rest[..end];
         let mut parts = id.rsplitn(3, '-');
         let (Some(nanos), Some(pid), Some(stem)) = (parts.next(), parts.next(), parts.next()) else { continue };
         let digits = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
-        if digits(nanos) && digits(pid) && !stem.is_empty() && bytes.get(end) == Some(&b'_') {
+        if digits(nanos) && digits(pid) && !stem.is_empty() {
             return Some((RunId::new(id).ok()?, pid.parse().ok()?));
         }
     }

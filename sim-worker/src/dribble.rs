@@ -204,8 +204,8 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
 pub const TURN_BEFORE_S: f32 = 1.5;
 /// ... and after it from this long after the turn (the turn test's settle time) ...
 pub const TURN_SETTLE_S: f32 = 1.0;
-/// ... to this long after it (the turn test's 4 s).
-pub const TURN_WINDOW_S: f32 = 4.0;
+/// ... to this long after it (the turn test's paper-style window).
+pub const TURN_WINDOW_S: f32 = crate::protocols::TURN_HOLD_S as f32;
 
 fn policy_steps(s: f32) -> u32 {
     (s / POLICY_PERIOD_S as f32).round() as u32
@@ -252,8 +252,8 @@ impl HeldTurn {
         if steps < self.at_step + policy_steps(TURN_WINDOW_S) {
             return None;
         }
-        let d = self.after[1].atan2(self.after[0]) - self.before[1].atan2(self.before[0]);
-        Some((d + std::f32::consts::PI).rem_euclid(std::f32::consts::TAU) - std::f32::consts::PI)
+        let (after, before) = (self.after[1].atan2(self.after[0]), self.before[1].atan2(self.before[0]));
+        Some(dribble_core::evaluation::angle_diff(f64::from(after), f64::from(before)) as f32)
     }
 
     /// (completed, relative direction error, sign agreement) after `steps`; the last two NaN
@@ -863,9 +863,8 @@ impl VecEnv for Dribble {
                 let r = &mut self.runs[i];
                 if let Some(h) = r.held {
                     if r.steps == h.at_step {
-                        let (sin, cos) = h.angle.sin_cos();
-                        let c = r.command;
-                        r.command = [c[0] * cos - c[1] * sin, c[0] * sin + c[1] * cos];
+                        // Turned by the angle: into the heading frame of −angle.
+                        r.command = dir_to_heading(-h.angle, [r.command[0], r.command[1], 0.0]);
                         self.counters.turns += 1;
                     }
                 } else if r.steps.is_multiple_of(resample) {

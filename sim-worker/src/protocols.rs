@@ -12,7 +12,7 @@
 use std::fmt::Write as _;
 
 use anyhow::Result;
-use dribble_core::dribble::DribbleConfig;
+use dribble_core::dribble::{dir_to_heading, DribbleConfig};
 use dribble_core::evaluation::{first_inside, target_outcome, turn_result, velocity_tracking_error, TargetOutcome, TrackPoint, TurnResult};
 use dribble_core::randomization::Randomization;
 use dribble_core::task::DRIBBLE;
@@ -188,11 +188,8 @@ impl TurnOperator {
         match self.turned_at {
             None => Some(self.base),
             Some(t0) if t - t0 > self.hold_s => None,
-            Some(_) => {
-                let (sin, cos) = (self.angle_deg.to_radians() as f32).sin_cos();
-                let b = self.base;
-                Some([b[0] * cos - b[1] * sin, b[0] * sin + b[1] * cos])
-            }
+            // Turned by the angle: into the heading frame of −angle.
+            Some(_) => Some(dir_to_heading(-self.angle_deg.to_radians() as f32, [self.base[0], self.base[1], 0.0])),
         }
     }
 }
