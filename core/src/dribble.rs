@@ -242,7 +242,7 @@ pub struct RewardWeights {
     /// The robot walking with the command behind the ball (stage 2; DribbleBot's
     /// robot_ball_vel, as a tracking term): the base velocity along ĉ against the command's
     /// speed, exp(−(v_base·ĉ − ‖v_cmd‖)² / 0.25), times max(0, d̂·ĉ) with d̂ the unit vector
-    /// robot → ball (session 10: ungated, the robot walked off a turned command's way and left
+    /// robot → ball (gated since `models/dribble-stage2-turns`: ungated, the robot walked off a turned command's way and left
     /// the ball); for a zero command exp(−‖v_base‖² / 0.25)·max(0, d̂·ĥ).
     pub robot_velocity: f32,
     /// The ball's progress along the command (ours): clamp(v_ball·ĉ / ‖v_cmd‖, −1, 1), linear
@@ -250,7 +250,7 @@ pub struct RewardWeights {
     /// ball still rolling the old way scores 0 and one starting the new way more at once; for
     /// a zero command −min(‖v_ball‖, 1).
     pub ball_progress: f32,
-    /// The ball at the robot's feet (ours, session 12): exp(−max(0, d − 0.35) / 0.2), d the
+    /// The ball at the robot's feet (ours, `models/dribble-stage2-close`): exp(−max(0, d − 0.35) / 0.2), d the
     /// robot–ball distance (xy): 1 within 0.35 m (a ball at the toes is ~0.3 m from the base),
     /// 0.47 at 0.5 m, 0.04 at 1 m. `ball_distance`'s exp(−d / 2) pays 0.78 at 0.5 m and 0.61
     /// at 1 m, too flat to keep the robot from kicking the ball ahead and following it, and a
