@@ -89,6 +89,11 @@ enum Cmd {
         /// Link lease: a silent link is taken as lost after this long, s.
         #[arg(long, default_value_t = 10.0)]
         lease_s: f64,
+        /// Give up (exit 2, naming the cause) after this many links the learner refused (a
+        /// certificate not from the run's CA, a wrong password); 0 retries forever. An
+        /// unreachable learner is always waited for.
+        #[arg(long, default_value_t = 3)]
+        max_refusals: u32,
     },
     /// The learner host's gateway (started by `broker train` when remote.listen is set).
     #[command(hide = true)]
@@ -119,6 +124,8 @@ enum Cmd {
         block_timeout_s: f64,
         #[arg(long, default_value_t = 10.0)]
         lease_s: f64,
+        #[arg(long, default_value_t = 3)]
+        max_refusals: u32,
         /// Write frames and the join with this wire version (tests of the refusal path).
         #[arg(long, hide = true)]
         wire_version: Option<u32>,
@@ -154,11 +161,16 @@ fn main() {
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(
             "info,zenoh=warn,zenoh::net::routing=error,zenoh_transport=warn,zenoh_transport::unicast::establishment::accept=debug,zenoh_link_tls=warn",
         ));
-    tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    // The printed log has its filter; the watch (refused links, ACL denials, which Zenoh only
+    // logs) has its own.
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
+    use tracing_subscriber::Layer as _;
+    let printed = tracing_subscriber::fmt::layer()
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .with_writer(std::io::stderr)
-        .init();
+        .with_filter(filter);
+    tracing_subscriber::registry().with(printed).with(dribble_remote::watch::layer()).init();
     let result = match cli.command {
         Cmd::Train { config, name, workers, seed, set, resume, init, stage, runs_dir } => {
             dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, init, stage, runs_dir })
@@ -182,7 +194,7 @@ fn main() {
                 out
             })
         }
-        Cmd::Join { endpoint, run, host, workers, certs, runs_dir, block_timeout_s, lease_s } => {
+        Cmd::Join { endpoint, run, host, workers, certs, runs_dir, block_timeout_s, lease_s, max_refusals } => {
             dribble_broker::remote::join(&dribble_broker::remote::JoinArgs {
                 endpoint,
                 run,
@@ -192,13 +204,14 @@ fn main() {
                 runs_dir,
                 block_timeout_s,
                 lease_s,
+                max_refusals,
             })
         }
         Cmd::GatewayLearner { run_dir, run_id } => {
             dribble_remote::learner::run(&dribble_remote::learner::LearnerGatewayArgs { run_dir: run_dir.clone(), run_id })
                 .map(|()| run_dir)
         }
-        Cmd::GatewayHost { endpoint, run, host, workers, certs, dir, local_run, block_timeout_s, lease_s, wire_version } => {
+        Cmd::GatewayHost { endpoint, run, host, workers, certs, dir, local_run, block_timeout_s, lease_s, max_refusals, wire_version } => {
             let args = dribble_remote::host::HostGatewayArgs {
                 endpoint,
                 run,
@@ -209,6 +222,7 @@ fn main() {
                 local_run,
                 block_timeout_s,
                 lease_s,
+                max_refusals,
                 wire_version: wire_version.unwrap_or(dribble_core::WIRE_VERSION),
             };
             dribble_remote::host::run(&args).map(|()| dir)

@@ -63,6 +63,8 @@ pub struct JoinArgs {
     pub block_timeout_s: f64,
     /// Zenoh's link lease, s.
     pub lease_s: f64,
+    /// Refused links before the host gives up (0: never).
+    pub max_refusals: u32,
 }
 
 /// Runs `broker join`: the gateway, then (once joined) the workers, supervised until the run
@@ -121,6 +123,8 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
         args.block_timeout_s.to_string(),
         "--lease-s".into(),
         args.lease_s.to_string(),
+        "--max-refusals".into(),
+        args.max_refusals.to_string(),
     ];
     let mut gateway = child_with_log("gateway", &local_run, dir.join("logs").join("gateway.log"), gw_args)?;
     gateway.primary = true;
@@ -140,7 +144,11 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
         if let Some(Spawned { child, .. }) = children[0].child.as_mut() {
             if let Some(status) = child.try_wait()? {
                 let why = crate::last_error_line(&children[0].log).unwrap_or_else(|| crate::describe(status));
-                return Err(BadInput(format!("the gateway could not join: {why}; see {}", children[0].log.display())).into());
+                let why = why.strip_prefix("error: ").unwrap_or(&why).to_owned();
+                let log = children[0].log.clone();
+                // A refused host leaves nothing behind either (the gateway's heartbeat file).
+                crate::stop_and_clean(&mut children, &local_run);
+                return Err(BadInput(format!("the gateway could not join: {why}; see {}", log.display())).into());
             }
         }
         if report.elapsed() > Duration::from_secs(10) {

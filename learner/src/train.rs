@@ -543,6 +543,8 @@ impl Runner {
         row.extend(EnvCount::ALL.iter().map(|&k| (format!("counts/{}", k.name()), c.counts.get(k) as f64)));
         let beside =
             [Stage::Actions, Stage::State, Stage::Observe, Stage::Reward, Stage::Reset, Stage::Send].iter().map(|&st| us(st)).sum::<f64>();
+        // The reward per env step over the batch: what the `rewards/<term>` columns add up to.
+        row.push(("charts/step_reward".to_owned(), self.buffers.get(Field::Reward).mean(Kind::Double).double_value(&[])));
         let terms = self.cfg.env.kind.spec().reward_terms;
         if !terms.is_empty() {
             // [T, W·E, n_terms] → the mean of each term per env step.

@@ -43,6 +43,9 @@ pub struct HostGatewayArgs {
     pub lease_s: f64,
     /// Wire version written into frames and the join (tests of the refusal path only).
     pub wire_version: u32,
+    /// Give up (exit 2) after this many links the learner refused (its certificate or password
+    /// check); 0 retries forever. An unreachable learner is always retried.
+    pub max_refusals: u32,
 }
 
 /// Counters of the host gateway, written to `<dir>/remote.json` every second.
@@ -97,6 +100,31 @@ fn join(session: &zenoh::Session, args: &HostGatewayArgs, sent: u64) -> Result<O
         }
     }
     Ok(None)
+}
+
+/// The link failures a host saw before its first join: each new cause is told at once, and
+/// after `max` refusals in a row the host gives up.
+#[derive(Debug, Default)]
+struct Refusals {
+    in_a_row: u32,
+    told: Option<&'static str>,
+}
+
+impl Refusals {
+    /// Sees one failure; returns the message to exit with once `max` (≥ 1) refusals came in a row.
+    fn see(&mut self, f: &crate::watch::LinkFailure, host: &str, max: u32) -> Option<String> {
+        if self.told != Some(f.cause()) {
+            self.told = Some(f.cause());
+            dribble_core::note!("gateway: {}", f.explain(host));
+            dribble_core::say!("event=link_failed host={host} cause={}", f.cause());
+        }
+        if !f.is_refusal() {
+            self.in_a_row = 0;
+            return None;
+        }
+        self.in_a_row += 1;
+        (max > 0 && self.in_a_row >= max).then(|| format!("gave up after {} refused links: {}", self.in_a_row, f.explain(host)))
+    }
 }
 
 /// Republishes a weights frame from the learner to this host's workers (the publisher is made
@@ -183,15 +211,23 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
 
     let mut status = Status::default();
     let status_path = args.dir.join("remote.json");
-    // The first join: wait for the learner as long as it takes (Zenoh retries the link).
+    // The first join: wait for an unreachable learner as long as it takes (Zenoh retries the
+    // link), but not for one that refuses this host.
     let mut waiting = dribble_core::every::Every::after(Duration::from_secs(10));
+    let mut refusals = Refusals::default();
     let reply = loop {
         heartbeat.beat();
         if dribble_core::signals::termination_requested() {
+            dribble_core::note!("gateway: stopped by {} before joining", dribble_core::signals::last().unwrap_or("a signal"));
             return Ok(());
         }
         if let Some(r) = join(&session, args, 0)? {
             break r;
+        }
+        for f in crate::watch::take_link_failures() {
+            if let Some(give_up) = refusals.see(&f, &args.host, args.max_refusals) {
+                return Err(crate::Refused(give_up).into());
+            }
         }
         if waiting.due() {
             dribble_core::note!("gateway: waiting for the learner at {}", args.endpoint);
@@ -331,11 +367,40 @@ pub fn run(args: &HostGatewayArgs) -> Result<()> {
     if done.load(Ordering::SeqCst) {
         dribble_core::note!("gateway: the run is over");
         dribble_core::say!("event=run_over host={}", args.host);
+    } else if let Some(sig) = dribble_core::signals::last() {
+        dribble_core::note!("gateway: stopped by {sig} (chunks sent {})", status.chunks_sent);
     }
     drop(local);
     let _ = session.close().wait();
     match thread_result {
         Ok(r) => r,
         Err(_) => anyhow::bail!("the weights thread panicked"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Refusals;
+    use crate::watch::LinkFailure;
+
+    #[test]
+    fn a_host_gives_up_after_max_refusals_in_a_row_and_never_on_an_unreachable_learner() {
+        let (pw, down) = (
+            LinkFailure::classify("Received a close message (reason GENERIC) in response to an OpenSyn"),
+            LinkFailure::classify("Connection refused"),
+        );
+        let mut r = Refusals::default();
+        for _ in 0..100 {
+            assert_eq!(r.see(&down, "h", 3), None);
+        }
+        assert_eq!(r.see(&pw, "h", 3), None);
+        assert_eq!(r.see(&pw, "h", 3), None);
+        assert_eq!(r.see(&down, "h", 3), None, "an unreachable learner resets the count");
+        assert_eq!(r.see(&pw, "h", 3), None);
+        assert_eq!(r.see(&pw, "h", 3), None);
+        let msg = r.see(&pw, "h", 3).expect("the third refusal in a row");
+        assert!(msg.contains("gave up after 3 refused links") && msg.contains("h.password"), "{msg}");
+        let mut forever = Refusals::default();
+        assert!((0..50).all(|_| forever.see(&pw, "h", 0).is_none()), "0 retries forever");
     }
 }

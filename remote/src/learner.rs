@@ -62,6 +62,9 @@ struct Status {
     weights_published: u64,
     weights_version: u64,
     weights_queries: u64,
+    /// Links refused (certificate, password) and messages the ACL denied, from Zenoh's log.
+    #[serde(flatten)]
+    links: crate::watch::Counts,
 }
 
 fn host_of(key_expr: &str) -> String {
@@ -136,6 +139,7 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
     let write_status = |s: &mut Status| {
         s.weights_published = published.load(Ordering::SeqCst);
         s.weights_version = version.load(Ordering::SeqCst);
+        s.links = crate::watch::counts();
         let _ = crate::write_atomic(&status_path, &serde_json::to_string_pretty(s).unwrap_or_default());
     };
     let credit = |host: &str, granted: u64| {
@@ -171,6 +175,10 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
                     dribble_core::say!("event=host_dropped host={host}");
                 }
             }
+        }
+        for r in crate::watch::take_learner_refusals() {
+            dribble_core::note!("gateway: refused a host's link ({}): {}; {}", r.cause, r.reason, r.who);
+            dribble_core::say!("event=link_refused cause={}", r.cause);
         }
         while let Ok(Some(q)) = joins.try_recv() {
             let host = host_of(q.key_expr().as_str());

@@ -29,6 +29,7 @@ pub mod frame;
 pub mod host;
 pub mod learner;
 pub mod probe;
+pub mod watch;
 pub mod zconf;
 
 use std::path::Path;

@@ -129,6 +129,23 @@ impl VecEnv for Pendulum {
     }
 }
 
+/// The deterministic evaluation: `episodes` pendulums reset from `seed`, each run for one whole
+/// episode (200 steps) under the actor's mean action; returns each episode's return
+/// (gymnasium's reward, the torque clipped to ±2 as in training).
+#[must_use]
+pub fn evaluate(actor: &dribble_policy::Actor, episodes: usize, seed: u64) -> Vec<f64> {
+    let mut env = Pendulum::new(episodes, seed);
+    let mut b = crate::env::StepBuffers::new(&PENDULUM.layout(1, episodes));
+    let mut returns = vec![0.0f64; episodes];
+    for _ in 0..MAX_EPISODE_STEPS {
+        crate::worker::step_mean_action(&mut env, actor, &mut b.slices());
+        for (r, x) in returns.iter_mut().zip(&b.reward) {
+            *r += f64::from(*x);
+        }
+    }
+    returns
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

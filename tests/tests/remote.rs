@@ -207,17 +207,37 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
     assert!(old.stderr_text().contains("wire version 3 refused"), "{}", old.report());
     wait_for("the refused join counted", T, ctx, || u(&run.status()["refused_joins"]) >= 1);
 
-    // A wrong password and a certificate from another CA: the learner refuses the link and logs why.
+    // A wrong password and a certificate from another CA, through `broker join` as a user runs
+    // it: each host is told the cause within a few tries and gives up with exit 2, leaving no
+    // file; the learner logs the refusal (naming the host where it can) and counts it.
     let gw_log = run.dir.join("logs/gateway.log");
     let log_has = |s: &str| std::fs::read_to_string(&gw_log).unwrap_or_default().contains(s);
-    let _bad = gateway_host(&wrong_password(tmp.path(), &certs, "hostc"), "badpw", &[]);
-    wait_for("the wrong password logged", T, ctx, || log_has("Invalid password"));
-    let _foreign = gateway_host(&foreign_certs(tmp.path(), &certs, "hostc"), "foreign", &[]);
-    wait_for("the foreign certificate logged", T, ctx, || log_has("invalid peer certificate"));
+    for (name, dir, cause, said) in [
+        ("badpw", wrong_password(tmp.path(), &certs, "hostc"), "password", "refused this host's password"),
+        ("foreign", foreign_certs(tmp.path(), &certs, "hostc"), "certificate", "refused this host's certificate"),
+    ] {
+        let mut c = Command::new(broker_bin());
+        join_args(&mut c, &endpoint, &run, "hostc", &dir, &tmp.path().join(format!("hosts-{name}")));
+        let mut refused = Proc::spawn(c);
+        let local = dribble_core::RunId::new(&fields(&refused.wait_line("event=run_dir", T))["run_id"]).expect("id");
+        assert_eq!(refused.wait_exit(T).code(), Some(2), "{name}: {}", refused.report());
+        let err = refused.stderr_text();
+        assert!(err.contains(said) && err.contains("gave up after 3 refused links"), "{name}: {}", refused.report());
+        let mut left = local.leftover_files();
+        left.extend(Some(dribble_core::heartbeat::path(&local, "gateway")).filter(|p| p.exists()));
+        assert!(left.is_empty(), "{name}: files left {left:?}");
+        wait_for(&format!("the learner counting the refused {cause}"), T, ctx, || u(&run.status()[format!("refused_{cause}s")]) >= 1);
+    }
+    assert!(log_has("refused a host's link (password): wrong password; the host is hostc"), "{}", ctx());
+    assert!(log_has("refused a TLS link from 127.0.0.1:") && log_has("invalid peer certificate"), "{}", ctx());
+    assert!(!log_has("open file limit"), "the misleading hint is gone\n{}", ctx());
     assert!(run.host("hostc").is_null(), "an impostor joined\n{}", ctx());
 
     // Valid credentials, forbidden keys: hostc puts rollouts as hostb and puts weights. The ACL
-    // drops both at the learner (a forged frame under hostb's key would count as refused).
+    // drops both at the learner, which counts each denied put (a forged frame under hostb's key
+    // would count as refused).
+    let denied = |r: &Run| u(&r.status()["acl_denied"]["Put"]);
+    let denied_before = denied(&run);
     let forge = Command::new(PathBuf::from(env!("CARGO_BIN_EXE_remote-bench")))
         .args(["forge", "--endpoint", &endpoint, "--certs"])
         .arg(&certs)
@@ -225,11 +245,53 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
         .output()
         .expect("remote-bench forge");
     assert!(forge.status.success(), "{}", String::from_utf8_lossy(&forge.stderr));
-    assert!(String::from_utf8_lossy(&forge.stdout).contains("forged="), "the impostor never connected");
-    std::thread::sleep(Duration::from_secs(2));
+    let forged: u64 = fields(String::from_utf8_lossy(&forge.stdout).lines().find(|l| l.starts_with("forged=")).expect("forged="))["forged"]
+        .parse()
+        .expect("count");
+    assert!(forged > 0, "the impostor never put");
+    wait_for("the learner counting the forged rollouts as denied puts", T, ctx, || denied(&run) >= denied_before + forged);
     let h = run.host("hostb");
     assert_eq!((u(&h["refused"]), u(&h["gaps"])), (0, 0), "a forged chunk reached the learner\n{}", ctx());
     assert!(!tail(&host_dir.join("logs/gateway.log"), 200).contains("refused weights"), "forged weights reached hostb\n{}", ctx());
+
+    // A joined host stopped as users stop it: Ctrl-C (SIGINT to its process group), and
+    // SIGTERM to `timeout` around it. Each time the gateway and the worker stop on their own
+    // (their stop lines; the broker's SIGKILL would come only after 15 s), join exits 0 and
+    // no file of the host is left.
+    for under_timeout in [false, true] {
+        let mut c = if under_timeout {
+            let mut c = Command::new("timeout");
+            c.arg("600").arg(broker_bin());
+            c
+        } else {
+            Command::new(broker_bin())
+        };
+        join_args(&mut c, &endpoint, &run, "hostc", &certs, &tmp.path().join(format!("hosts-stop-{under_timeout}")));
+        std::os::unix::process::CommandExt::process_group(&mut c, 0);
+        let mut p = Proc::spawn(c);
+        let f = fields(&p.wait_line("event=run_dir", T));
+        let (dir, local) = (PathBuf::from(&f["path"]), dribble_core::RunId::new(&f["run_id"]).expect("id"));
+        let chunks = u(&run.host("hostc")["chunks"]);
+        wait_for("hostc's chunks at the learner", T, ctx, || u(&run.host("hostc")["chunks"]) >= chunks + 2);
+        let (how, sig) = if under_timeout { ("SIGTERM to timeout", libc::SIGTERM) } else { ("Ctrl-C", libc::SIGINT) };
+        if under_timeout {
+            p.signal(sig);
+        } else {
+            // SAFETY: kill(2) on the process group this test started.
+            unsafe { libc::kill(-(p.pid() as i32), sig) };
+        }
+        assert!(p.wait_exit(T).success(), "{how}: {}", p.report());
+        let w = u(&read_json(&dir.join("join.json"))["worker_base"]);
+        let gw = std::fs::read_to_string(dir.join("logs/gateway.log")).unwrap_or_default();
+        let worker = std::fs::read_to_string(dir.join(format!("logs/worker-{w}.log"))).unwrap_or_default();
+        assert!(gw.contains("gateway: stopped by SIG"), "{how}: gateway.log\n{gw}\n{}", p.report());
+        assert!(worker.contains(&format!("worker {w} stopped by SIG")), "{how}: worker-{w}.log\n{worker}\n{}", p.report());
+        assert!(p.stderr_text().contains("host hostc stopped (interrupted)"), "{how}: {}", p.report());
+        let mut left = local.leftover_files();
+        let labels = ["gateway".to_owned(), format!("worker-{w}")];
+        left.extend(labels.iter().map(|l| dribble_core::heartbeat::path(&local, l)).filter(|p| p.exists()));
+        assert!(left.is_empty(), "{how}: files left {left:?}");
+    }
 
     // The run ends: the host hears of it and stops by itself.
     train.signal(libc::SIGINT);
@@ -237,9 +299,8 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
     assert!(host.wait_exit(T).success(), "{}", host.report());
     assert!(host.stderr_text().contains("the run is over"), "{}", host.report());
     assert!(run.iterations() > 0);
-    // The impostors' gateways were started without a broker: remove their heartbeat files.
-    drop((_bad, _foreign));
-    for name in ["wire", "badpw", "foreign"] {
+    // The impostor's gateway was started without a broker: remove its heartbeat file.
+    for name in ["wire"] {
         let _ = std::fs::remove_file(dribble_core::heartbeat::path(
             &dribble_core::RunId::new(&format!("imp{}-{name}", std::process::id())).expect("id"),
             "gateway",

@@ -100,6 +100,22 @@ fn column(run_dir: &Path, name: &str) -> Vec<f64> {
     metrics_rows(run_dir).iter().map(|r| r[i]).collect()
 }
 
+/// Every row's `rewards/<term>` columns add up to its `charts/step_reward` (the chunks carry the
+/// terms and the reward separately, so a term lost on the way, or one the env leaves out of
+/// its reward, breaks the sum); returns the term names.
+fn assert_terms_add_up(run_dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(run_dir.join("metrics.csv")).expect("metrics.csv");
+    let header: Vec<String> = text.lines().next().expect("header").split(',').map(str::to_owned).collect();
+    let terms: Vec<String> = header.iter().filter(|h| h.starts_with("rewards/")).cloned().collect();
+    assert!(!terms.is_empty(), "no reward terms in {header:?}");
+    let total = column(run_dir, "charts/step_reward");
+    let sums: Vec<f64> = (0..total.len()).map(|r| terms.iter().map(|t| column(run_dir, t)[r]).sum()).collect();
+    for (s, t) in sums.iter().zip(&total) {
+        assert!(t.is_finite() && (s - t).abs() <= 1e-4 * t.abs().max(1.0), "the terms add up to {sums:?}, the reward is {total:?}");
+    }
+    terms
+}
+
 /// The tails of a run's logs, for failure messages.
 fn logs_of(run_dir: &Path) -> String {
     let mut out = String::new();
@@ -147,11 +163,13 @@ fn a_short_run_trains_checkpoints_and_resumes_where_it_stopped() {
     assert!(ckpts.iter().filter(|c| c.ends_with(".msgpack") && c.starts_with("ckpt-")).count() <= 2, "keeps the last 2: {ckpts:?}");
     assert!(std::fs::read_dir(run_dir.join("tensorboard")).expect("tb dir").count() >= 1);
     assert!(run_id.leftover_files().is_empty());
-    // Pendulum's reward terms are its negated cost parts.
+    // Pendulum's reward terms are its negated cost parts: each one below 0 (a random policy
+    // swings and pushes), and together the reward.
     for term in ["angle", "velocity", "torque"] {
         let v = column(&run_dir, &format!("rewards/{term}"));
-        assert!(v.len() == 12 && v.iter().all(|x| *x <= 0.0), "{term}: {v:?}");
+        assert!(v.len() == 12 && v.iter().all(|x| *x < 0.0), "{term}: {v:?}");
     }
+    assert_eq!(assert_terms_add_up(&run_dir).len(), 3);
 
     // Resume with a higher iteration limit: the count goes on from 12.
     let dir_arg = run_dir.to_string_lossy().into_owned();
@@ -191,6 +209,40 @@ fn a_short_run_trains_checkpoints_and_resumes_where_it_stopped() {
     assert!(err.contains("run.init_from") && err.contains("actor_hidden: [8]") && err.contains("actor_hidden: [16, 16]"), "{err}");
 }
 
+/// Learning, not just running: the README's Pendulum recipe (`configs/pendulum.toml`, seed 1)
+/// for 100k env steps. The final policy's deterministic return over 20 episodes
+/// (`dribble-eval`, the learning check's evaluation) is far above where the run started (the
+/// first iterations' episodic return, about −1,200) — at 100k steps seeds 1–5 gave −172 to −404
+/// (docs/BENCHMARKS.md, "Pendulum learning check").
+#[test]
+fn the_pendulum_recipe_learns_its_return_clearly_improves() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let config = std::fs::read_to_string(root.join("configs/pendulum.toml")).expect("configs/pendulum.toml");
+    let fx = Fixture::new(&config);
+    let mut b = fx.broker(&["--runs-dir", "runs", "--seed", "1", "--set", "run.max_env_steps=100000"]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    // 25 iterations of 10 epochs: half a minute alone, minutes beside the other tests on 2 cores
+    // (a hang guard only).
+    let long = Duration::from_secs(900);
+    b.wait_line("event=done", long);
+    assert!(b.wait_exit(long).success(), "{}", b.report());
+    assert!(run_id.leftover_files().is_empty());
+    let first = column(&run_dir, "charts/episodic_return")[..2].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    assert!(first < -900.0, "the run started near a random policy's return: {first}");
+    let eval = Command::new(broker_bin().with_file_name("dribble-eval"))
+        .args(["--episodes", "20", "--seed", "12345", "--out"])
+        .arg(fx.path().join("eval"))
+        .arg("--run")
+        .arg(&run_dir)
+        .output()
+        .expect("dribble-eval");
+    let out = String::from_utf8_lossy(&eval.stdout);
+    assert!(eval.status.success(), "{out}{}", String::from_utf8_lossy(&eval.stderr));
+    let line = out.lines().find(|l| l.starts_with("event=pendulum_eval")).unwrap_or_else(|| panic!("no eval line: {out}"));
+    let mean: f64 = fields(line)["mean_return"].parse().expect("mean_return");
+    assert!(mean > -600.0, "the trained policy's deterministic return {mean} (started at {first})\n{}", logs_of(&run_dir));
+}
+
 /// The humanoid through the whole pipeline: the T1 stand task (rapier multibody, randomization,
 /// pushes) in two worker processes, the learner training on its 48/56-wide observations.
 #[test]
@@ -227,10 +279,12 @@ critic_hidden = [16, 16]
     assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
     // The reward terms come through the chunks: alive is 1 on every step, the penalties ≤ 0.
     assert_eq!(column(&run_dir, "rewards/alive"), [1.0, 1.0, 1.0]);
+    // A falling robot is off upright and height, and every motion costs: all strictly below 0.
     for term in ["upright", "height", "joint_velocity", "action_rate", "torque"] {
         let v = column(&run_dir, &format!("rewards/{term}"));
-        assert!(v.iter().all(|x| *x <= 0.0 && x.is_finite()), "{term}: {v:?}");
+        assert!(v.iter().all(|x| *x < 0.0 && x.is_finite()), "{term}: {v:?}");
     }
+    assert_terms_add_up(&run_dir);
     assert!(run_id.leftover_files().is_empty());
 
     // The trained actor plays back from the run's checkpoint and is drawn.
@@ -417,7 +471,8 @@ critic_hidden = [16, 16]
         assert!(v.iter().all(|x| *x > 0.0), "{term}: {v:?}");
     }
     assert_eq!(column(&run_dir, "rewards/ball_velocity"), [0.0, 0.0, 0.0]);
-    assert!(column(&run_dir, "rewards/action_rate").iter().all(|x| *x <= 0.0));
+    assert!(column(&run_dir, "rewards/action_rate").iter().all(|x| *x < 0.0));
+    assert_terms_add_up(&run_dir);
     // The envs' counters reach metrics.csv: a fresh policy's actions (std e^−1 around ~0) pass
     // the ±1 clip in ~0.7 % of 12,600 entries, and no more are counted than the workers did.
     let clipped: f64 = column(&run_dir, "counts/actions_clipped").iter().sum();

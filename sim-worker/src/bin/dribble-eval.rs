@@ -1,4 +1,5 @@
-//! Evaluates a `dribble` policy (its mean action).
+//! Evaluates a `dribble` policy (its mean action); given a Pendulum run, its deterministic
+//! return over `--episodes` episodes (`--episodes 20`: the learning check of docs/BENCHMARKS.md).
 //!
 //! `--protocol episodes` (the default): N seeded training episodes, one per env, with the
 //! run's randomization, terrain mix and camera: how many end within `reach_distance` of the
@@ -113,6 +114,9 @@ fn main() -> Result<()> {
         return turn_from_tracks(&a);
     }
     let cfg = load_config(&a.checkpoint.join("config.toml"))?;
+    if cfg.env.kind == TaskKind::Pendulum {
+        return pendulum(&a);
+    }
     if cfg.env.kind != TaskKind::Dribble {
         bail!("{}: env.kind = {:?}; dribble-eval evaluates dribble policies", a.checkpoint.display(), cfg.env.kind.to_string());
     }
@@ -251,6 +255,27 @@ fn main() -> Result<()> {
     std::fs::write(a.out.join("summary.md"), &summary)?;
     print!("{summary}");
     println!("wrote {} and {}", a.out.join("episodes.csv").display(), a.out.join("summary.md").display());
+    Ok(())
+}
+
+/// A Pendulum run's policy: its deterministic return over `--episodes` episodes (the learning
+/// check's number; printed, and written to `<out>/pendulum.md`).
+fn pendulum(a: &Args) -> Result<()> {
+    let weights = find_checkpoint(&a.checkpoint)?;
+    let policy = load_actor(&weights)?;
+    let returns = dribble_sim_worker::pendulum::evaluate(&policy.actor, a.episodes as usize, a.seed);
+    let mean = returns.iter().sum::<f64>() / returns.len() as f64;
+    let (min, max) = returns.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| (lo.min(*r), hi.max(*r)));
+    let line = format!(
+        "pendulum {}: deterministic return over {} episodes (seed {}): mean {mean:.1}, min {min:.1}, max {max:.1}",
+        weights.display(),
+        returns.len(),
+        a.seed
+    );
+    println!("{line}");
+    println!("event=pendulum_eval mean_return={mean:.3} min_return={min:.3} episodes={}", returns.len());
+    std::fs::create_dir_all(&a.out)?;
+    std::fs::write(a.out.join("pendulum.md"), format!("{line}\n"))?;
     Ok(())
 }
 
