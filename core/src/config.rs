@@ -233,6 +233,11 @@ pub struct PpoConfig {
     pub schedule: Schedule,
     /// Target KL of the adaptive schedule. Default 0.01.
     pub desired_kl: f64,
+    /// Early stop of an update (Stable-Baselines3's `target_kl`): the update ends at the first
+    /// minibatch whose KL to the anchor policy exceeds 1.5 × this, so one update can never move
+    /// the policy far (the Pendulum seeds that collapsed did so in one update whose KL reached
+    /// 2.9). The minibatches left out are counted (`losses/update_fraction`). 0 = off. Default 0.
+    pub target_kl: f64,
     /// Epochs over each batch. Default 5.
     pub epochs: usize,
     /// Minibatches per epoch. Default 4.
@@ -270,6 +275,7 @@ impl Default for PpoConfig {
             learning_rate: 1e-3,
             schedule: Schedule::Adaptive,
             desired_kl: 0.01,
+            target_kl: 0.0,
             epochs: 5,
             minibatches: 4,
             norm_adv: true,
@@ -585,6 +591,7 @@ impl TrainConfig {
         check_range(&mut out, "ppo.max_grad_norm", p.max_grad_norm, 1e-9, 1e9, "greater than 0");
         check_range(&mut out, "ppo.learning_rate", p.learning_rate, 1e-12, 1.0, "greater than 0, at most 1");
         check_range(&mut out, "ppo.desired_kl", p.desired_kl, 1e-9, 10.0, "greater than 0");
+        check_range(&mut out, "ppo.target_kl", p.target_kl, 0.0, 10.0, "0 (off) or greater");
         if !(1..=1000).contains(&p.epochs) {
             out.push(err("ppo.epochs", p.epochs, "1 to 1000"));
         }

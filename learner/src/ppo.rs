@@ -57,6 +57,9 @@ pub struct UpdateStats {
     pub behaviour_kl: f64,
     /// The symmetry loss [`mirror_loss`] (unweighted; 0 with `mirror_coef` 0).
     pub mirror_loss: f64,
+    /// Minibatch steps taken over those planned (`epochs × minibatches`): below 1 when
+    /// `target_kl` stopped the update early.
+    pub update_fraction: f64,
 }
 
 /// Bounds of the adaptive learning rate (rsl_rl).
@@ -278,8 +281,13 @@ impl Ppo {
         let mut s = UpdateStats { explained_variance, behaviour_kl, ..UpdateStats::default() };
         let mut count = 0.0;
         let mut last_epoch_kl = 0.0;
+        let mut stopped = false;
         for _ in 0..self.cfg.epochs {
+            if stopped {
+                break;
+            }
             last_epoch_kl = 0.0;
+            let mut epoch_steps = 0.0;
             let perm = Tensor::randperm(total, (Kind::Int64, tch::Device::Cpu));
             for k in 0..self.cfg.minibatches as i64 {
                 let idx = perm.narrow(0, k * mb, mb.min(total - k * mb));
@@ -295,6 +303,18 @@ impl Ppo {
                 let v = self.critic.value(&cobs.index_select(0, &idx));
                 let v_loss = value_loss(&v, &old_v.index_select(0, &idx), &returns.index_select(0, &idx), eps, self.cfg.clip_vloss);
                 let entropy = entropy.mean(Kind::Float);
+                // The KL this minibatch has already moved (before its own step): past 1.5 ×
+                // target_kl the update ends here.
+                let (kl, clipfrac) = kl_and_clipfrac(&log_ratio, eps);
+                if self.cfg.target_kl > 0.0 && kl > 1.5 * self.cfg.target_kl {
+                    stopped = true;
+                    if epoch_steps > 0.0 {
+                        last_epoch_kl = last_epoch_kl * self.cfg.minibatches as f64 / epoch_steps;
+                    } else {
+                        last_epoch_kl = kl;
+                    }
+                    break;
+                }
                 let mut loss = &policy_loss - &entropy * self.cfg.ent_coef + &v_loss * self.cfg.vf_coef;
                 if let (Some((mo, ma)), true) = (&self.mirror, self.cfg.mirror_coef > 0.0) {
                     let m = mirror_loss(&self.actor, &mb_obs, &mean, mo, ma);
@@ -307,18 +327,19 @@ impl Ppo {
                 self.opt.clip_grad_norm(self.cfg.max_grad_norm);
                 self.opt.step();
 
-                let (kl, clipfrac) = kl_and_clipfrac(&log_ratio, eps);
                 s.policy_loss += policy_loss.double_value(&[]);
                 s.value_loss += v_loss.double_value(&[]);
                 s.entropy += entropy.double_value(&[]);
                 last_epoch_kl += kl / self.cfg.minibatches as f64;
                 s.clipfrac += clipfrac;
                 count += 1.0;
+                epoch_steps += 1.0;
                 between_minibatches();
             }
         }
+        s.update_fraction = count / (self.cfg.epochs * self.cfg.minibatches) as f64;
         for x in [&mut s.policy_loss, &mut s.value_loss, &mut s.entropy, &mut s.clipfrac, &mut s.mirror_loss] {
-            *x /= count;
+            *x /= count.max(1.0);
         }
         s.approx_kl = last_epoch_kl;
         // Once per update, on the KL the whole update reached. (Adapting after every minibatch,

@@ -530,6 +530,7 @@ impl Runner {
             ("losses/clipfrac", s.clipfrac),
             ("losses/explained_variance", s.explained_variance),
             ("losses/mirror", s.mirror_loss),
+            ("losses/update_fraction", s.update_fraction),
             ("time/collect_s", c.seconds),
             ("time/learn_s", l.seconds),
         ]

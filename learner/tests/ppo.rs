@@ -219,6 +219,45 @@ fn an_update_beats_between_every_minibatch_and_adapts_the_rate_once() {
     assert!((s.learning_rate - PpoConfig::default().learning_rate / 1.5).abs() < 1e-15, "{}", s.learning_rate);
 }
 
+#[test]
+fn target_kl_ends_an_update_at_the_first_minibatch_past_it_and_says_how_much_ran() {
+    let (t, n) = (8i64, 4i64);
+    let batch = |seed| {
+        tch::manual_seed(seed);
+        let f = |shape: &[i64]| Tensor::randn(shape, (Kind::Float, Device::Cpu));
+        Batch {
+            obs: f(&[t, n, 2]),
+            critic_obs: f(&[t, n, 3]),
+            next_critic_obs: f(&[t, n, 3]),
+            actions: f(&[t, n, 1]),
+            // The behaviour policy's log-probs: the learner's own, so the first minibatch starts
+            // at KL 0 and the update's steps are what move it.
+            log_probs: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+            rewards: f(&[t, n]) * 10.0,
+            terminated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+            truncated: Tensor::zeros([t, n], (Kind::Float, Device::Cpu)),
+        }
+    };
+    let run = |target_kl: f64| {
+        tch::manual_seed(4);
+        let cfg =
+            PpoConfig { epochs: 10, minibatches: 4, schedule: Schedule::Fixed, learning_rate: 1e-2, target_kl, ..PpoConfig::default() };
+        let mut ppo = small_ppo(cfg);
+        let mut b = batch(11);
+        b.log_probs = ppo.actor.evaluate(&b.obs.view([t * n, 2]), &b.actions.view([t * n, 1])).0.detach().view([t, n]);
+        let mut beats = 0;
+        let s = ppo.update(&b, || beats += 1);
+        (s, beats)
+    };
+    let (full, beats) = run(0.0);
+    assert_eq!((full.update_fraction, beats), (1.0, 40), "off: every minibatch");
+    let target = full.approx_kl / 20.0;
+    let (early, beats) = run(target);
+    assert!(early.update_fraction < 1.0 && beats < 40, "stopped early: {} of 40", beats);
+    assert!((early.update_fraction - f64::from(beats) / 40.0).abs() < 1e-12, "{} vs {beats}", early.update_fraction);
+    assert!(early.approx_kl < full.approx_kl, "the early stop held the KL: {} vs {}", early.approx_kl, full.approx_kl);
+}
+
 /// Observations (x, y) mirrored to (x, −y); actions (a, b) to (−a, b).
 fn toy_mirrors() -> (MirrorMap, MirrorMap) {
     let obs = Mirror { source: vec![0, 1], sign: vec![1.0, -1.0] };

@@ -300,12 +300,10 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
     assert!(host.stderr_text().contains("the run is over"), "{}", host.report());
     assert!(run.iterations() > 0);
     // The impostor's gateway was started without a broker: remove its heartbeat file.
-    for name in ["wire"] {
-        let _ = std::fs::remove_file(dribble_core::heartbeat::path(
-            &dribble_core::RunId::new(&format!("imp{}-{name}", std::process::id())).expect("id"),
-            "gateway",
-        ));
-    }
+    let _ = std::fs::remove_file(dribble_core::heartbeat::path(
+        &dribble_core::RunId::new(&format!("imp{}-wire", std::process::id())).expect("id"),
+        "gateway",
+    ));
 }
 
 #[test]

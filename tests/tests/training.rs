@@ -212,8 +212,8 @@ fn a_short_run_trains_checkpoints_and_resumes_where_it_stopped() {
 /// Learning, not just running: the README's Pendulum recipe (`configs/pendulum.toml`, seed 1)
 /// for 100k env steps. The final policy's deterministic return over 20 episodes
 /// (`dribble-eval`, the learning check's evaluation) is far above where the run started (the
-/// first iterations' episodic return, about −1,200) — at 100k steps seeds 1–5 gave −172 to −404
-/// (docs/BENCHMARKS.md, "Pendulum learning check").
+/// first iterations' episodic return, about −1,100). The 200k-step check over five seeds is in
+/// docs/RESULTS.md, "Pendulum learning check".
 #[test]
 fn the_pendulum_recipe_learns_its_return_clearly_improves() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -240,6 +240,7 @@ fn the_pendulum_recipe_learns_its_return_clearly_improves() {
     assert!(eval.status.success(), "{out}{}", String::from_utf8_lossy(&eval.stderr));
     let line = out.lines().find(|l| l.starts_with("event=pendulum_eval")).unwrap_or_else(|| panic!("no eval line: {out}"));
     let mean: f64 = fields(line)["mean_return"].parse().expect("mean_return");
+    eprintln!("pendulum at 100k env steps: deterministic return {mean:.1}, first iterations {first:.1}");
     assert!(mean > -600.0, "the trained policy's deterministic return {mean} (started at {first})\n{}", logs_of(&run_dir));
 }
 

@@ -1,5 +1,6 @@
-//! Evaluates a `dribble` policy (its mean action); given a Pendulum run, its deterministic
-//! return over `--episodes` episodes (`--episodes 20`: the learning check of docs/BENCHMARKS.md).
+//! Evaluates a `dribble` policy (its mean action); given a Pendulum run, the deterministic
+//! return over `--episodes` episodes of its final and its best policy (`--episodes 20`: the
+//! learning check in docs/RESULTS.md).
 //!
 //! `--protocol episodes` (the default): N seeded training episodes, one per env, with the
 //! run's randomization, terrain mix and camera: how many end within `reach_distance` of the
@@ -258,24 +259,39 @@ fn main() -> Result<()> {
     Ok(())
 }
 
-/// A Pendulum run's policy: its deterministic return over `--episodes` episodes (the learning
-/// check's number; printed, and written to `<out>/pendulum.md`).
+/// A Pendulum run's policies: the deterministic return over `--episodes` episodes of its final
+/// policy (the newest checkpoint: the learning check's number) and of its best checkpoint;
+/// printed, and written to `<out>/pendulum.md`.
 fn pendulum(a: &Args) -> Result<()> {
-    let weights = find_checkpoint(&a.checkpoint)?;
-    let policy = load_actor(&weights)?;
-    let returns = dribble_sim_worker::pendulum::evaluate(&policy.actor, a.episodes as usize, a.seed);
-    let mean = returns.iter().sum::<f64>() / returns.len() as f64;
-    let (min, max) = returns.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| (lo.min(*r), hi.max(*r)));
-    let line = format!(
-        "pendulum {}: deterministic return over {} episodes (seed {}): mean {mean:.1}, min {min:.1}, max {max:.1}",
-        weights.display(),
-        returns.len(),
-        a.seed
-    );
-    println!("{line}");
-    println!("event=pendulum_eval mean_return={mean:.3} min_return={min:.3} episodes={}", returns.len());
+    let dir = a.checkpoint.join("checkpoints");
+    let newest = dribble_policy::complete_checkpoints(&dir).into_iter().max();
+    let Some(newest) = newest else { bail!("no complete checkpoint in {}", dir.display()) };
+    let mut text = String::new();
+    let mut event = String::from("event=pendulum_eval");
+    for (label, weights) in
+        [("final", dir.join(format!("{}.safetensors", dribble_policy::checkpoint_stem(newest)))), ("best", dir.join("best.safetensors"))]
+    {
+        if !weights.is_file() {
+            continue;
+        }
+        let policy = load_actor(&weights)?;
+        let returns = dribble_sim_worker::pendulum::evaluate(&policy.actor, a.episodes as usize, a.seed);
+        let mean = returns.iter().sum::<f64>() / returns.len() as f64;
+        let (min, max) = returns.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), r| (lo.min(*r), hi.max(*r)));
+        let line = format!(
+            "pendulum {label} policy {}: deterministic return over {} episodes (seed {}): mean {mean:.1}, min {min:.1}, max {max:.1}",
+            weights.display(),
+            returns.len(),
+            a.seed
+        );
+        println!("{line}");
+        writeln!(text, "{line}")?;
+        let key = if label == "final" { String::new() } else { format!("{label}_") };
+        write!(event, " {key}mean_return={mean:.3} {key}min_return={min:.3}")?;
+    }
+    println!("{event} episodes={}", a.episodes);
     std::fs::create_dir_all(&a.out)?;
-    std::fs::write(a.out.join("pendulum.md"), format!("{line}\n"))?;
+    std::fs::write(a.out.join("pendulum.md"), text)?;
     Ok(())
 }
 
