@@ -712,8 +712,16 @@ fn ctrl_c_stops_every_child_and_leaves_no_shared_memory() {
         let alive = unsafe { libc::kill(pid, 0) } == 0;
         assert!(!alive, "child {pid} still running after the broker exited");
     }
-    let left = run_id.leftover_files();
-    assert!(left.is_empty(), "shared memory of the run remains: {left:?}");
+    // Each child stopped on its own (its stop line), not by the broker's SIGKILL after 15 s.
+    let log = |name: &str| std::fs::read_to_string(run_dir.join("logs").join(name)).unwrap_or_default();
+    for w in [0, 1] {
+        assert!(log(&format!("worker-{w}.log")).contains(&format!("worker {w} stopped by SIG")), "worker {w}\n{}", logs_of(&run_dir));
+    }
+    let out = log("learner.out");
+    assert!(out.contains("learner stopped by SIG") && out.contains("final checkpoint written"), "{out}");
+    let mut left = run_id.leftover_files();
+    left.extend(["learner", "worker-0", "worker-1"].map(|l| dribble_core::heartbeat::path(&run_id, l)).into_iter().filter(|p| p.exists()));
+    assert!(left.is_empty(), "files of the run remain: {left:?}");
 }
 
 fn refused(config: &str, extra: &[&str], expect: &[&str]) {
