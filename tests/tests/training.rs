@@ -620,9 +620,16 @@ fn a_killed_learner_resumes_from_its_checkpoint() {
     let mut b = fx.broker(&["--runs-dir", "runs"]);
     let (run_dir, _run_id) = run_of(&mut b, fx.path());
     let learner = pid_of(&mut b, "learner");
+    // A complete checkpoint: `ckpt-N.msgpack` is renamed into place after its weights. (Any
+    // `.msgpack` matched the writer's `.tmp-ckpt-N.msgpack` too: a kill then left no complete
+    // checkpoint, the learner rightly started over, and the test waited for a resume.)
     let has_checkpoint = || {
-        std::fs::read_dir(run_dir.join("checkpoints"))
-            .is_ok_and(|d| d.flatten().any(|e| e.file_name().to_string_lossy().ends_with(".msgpack")))
+        std::fs::read_dir(run_dir.join("checkpoints")).is_ok_and(|d| {
+            d.flatten().any(|e| {
+                let name = e.file_name().to_string_lossy().into_owned();
+                name.starts_with("ckpt-") && name.ends_with(".msgpack")
+            })
+        })
     };
     wait_for("a checkpoint", &run_dir, T, has_checkpoint);
     kill9(learner);
