@@ -50,11 +50,16 @@ def main():
     p = argparse.ArgumentParser()
     for k, v in dict(obs=87, critic_obs=121, act=14, envs=4096, steps=24, epochs=1, minibatches=4, repeats=3, threads=2).items():
         p.add_argument("--" + k.replace("_", "-"), type=int, default=v)
+    p.add_argument("--device", choices=["cpu", "cuda"], default="cpu",
+                   help="where the update runs; the batch stays on the CPU and is copied over in each update")
     a = p.parse_args()
+    if a.device == "cuda" and not torch.cuda.is_available():
+        raise SystemExit("--device cuda: torch sees no CUDA device on this machine")
+    dev = torch.device(a.device)
     torch.set_num_threads(a.threads); torch.manual_seed(0)
-    actor = mlp(a.obs, [512, 256, 128], a.act, 0.01); critic = mlp(a.critic_obs, [768, 256, 128], 1, 1.0)
-    anorm, cnorm = Norm(a.obs), Norm(a.critic_obs)
-    log_std = nn.Parameter(torch.zeros(a.act))
+    actor = mlp(a.obs, [512, 256, 128], a.act, 0.01).to(dev); critic = mlp(a.critic_obs, [768, 256, 128], 1, 1.0).to(dev)
+    anorm, cnorm = Norm(a.obs).to(dev), Norm(a.critic_obs).to(dev)
+    log_std = nn.Parameter(torch.zeros(a.act, device=dev))
     opt = torch.optim.Adam(list(actor.parameters()) + list(critic.parameters()) + [log_std], lr=1e-3)
     T, N = a.steps, a.envs
     obs = torch.randn(T, N, a.obs); cobs = torch.randn(T, N, a.critic_obs); ncobs = torch.randn(T, N, a.critic_obs)
@@ -62,13 +67,16 @@ def main():
     term = torch.zeros(T, N); trunc = torch.zeros(T, N)
     gamma, lam, eps = 0.994, 0.95, 0.2
 
+    cpu_batch = (obs, cobs, ncobs, act, old_lp, rew, term, trunc)
+
     def update():
+        obs, cobs, ncobs, act, old_lp, rew, term, trunc = (x.to(dev) for x in cpu_batch)
         with torch.no_grad():
             v = critic(cnorm(cobs.view(T * N, -1))).view(T, N)
             nv = critic(cnorm(ncobs.view(T * N, -1))).view(T, N)
             delta = rew + nv * (1 - term) * gamma - v
             not_done = (1 - (term + trunc)).clamp(0, 1)
-            adv = torch.zeros(T, N); last = torch.zeros(N)
+            adv = torch.zeros(T, N, device=dev); last = torch.zeros(N, device=dev)
             for t in reversed(range(T)):
                 last = delta[t] + not_done[t] * last * (gamma * lam); adv[t] = last
             ret = adv + v
@@ -76,7 +84,7 @@ def main():
         olp = old_lp.view(total); ad = adv.view(total); rt = ret.view(total); ov = v.view(total)
         mb = total // a.minibatches
         for _ in range(a.epochs):
-            perm = torch.randperm(total)
+            perm = torch.randperm(total, device=dev)
             for k in range(a.minibatches):
                 idx = perm[k * mb:(k + 1) * mb]
                 madv = ad[idx]; madv = (madv - madv.mean()) / (madv.std() + 1e-8)
@@ -101,7 +109,7 @@ def main():
     for _ in range(a.repeats):
         s = time.perf_counter(); update(); times.append(time.perf_counter() - s)
     times.sort(); med = times[len(times) // 2]
-    print(f"torch update: {T * N} samples x {a.epochs} epochs, {a.minibatches} minibatches, median {med:.3f} s -> {T * N * a.epochs / med:.0f} samples*epochs/s")
+    print(f"torch update ({a.device}): {T * N} samples x {a.epochs} epochs, {a.minibatches} minibatches, median {med:.3f} s -> {T * N * a.epochs / med:.0f} samples*epochs/s")
 
 
 if __name__ == "__main__":

@@ -24,6 +24,73 @@ pub struct TrainConfig {
     pub curriculum: crate::curriculum::CurriculumConfig,
     /// Sim-worker hosts over Zenoh (`broker join`): off unless `remote.listen` is set.
     pub remote: RemoteConfig,
+    /// Where the learner computes (`[learner] device`).
+    pub learner: LearnerConfig,
+}
+
+/// Where the PPO learner's networks, batch and update live.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LearnerDevice {
+    /// The GPU when libtorch sees one, else the CPU (the default).
+    #[default]
+    Auto,
+    /// Always the CPU.
+    Cpu,
+    /// The first CUDA device; refused (exit 2) on a machine where libtorch sees none.
+    Cuda,
+}
+
+/// The learner's settings (`[learner]`). The workers always run on the CPU.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnerConfig {
+    /// `"auto"` (default), `"cpu"` or `"cuda"`. On a GPU the batch is copied there once per
+    /// update and the actor's weights back once per update, for publishing.
+    pub device: LearnerDevice,
+}
+
+/// The cores of this machine (what the scheduler lets this process use).
+#[must_use]
+pub fn available_cores() -> usize {
+    std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+}
+
+/// `run.learner_threads = "auto"`: a quarter of the cores, 1 to 8 (libtorch's CPU update gains
+/// little past that, and the workers want the rest).
+#[must_use]
+pub fn auto_learner_threads(cores: usize) -> usize {
+    (cores / 4).clamp(1, 8)
+}
+
+/// `run.workers = "auto"`: the cores `learner_threads = "auto"` leaves, at least 1, at most 64.
+#[must_use]
+pub fn auto_workers(cores: usize) -> usize {
+    cores.saturating_sub(auto_learner_threads(cores)).clamp(1, 64)
+}
+
+/// A count that may be given as `"auto"`, resolved on this machine when the config is read
+/// (the run directory's resolved config then holds the number).
+fn count_or_auto<'de, D: serde::Deserializer<'de>>(d: D, auto: fn(usize) -> usize) -> Result<usize, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Count {
+        N(usize),
+        Word(String),
+    }
+    match Count::deserialize(d)? {
+        Count::N(n) => Ok(n),
+        Count::Word(w) if w == "auto" => Ok(auto(available_cores())),
+        Count::Word(w) => Err(serde::de::Error::custom(format!("{w:?}: allowed a whole number or \"auto\""))),
+    }
+}
+
+fn workers_or_auto<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+    count_or_auto(d, auto_workers)
+}
+
+fn threads_or_auto<'de, D: serde::Deserializer<'de>>(d: D) -> Result<usize, D::Error> {
+    count_or_auto(d, auto_learner_threads)
 }
 
 /// Other hosts' sim workers (`dribble-remote`): the learner host listens on `listen`, hosts join
@@ -104,7 +171,10 @@ pub struct RunConfig {
     pub name: String,
     /// Seed of everything random (envs, sampling, init). Default 1.
     pub seed: u64,
-    /// Number of sim-worker processes. Default 2.
+    /// Number of sim-worker processes, or `"auto"`: the cores minus what `learner_threads =
+    /// "auto"` takes (a 16-core machine: 12). Default 2. The batch is workers × envs × horizon,
+    /// so `"auto"` changes it with the machine.
+    #[serde(deserialize_with = "workers_or_auto")]
     pub workers: usize,
     /// PPO iterations to run; 0 = until stopped. Default 200.
     pub max_iterations: u64,
@@ -114,7 +184,8 @@ pub struct RunConfig {
     pub checkpoint_every: u64,
     /// Checkpoints kept besides the best one. Default 3.
     pub keep_checkpoints: usize,
-    /// libtorch threads of the learner. Default 2.
+    /// libtorch threads of the learner, or `"auto"`: a quarter of the cores, 1 to 8. Default 2.
+    #[serde(deserialize_with = "threads_or_auto")]
     pub learner_threads: usize,
     /// A child whose heartbeat is older than this is taken as hung, killed and restarted;
     /// 0 = never. Default 120 s. The learner beats between minibatches and does its disk I/O
@@ -485,7 +556,7 @@ impl TrainConfig {
             .unwrap_or_else(|| toml::Value::String(value.to_owned()));
         let mut sec: &mut toml::Table = match doc.get_mut(path[0]) {
             Some(toml::Value::Table(t)) => t,
-            _ => return Err(err("--set", key, "a section among run, env, ppo, model, curriculum, remote")),
+            _ => return Err(err("--set", key, "a section among run, env, ppo, model, curriculum, remote, learner")),
         };
         // Nested tables, e.g. env.randomization.kp_scale.
         for part in &path[1..path.len() - 1] {
@@ -632,6 +703,36 @@ mod tests {
         let c = TrainConfig::default();
         assert!(c.validate().is_empty(), "{:?}", c.validate());
         assert_eq!(TrainConfig::from_toml(&c.to_toml()).expect("parse"), c);
+    }
+
+    #[test]
+    fn workers_and_learner_threads_may_be_auto_and_resolve_on_this_machine() {
+        let c = TrainConfig::from_toml("[run]\nworkers = \"auto\"\nlearner_threads = \"auto\"\n").expect("parse");
+        let cores = available_cores();
+        assert_eq!(c.run.learner_threads, auto_learner_threads(cores));
+        assert_eq!(c.run.workers, auto_workers(cores));
+        // The resolved config holds the numbers.
+        assert!(c.to_toml().contains(&format!("workers = {}", c.run.workers)));
+        assert_eq!((auto_learner_threads(2), auto_workers(2)), (1, 1));
+        assert_eq!((auto_learner_threads(16), auto_workers(16)), (4, 12));
+        assert_eq!((auto_learner_threads(128), auto_workers(128)), (8, 64));
+        let e = TrainConfig::from_toml("[run]\nworkers = \"many\"\n").expect_err("a word other than auto");
+        assert!(e.to_string().contains("workers") && e.to_string().contains("auto"), "{e}");
+        let mut c = TrainConfig::default();
+        c.set("run.workers=auto").expect("--set run.workers=auto");
+        assert_eq!(c.run.workers, auto_workers(cores));
+    }
+
+    #[test]
+    fn the_learner_device_is_auto_by_default_and_takes_cpu_or_cuda() {
+        assert_eq!(TrainConfig::default().learner.device, LearnerDevice::Auto);
+        let c = TrainConfig::from_toml("[learner]\ndevice = \"cuda\"\n").expect("parse");
+        assert_eq!(c.learner.device, LearnerDevice::Cuda);
+        let mut c = TrainConfig::default();
+        c.set("learner.device=cpu").expect("--set learner.device=cpu");
+        assert_eq!(c.learner.device, LearnerDevice::Cpu);
+        let e = TrainConfig::from_toml("[learner]\ndevice = \"tpu\"\n").expect_err("tpu");
+        assert!(e.to_string().contains("device"), "{e}");
     }
 
     #[test]

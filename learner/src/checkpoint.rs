@@ -73,7 +73,7 @@ pub fn safetensors_bytes(tensors: &[(String, tch::Tensor)]) -> Result<Vec<u8>> {
     let mut data: Vec<u8> = Vec::new();
     for (i, (name, t)) in tensors.iter().enumerate() {
         anyhow::ensure!(name.bytes().all(|b| b.is_ascii_graphic() && b != b'"' && b != b'\\'), "tensor name {name:?}");
-        let flat = t.detach().to_kind(Kind::Float).contiguous().view([-1]);
+        let flat = t.detach().to_device(tch::Device::Cpu).to_kind(Kind::Float).contiguous().view([-1]);
         let values = Vec::<f32>::try_from(&flat)?;
         let start = data.len();
         data.extend(values.iter().flat_map(|v| v.to_le_bytes()));

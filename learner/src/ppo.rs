@@ -30,6 +30,24 @@ pub struct Batch {
     pub truncated: Tensor,
 }
 
+impl Batch {
+    /// The batch on `device` (the same tensors when they are there already).
+    #[must_use]
+    pub fn to_device(&self, device: tch::Device) -> Self {
+        let to = |t: &Tensor| t.to_device(device);
+        Self {
+            obs: to(&self.obs),
+            critic_obs: to(&self.critic_obs),
+            next_critic_obs: to(&self.next_critic_obs),
+            actions: to(&self.actions),
+            log_probs: to(&self.log_probs),
+            rewards: to(&self.rewards),
+            terminated: to(&self.terminated),
+            truncated: to(&self.truncated),
+        }
+    }
+}
+
 /// Losses and diagnostics of one update, averaged over every minibatch of every epoch.
 #[derive(Debug, Default, Clone, Copy)]
 pub struct UpdateStats {
@@ -144,6 +162,12 @@ impl MirrorMap {
         Self { index: Tensor::from_slice(&index), sign: Tensor::from_slice(&m.sign) }
     }
 
+    /// The map on `device`.
+    #[must_use]
+    pub fn to(self, device: tch::Device) -> Self {
+        Self { index: self.index.to_device(device), sign: self.sign.to_device(device) }
+    }
+
     /// `x[..., source] · sign`.
     pub fn apply(&self, x: &Tensor) -> Tensor {
         x.index_select(-1, &self.index) * &self.sign
@@ -206,9 +230,15 @@ impl std::fmt::Debug for Ppo {
 }
 
 impl Ppo {
-    /// A fresh model for `spec`.
+    /// A fresh model for `spec`, on the CPU.
     pub fn new(spec: &ModelSpec, cfg: &PpoConfig) -> Result<Self, tch::TchError> {
-        let vs = nn::VarStore::new(tch::Device::Cpu);
+        Self::new_on(spec, cfg, tch::Device::Cpu)
+    }
+
+    /// A fresh model for `spec` on `device`: the networks, the optimiser and every update's
+    /// tensors live there (a batch from the CPU is copied over once per update).
+    pub fn new_on(spec: &ModelSpec, cfg: &PpoConfig, device: tch::Device) -> Result<Self, tch::TchError> {
+        let vs = nn::VarStore::new(device);
         let actor = Actor::new(vs.root() / "actor", &spec.actor());
         let critic = Critic::new(vs.root() / "critic", spec);
         let opt = nn::Adam::default().build(&vs, cfg.learning_rate)?;
@@ -223,7 +253,8 @@ impl Ppo {
         if obs.len() as i64 != obs_dim {
             return Err(format!("{}: its mirror maps {} observations, the actor takes {obs_dim}", robot.display(), obs.len()));
         }
-        self.mirror = Some((MirrorMap::new(&obs), MirrorMap::new(&act)));
+        let device = self.vs.device();
+        self.mirror = Some((MirrorMap::new(&obs).to(device), MirrorMap::new(&act).to(device)));
         Ok(())
     }
 
@@ -255,6 +286,8 @@ impl Ppo {
     /// `between_minibatches` after each one (the learner's heartbeat: an update of any length
     /// is seen to make progress).
     pub fn update(&mut self, b: &Batch, mut between_minibatches: impl FnMut()) -> UpdateStats {
+        let device = self.vs.device();
+        let b = &b.to_device(device);
         let (adv, returns, values) = self.compute_returns(b);
         let (t_len, n) = (b.rewards.size()[0], b.rewards.size()[1]);
         let total = t_len * n;
@@ -288,7 +321,7 @@ impl Ppo {
             }
             last_epoch_kl = 0.0;
             let mut epoch_steps = 0.0;
-            let perm = Tensor::randperm(total, (Kind::Int64, tch::Device::Cpu));
+            let perm = Tensor::randperm(total, (Kind::Int64, device));
             for k in 0..self.cfg.minibatches as i64 {
                 let idx = perm.narrow(0, k * mb, mb.min(total - k * mb));
                 let mb_adv = adv.index_select(0, &idx);

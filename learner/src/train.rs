@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use dribble_core::config::TrainConfig;
+use dribble_core::config::{LearnerDevice, TrainConfig};
 use dribble_core::curriculum::{StageMetrics, SwitchRule};
 use dribble_core::env_counts::{EnvCount, EnvCounts};
 use dribble_core::every::Every;
@@ -268,6 +268,22 @@ fn init_from_checkpoint(ppo: &mut Ppo, spec: &ModelSpec, cfg: &TrainConfig) -> R
     Ok(())
 }
 
+/// The device `[learner] device` asks for on this machine: `auto` is the first CUDA device
+/// when libtorch sees one, else the CPU; `cuda` without one is refused (exit 2).
+pub fn learner_device(choice: LearnerDevice) -> Result<Device, BadInput> {
+    let cuda = tch::Cuda::device_count();
+    match choice {
+        LearnerDevice::Cpu => Ok(Device::Cpu),
+        LearnerDevice::Auto => Ok(if cuda > 0 { Device::Cuda(0) } else { Device::Cpu }),
+        LearnerDevice::Cuda if cuda > 0 => Ok(Device::Cuda(0)),
+        LearnerDevice::Cuda => Err(BadInput(
+            "learner.device = \"cuda\": libtorch sees no CUDA device on this machine (tch::Cuda::device_count() = 0); \
+             allowed here: \"cpu\" or \"auto\" (the CPU)"
+                .into(),
+        )),
+    }
+}
+
 impl Runner {
     /// Loads the run's config, resumes from the newest checkpoint if there is one, joins the
     /// run's transport and publishes the starting weights.
@@ -275,8 +291,9 @@ impl Runner {
         let cfg = load_config(&args.run_dir)?;
         tch::set_num_threads(cfg.run.learner_threads as i32);
         tch::manual_seed(cfg.run.seed as i64);
+        let device = learner_device(cfg.learner.device)?;
         let spec = ModelSpec::for_config(&cfg);
-        let mut ppo = Ppo::new(&spec, &cfg.ppo)?;
+        let mut ppo = Ppo::new_on(&spec, &cfg.ppo, device)?;
         if cfg.ppo.mirror_coef > 0.0 {
             ppo.set_dribble_mirrors(&cfg.env.robot).map_err(|e| BadInput(format!("ppo.mirror_coef: {e}")))?;
         }
@@ -328,7 +345,12 @@ impl Runner {
         let buffers = BatchBuffers::new(&layout, cfg.run.workers);
         let writer = DiskWriter::start(&args.run_dir, progress.iteration)?;
         let heartbeat = Heartbeat::new(&run, "learner");
-        dribble_core::say!("learner ready: batch {} steps, {} floats per chunk", cfg.batch_steps(), layout.len());
+        dribble_core::say!(
+            "learner ready: batch {} steps, {} floats per chunk, on {}",
+            cfg.batch_steps(),
+            layout.len(),
+            if device == Device::Cpu { format!("the CPU ({} threads)", cfg.run.learner_threads) } else { format!("{device:?}") }
+        );
         Ok(Self {
             cfg,
             spec,

@@ -367,3 +367,48 @@ fn the_normaliser_matches_a_two_pass_mean_and_variance() {
     let x = Tensor::from_slice(&[1e6f32, 2.0, 2.0]).view([1, 3]);
     assert_eq!(norm.apply(&x).double_value(&[0, 0]), 5.0);
 }
+
+#[test]
+fn the_learner_device_follows_what_libtorch_sees_and_cuda_without_a_gpu_is_refused_by_name() {
+    use dribble_core::config::LearnerDevice;
+    use dribble_learner::train::learner_device;
+    let gpus = tch::Cuda::device_count();
+    assert_eq!(learner_device(LearnerDevice::Cpu).expect("cpu"), tch::Device::Cpu);
+    let auto = learner_device(LearnerDevice::Auto).expect("auto is never refused");
+    assert_eq!(auto, if gpus > 0 { tch::Device::Cuda(0) } else { tch::Device::Cpu });
+    match learner_device(LearnerDevice::Cuda) {
+        Ok(d) => assert!(gpus > 0 && d == tch::Device::Cuda(0), "{d:?} with {gpus} GPUs"),
+        Err(e) => {
+            assert_eq!(gpus, 0, "refused with a GPU: {}", e.0);
+            assert!(e.0.contains("learner.device = \"cuda\"") && e.0.contains("\"cpu\""), "{}", e.0);
+        }
+    }
+}
+
+#[test]
+fn an_update_on_the_learners_device_moves_the_batch_there_and_publishes_from_the_cpu() {
+    // On a machine without a GPU this is the CPU path; with one, the CUDA path.
+    let device = dribble_learner::train::learner_device(dribble_core::config::LearnerDevice::Auto).expect("auto");
+    let spec = ModelSpec { obs_dim: 3, critic_obs_dim: 4, act_dim: 2, actor_hidden: vec![8], critic_hidden: vec![8], init_log_std: 0.0 };
+    let cfg = PpoConfig { epochs: 2, minibatches: 2, ..PpoConfig::default() };
+    let mut ppo = Ppo::new_on(&spec, &cfg, device).expect("ppo");
+    let (t, n) = (8, 4);
+    let cpu = (Kind::Float, tch::Device::Cpu);
+    let batch = Batch {
+        obs: Tensor::randn([t, n, 3], cpu),
+        critic_obs: Tensor::randn([t, n, 4], cpu),
+        next_critic_obs: Tensor::randn([t, n, 4], cpu),
+        actions: Tensor::randn([t, n, 2], cpu),
+        log_probs: Tensor::randn([t, n], cpu) - 3.0,
+        rewards: Tensor::randn([t, n], cpu),
+        terminated: Tensor::zeros([t, n], cpu),
+        truncated: Tensor::zeros([t, n], cpu),
+    };
+    let stats = ppo.update(&batch, || {});
+    assert!(stats.policy_loss.is_finite() && stats.value_loss.is_finite(), "{stats:?}");
+    assert!(ppo.vs.variables().values().all(|v| v.device() == device));
+    let vars = dribble_policy::actor_variables(&ppo.vs, "actor.");
+    let mut flat = vec![f32::NAN; dribble_policy::flat_len(&vars)];
+    dribble_policy::flatten_into(&vars, &mut flat);
+    assert!(flat.iter().all(|v| v.is_finite()));
+}

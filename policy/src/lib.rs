@@ -187,7 +187,8 @@ pub fn flatten_into(vars: &[(String, Tensor)], dst: &mut [f32]) {
     let mut off = 0;
     for (_, v) in vars {
         let n = v.numel();
-        let flat = v.detach().to_kind(Kind::Float).contiguous().view([-1]);
+        // A learner on a GPU: the copy back to the CPU happens here, once per publish.
+        let flat = v.detach().to_device(tch::Device::Cpu).to_kind(Kind::Float).contiguous().view([-1]);
         flat.copy_data(&mut dst[off..off + n], n);
         off += n;
     }

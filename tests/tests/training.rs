@@ -763,6 +763,32 @@ fn an_unknown_task_or_a_missing_robot_file_is_refused_by_name() {
     refused(&t1, &[], &["env.robot", "nope/robot.toml", "looked for"]);
 }
 
+/// `[learner] device = "cuda"`: on a machine where libtorch sees no GPU the learner refuses it
+/// at its start (exit 2, naming the field and what is allowed here) and nothing keeps running;
+/// where it sees one, the run trains on it.
+#[test]
+fn a_cuda_learner_is_refused_without_a_gpu_and_trains_with_one() {
+    let fx = Fixture::new(&SMALL.replace("max_iterations = 12", "max_iterations = 2"));
+    let mut b = fx.broker(&["--runs-dir", "runs", "--set", "learner.device=\"cuda\""]);
+    let (run_dir, run_id) = run_of(&mut b, fx.path());
+    let status = b.wait_exit(T);
+    let learner_log = std::fs::read_to_string(run_dir.join("logs/learner.log")).unwrap_or_default();
+    match status.code() {
+        Some(2) => {
+            let said = format!("{}{learner_log}", b.stderr_text());
+            for e in ["learner.device = \"cuda\"", "no CUDA device", "allowed here"] {
+                assert!(said.contains(e), "expected {e:?} in:\n{said}");
+            }
+        }
+        Some(0) => {
+            let out = std::fs::read_to_string(run_dir.join("logs/learner.out")).unwrap_or_default();
+            assert!(out.contains("on Cuda(0)"), "exit 0 but the learner did not say it ran on the GPU:\n{out}");
+        }
+        _ => panic!("learner.device=cuda: neither refused (2) nor trained (0): {status:?}\n{}", b.report()),
+    }
+    assert!(run_id.leftover_files().is_empty(), "{:?}", run_id.leftover_files());
+}
+
 #[test]
 fn a_missing_config_file_is_refused() {
     let fx = Fixture::new(SMALL);

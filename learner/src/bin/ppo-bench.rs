@@ -39,6 +39,10 @@ struct Args {
     /// dribbling mirror, so `--obs 86`), and print the ratio to the update without it.
     #[arg(long)]
     mirror_coef: Option<f64>,
+    /// Where the update runs: `cpu` or `cuda` (the learner's `[learner] device`). The batch
+    /// stays on the CPU and is copied over in each update, as in the learner.
+    #[arg(long, default_value = "cpu", value_parser = ["cpu", "cuda"])]
+    device: String,
 }
 
 fn batch_copy(a: &Args) {
@@ -89,6 +93,12 @@ fn main() -> anyhow::Result<()> {
         batch_copy(&a);
         return Ok(());
     }
+    let device = if a.device == "cuda" {
+        dribble_learner::train::learner_device(dribble_core::config::LearnerDevice::Cuda)
+            .map_err(|e| anyhow::anyhow!("--device cuda: {}", e.0))?
+    } else {
+        Device::Cpu
+    };
     let spec = ModelSpec {
         obs_dim: a.obs,
         critic_obs_dim: a.critic_obs,
@@ -117,7 +127,7 @@ fn main() -> anyhow::Result<()> {
             mirror_coef,
             ..PpoConfig::default()
         };
-        let mut ppo = Ppo::new(&spec, &cfg)?;
+        let mut ppo = Ppo::new_on(&spec, &cfg, device)?;
         if mirror_coef > 0.0 {
             let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/t1/robot.toml");
             ppo.set_dribble_mirrors(&robot)
@@ -136,7 +146,8 @@ fn main() -> anyhow::Result<()> {
     let median = time_update(0.0)?;
     let samples = (t * n) as f64 * a.epochs as f64;
     println!(
-        "tch update: {} samples x {} epochs, {} minibatches, median {median:.3} s -> {:.0} samples*epochs/s",
+        "tch update ({}): {} samples x {} epochs, {} minibatches, median {median:.3} s -> {:.0} samples*epochs/s",
+        a.device,
         t * n,
         a.epochs,
         a.minibatches,
