@@ -23,7 +23,7 @@ iox2.set_log_level_from_env_or(iox2.LogLevel.Error)
 ROBOT_INTERFACE_VERSION = 1
 MAX_JOINTS = 32
 DETECTION_NONE, DETECTION_PIXEL, DETECTION_POSITION = 0, 1, 2
-BUTTON_ESTOP = 1
+BUTTON_ESTOP, BUTTON_DAMP = 1, 2
 MODE_DAMPING, MODE_RAMP, MODE_POLICY = 0, 1, 2
 # Service settings: identical on every side (the first side to create a service fixes them).
 MAX_WRITERS, MAX_READERS = 4, 4

@@ -41,6 +41,9 @@ pub const DETECTION_POSITION: u32 = 2;
 
 /// `OperatorCommand::buttons` bit: emergency stop (deploy goes to damping and exits).
 pub const BUTTON_ESTOP: u32 = 1;
+/// `OperatorCommand::buttons` bit: damping while set; when it clears, deploy ramps back to the
+/// default pose and the policy takes over again (the operator's policy/damping switch).
+pub const BUTTON_DAMP: u32 = 2;
 
 /// `JointTargets::mode`: kp = 0, kd = damping gain; the robot goes limp slowly.
 pub const MODE_DAMPING: u32 = 0;

@@ -5,9 +5,11 @@
 //! - [`controller`]: the decisions (policy, observation, modes, clamps), no I/O;
 //! - [`run`]: the loop over the transport, timing and the log;
 //! - [`operator`]: the operator's command source (keyboard or a scripted file);
+//! - [`gamepad`]: the operator's gamepad mapping (`operator --gamepad`);
 //! - [`plots`]: the PNGs of a deploy run.
 
 pub mod controller;
+pub mod gamepad;
 pub mod operator;
 pub mod plots;
 pub mod run;

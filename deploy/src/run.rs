@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context, Result};
 use dribble_core::robot_io::{
     monotonic_ns, percentiles, BallDetection, JointTargets, OperatorCommand, RobotLink, RobotPublisher, RobotState, RobotSubscriber,
-    BUTTON_ESTOP,
+    BUTTON_DAMP, BUTTON_ESTOP,
 };
 use dribble_core::robot_model::RobotModel;
 use dribble_core::run::RunId;
@@ -129,13 +129,17 @@ pub struct Summary {
     pub actions_non_finite: u64,
     /// Times the operator command timed out to zero.
     pub command_timeouts: u64,
+    /// Times the operator switched to damping (`BUTTON_DAMP`).
+    pub operator_damping: u64,
     /// The output directory.
     pub out: Option<PathBuf>,
 }
 
-/// The operator's newest command: zero again once none came for `timeout`.
+/// The operator's newest command: zero again once none came for `timeout`; `damp` is the newest
+/// command's damping switch (kept through a timeout: a silent operator does not end damping).
 struct Operator {
     command: [f32; 2],
+    damp: bool,
     last: Option<Instant>,
     timeout: Duration,
     buf: Vec<OperatorCommand>,
@@ -150,6 +154,7 @@ impl Operator {
         }
         if let Some(c) = self.buf.last() {
             self.command = [c.vx, c.vy];
+            self.damp = c.buttons & BUTTON_DAMP != 0;
             self.last = Some(now);
         } else if self.last.is_some_and(|t| now.duration_since(t) > self.timeout) {
             self.command = [0.0, 0.0];
@@ -224,11 +229,14 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     let mut pending = Some(first);
     let mut state_recv = Instant::now();
     let mut last_detection = Instant::now();
-    let mut op = Operator { command: [0.0; 2], last: None, timeout: Duration::from_secs_f64(args.command_timeout_s), buf: Vec::new() };
+    let mut op =
+        Operator { command: [0.0; 2], damp: false, last: None, timeout: Duration::from_secs_f64(args.command_timeout_s), buf: Vec::new() };
     let mut sum = Summary::default();
     let (mut transport, mut compute, mut to_targets, mut jitter) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let started = Instant::now();
     let mut stale = false;
+    // The operator's policy/damping switch, as last acted on.
+    let mut operator_damped = false;
     let mut next_damping_send = Instant::now();
     let mut states = Vec::new();
     let mut detections = Vec::new();
@@ -291,8 +299,12 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
         if stale {
             stale = false;
             sum.recoveries += 1;
-            ctl.start_ramp(&state);
-            tracing::info!("deploy: robot state is back: ramping to the default pose");
+            if operator_damped {
+                tracing::info!("deploy: robot state is back; damping on, as the operator asked");
+            } else {
+                ctl.start_ramp(&state);
+                tracing::info!("deploy: robot state is back: ramping to the default pose");
+            }
         }
         // Camera frames and the operator.
         detections.clear();
@@ -308,6 +320,17 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
         }
         if op.poll(&mut p.command, recv, &mut sum)? {
             break "E-stop".to_owned();
+        }
+        if op.damp != operator_damped {
+            operator_damped = op.damp;
+            if operator_damped {
+                sum.operator_damping += 1;
+                ctl.damp();
+                tracing::warn!("deploy: the operator switched to damping");
+            } else {
+                ctl.start_ramp(&state);
+                tracing::info!("deploy: the operator switched back: ramping to the default pose");
+            }
         }
         let infer_start = Instant::now();
         let targets = ctl.step(&state, op.command);

@@ -286,4 +286,121 @@ fn bad_flags_are_refused_naming_the_flag_the_value_and_the_range() {
     let mut robot = robot_side(Side::Mujoco, &domain, &dir.path().join("robot2"), &["--fov-scale", "9"]);
     assert!(!robot.wait_exit(T).success());
     assert!(robot.stderr_text().contains("fov_scale = 9.0 is not allowed"), "{}", robot.stderr_text());
+    let operator = |extra: &[&str]| {
+        let mut c = Command::new(bin("operator"));
+        c.arg("--domain").arg(domain.as_str()).arg("--gamepad").args(extra);
+        Proc::spawn(c)
+    };
+    let mut op = operator(&["--max-speed", "5"]);
+    assert_eq!(op.wait_exit(T).code(), Some(2), "{}", op.report());
+    assert!(op.stderr_text().contains("--max-speed = 5 is not allowed: 0 to 3 m/s"), "{}", op.stderr_text());
+    // Without a pad (CI has none) `--gamepad` says so and exits 2; with one it runs (stopped here).
+    let mut op = operator(&[]);
+    let deadline = std::time::Instant::now() + T;
+    while std::time::Instant::now() < deadline && !op.stderr_text().contains("operator: gamepad ") && !op.stderr_text().contains("error:") {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    if op.stderr_text().contains("operator: gamepad ") {
+        eprintln!("a gamepad is connected here: the no-pad refusal is not exercised");
+        op.signal(libc::SIGINT);
+        assert!(op.wait_exit(T).success(), "{}", op.report());
+    } else {
+        assert_eq!(op.wait_exit(T).code(), Some(2), "{}", op.report());
+        let err = op.stderr_text();
+        assert!(err.contains("operator --gamepad: no gamepad"), "{err}");
+    }
+    assert_clean(&domain);
+}
+
+/// The bridge to the T1's SDK (`scripts/t1_sdk_bridge.py`) without a robot: its own tests (the
+/// joint mapping against our MJCF and the SDK's enumeration, units, signs, each message through
+/// the conversions, a dry run over the robot interface), then `deploy` driving a `--dry-run`
+/// bridge: deploy's policy targets come out as the SDK's SERIAL LowCmd with the robot config's
+/// gains, and when deploy stops the bridge damps.
+#[test]
+fn the_t1_sdk_bridge_maps_joints_and_messages_and_deploy_drives_its_dry_run() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let unit = Command::new(repo().join(".venv/bin/python"))
+        .current_dir(repo())
+        .args(["-m", "unittest", "scripts/test_t1_sdk_bridge.py", "-v"])
+        .output()
+        .expect("python");
+    assert!(unit.status.success(), "{}", String::from_utf8_lossy(&unit.stderr));
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = RunId::unique("t1-bridge");
+    let mut bridge = Proc::spawn({
+        let mut c = Command::new(repo().join(".venv/bin/python"));
+        c.current_dir(repo()).arg("scripts/t1_sdk_bridge.py").args(["--dry-run", "--domain", domain.as_str()]);
+        c
+    });
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--ramp-s", "0.5", "--seconds", "3"]);
+    assert!(dep.wait_exit(T).success(), "{}", dep.report());
+    let cycles = csv(&dir.path().join("deploy/cycles.csv"));
+    assert!(cycles.iter().any(|r| r["mode"] == "policy"), "deploy's policy took over on the bridge's state");
+    // Deploy has stopped: the bridge damps within its 100 ms timeout; then stop it.
+    let deadline = std::time::Instant::now() + T;
+    let damped_after_targets = |err: &str| {
+        err.lines().any(|l| {
+            l.split_once("no joint targets for 100 ms after ")
+                .and_then(|(_, r)| r.split(' ').next()?.parse::<u64>().ok())
+                .is_some_and(|n| n > 0)
+        })
+    };
+    while !damped_after_targets(&bridge.stderr_text()) {
+        assert!(std::time::Instant::now() < deadline, "the bridge did not damp after deploy stopped\n{}", bridge.report());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    bridge.signal(libc::SIGINT);
+    assert!(bridge.wait_exit(T).success(), "{}", bridge.report());
+    assert!(bridge.stderr_text().contains("stopped (SIGINT/SIGTERM), damped"), "{}", bridge.stderr_text());
+    let out = bridge.seen.join("\n");
+    let policy_cmds = out.lines().filter(|l| l.starts_with("LowCmd SERIAL 23 motors") && l.contains(",kp=200,kd=5 ")).count();
+    assert!(policy_cmds > 10, "{policy_cmds} LowCmds with the legs' gains:\n{}", &out[..out.len().min(3000)]);
+    assert!(out.lines().last().is_some_and(|l| l.contains("kp=0,") && !l.contains("kp=200")), "the last LowCmd damps");
+    assert_clean(&domain);
+}
+
+/// The operator's policy/damping switch (`BUTTON_DAMP`, the gamepad's Y): damping while it is
+/// set, then a ramp back to the default pose and the policy again.
+#[test]
+fn the_operators_damping_switch_damps_then_ramps_back_to_the_policy() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = RunId::unique("deploy-damp");
+    let script = dir.path().join("commands.csv");
+    std::fs::write(&script, "t_s,vx,vy,buttons\n0,0,0,0\n1,0,0,2\n2.5,0,0,0\n").expect("script");
+    let mut robot = robot_side(Side::Rapier, &domain, &dir.path().join("robot"), &[]);
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--ramp-s", "0.5", "--seconds", "14"]);
+    // The operator starts once the policy has taken over, so a slow start cannot reorder the modes.
+    let log = dir.path().join("deploy/cycles.csv");
+    for _ in 0..600 {
+        if std::fs::read_to_string(&log).is_ok_and(|t| t.contains(",policy,")) {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let mut op = Proc::spawn({
+        let mut c = Command::new(bin("operator"));
+        c.arg("--domain").arg(domain.as_str()).arg("--script").arg(&script).args(["--linger-s", "30"]);
+        c
+    });
+    assert!(dep.wait_exit(T).success(), "{}", dep.report());
+    op.signal(libc::SIGINT);
+    assert!(op.wait_exit(T).success(), "{}", op.report());
+    robot.signal(libc::SIGINT);
+    assert!(robot.wait_exit(T).success(), "{}", robot.report());
+    // The modes in order, runs of equal modes collapsed (the last cycles are the exit's damping).
+    let cycles = csv(&dir.path().join("deploy/cycles.csv"));
+    let mut runs: Vec<String> = Vec::new();
+    for r in &cycles {
+        if runs.last() != Some(&r["mode"]) {
+            runs.push(r["mode"].clone());
+        }
+    }
+    let seq = runs.join(" ");
+    assert!(seq.contains("policy damping ramp policy"), "modes: {seq}");
+    let s = summary(&dir.path().join("deploy/summary.toml"));
+    assert_eq!(num(&s, "operator_damping"), 1.0, "{s:?}");
+    assert_clean(&domain);
 }
