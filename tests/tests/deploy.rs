@@ -82,6 +82,16 @@ fn f(row: &HashMap<String, String>, key: &str) -> f64 {
     row[key].parse().unwrap_or(f64::NAN)
 }
 
+/// Waits (up to `tries` × 100 ms) until deploy's cycle log shows the policy in control.
+fn wait_for_policy(cycles_csv: &Path, tries: u32) {
+    for _ in 0..tries {
+        if std::fs::read_to_string(cycles_csv).is_ok_and(|t| t.contains(",policy,")) {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
 fn assert_clean(domain: &RunId) {
     // The last process out removes the domain's management segment; give it a moment.
     for _ in 0..50 {
@@ -215,13 +225,7 @@ fn e_stop_damps_and_exits_and_ctrl_c_leaves_no_shared_memory() {
     let mut robot = robot_side(Side::Mujoco, &domain, &dir.path().join("robot2"), &[]);
     let mut dep = deploy(&domain, STAND, &dir.path().join("deploy2"), &["--ramp-s", "0.5"]);
     // Wait until it has taken over (the cycle log grows), then interrupt both.
-    let log = dir.path().join("deploy2/cycles.csv");
-    for _ in 0..300 {
-        if std::fs::read_to_string(&log).is_ok_and(|t| t.contains(",policy,")) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_policy(&dir.path().join("deploy2/cycles.csv"), 300);
     dep.signal(libc::SIGINT);
     let line = dep.wait_line("deploy: ", T);
     assert!(line.contains("SIGINT"), "{line}\nrobot side: {}", robot.report());
@@ -373,13 +377,7 @@ fn the_operators_damping_switch_damps_then_ramps_back_to_the_policy() {
     let mut robot = robot_side(Side::Rapier, &domain, &dir.path().join("robot"), &[]);
     let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--ramp-s", "0.5", "--seconds", "14"]);
     // The operator starts once the policy has taken over, so a slow start cannot reorder the modes.
-    let log = dir.path().join("deploy/cycles.csv");
-    for _ in 0..600 {
-        if std::fs::read_to_string(&log).is_ok_and(|t| t.contains(",policy,")) {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    wait_for_policy(&dir.path().join("deploy/cycles.csv"), 600);
     let mut op = Proc::spawn({
         let mut c = Command::new(bin("operator"));
         c.arg("--domain").arg(domain.as_str()).arg("--script").arg(&script).args(["--linger-s", "30"]);
