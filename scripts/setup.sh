@@ -27,6 +27,11 @@ pip_install() {
   fi
   .venv/bin/pip install --quiet --disable-pip-version-check "$@"
 }
+# Installs package $1 at exactly version $2 unless the venv has it.
+pin() {
+  .venv/bin/python -c "import importlib.metadata as m, sys; sys.exit(0 if m.version('$1') == '$2' else 1)" 2>/dev/null \
+    || pip_install "$1==$2"
+}
 
 if ! .venv/bin/python -c "import torch, sys; sys.exit(0 if torch.__version__.split('+')[0] == '$TORCH_VERSION' else 1)" 2>/dev/null; then
   echo "setup: installing torch==$TORCH_VERSION (about 4.7 GB)"
@@ -39,13 +44,9 @@ if ! .venv/bin/python -c "import numpy, mujoco, tensorboard" 2>/dev/null; then
 fi
 # iceoryx2's Python binding for the MuJoCo robot side (scripts/robot_mujoco.py); it must be the
 # Rust crate's version exactly (iceoryx2 refuses to connect other versions).
-if ! .venv/bin/python -c "import importlib.metadata as m, sys; sys.exit(0 if m.version('iceoryx2') == '0.10.0' else 1)" 2>/dev/null; then
-  pip_install "iceoryx2==0.10.0"
-fi
+pin iceoryx2 0.10.0
 # The bridge to the Booster T1's own SDK (scripts/t1_sdk_bridge.py) and its tests.
-if ! .venv/bin/python -c "import importlib.metadata as m, sys; sys.exit(0 if m.version('booster-robotics-sdk-python') == '1.6.3' else 1)" 2>/dev/null; then
-  pip_install "booster-robotics-sdk-python==1.6.3"
-fi
+pin booster-robotics-sdk-python 1.6.3
 rm -rf "$UV_CACHE_DIR"
 
 # libudev's headers for `operator --gamepad` (gilrs reads gamepads through evdev and libudev).

@@ -271,11 +271,11 @@ fn init_from_checkpoint(ppo: &mut Ppo, spec: &ModelSpec, cfg: &TrainConfig) -> R
 /// The device `[learner] device` asks for on this machine: `auto` is the first CUDA device
 /// when libtorch sees one, else the CPU; `cuda` without one is refused (exit 2).
 pub fn learner_device(choice: LearnerDevice) -> Result<Device, BadInput> {
-    let cuda = tch::Cuda::device_count();
+    // `cpu` asks libtorch nothing about CUDA (no driver lookup on a machine that has none).
     match choice {
         LearnerDevice::Cpu => Ok(Device::Cpu),
-        LearnerDevice::Auto => Ok(if cuda > 0 { Device::Cuda(0) } else { Device::Cpu }),
-        LearnerDevice::Cuda if cuda > 0 => Ok(Device::Cuda(0)),
+        LearnerDevice::Auto => Ok(Device::cuda_if_available()),
+        LearnerDevice::Cuda if tch::Cuda::is_available() => Ok(Device::Cuda(0)),
         LearnerDevice::Cuda => Err(BadInput(
             "learner.device = \"cuda\": libtorch sees no CUDA device on this machine (tch::Cuda::device_count() = 0); \
              allowed here: \"cpu\" or \"auto\" (the CPU)"

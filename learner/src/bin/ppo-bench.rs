@@ -93,12 +93,9 @@ fn main() -> anyhow::Result<()> {
         batch_copy(&a);
         return Ok(());
     }
-    let device = if a.device == "cuda" {
-        dribble_learner::train::learner_device(dribble_core::config::LearnerDevice::Cuda)
-            .map_err(|e| anyhow::anyhow!("--device cuda: {}", e.0))?
-    } else {
-        Device::Cpu
-    };
+    use dribble_core::config::LearnerDevice;
+    let choice = if a.device == "cuda" { LearnerDevice::Cuda } else { LearnerDevice::Cpu };
+    let device = dribble_learner::train::learner_device(choice).map_err(|e| anyhow::anyhow!("--device {}: {}", a.device, e.0))?;
     let spec = ModelSpec {
         obs_dim: a.obs,
         critic_obs_dim: a.critic_obs,
