@@ -12,7 +12,7 @@
 use std::fmt::Write as _;
 
 use anyhow::Result;
-use dribble_core::dribble::{dir_to_heading, DribbleConfig};
+use dribble_core::dribble::{dir_to_heading, yaw_roll_pitch, DribbleConfig};
 use dribble_core::evaluation::{first_inside, target_outcome, turn_result, velocity_tracking_error, TargetOutcome, TrackPoint, TurnResult};
 use dribble_core::randomization::Randomization;
 use dribble_core::task::DRIBBLE;
@@ -54,6 +54,8 @@ pub struct Recording {
     pub ball: Vec<TrackPoint>,
     /// The robot's base (xy, m).
     pub robot: Vec<[f64; 2]>,
+    /// The robot's base yaw, rad (world frame, wrapped).
+    pub robot_yaw: Vec<f64>,
     /// The command, m/s.
     pub command: Vec<[f64; 2]>,
     /// The ball's velocity, m/s.
@@ -124,6 +126,7 @@ impl Bench<'_> {
                 let r = &mut recs[i];
                 r.ball.push(TrackPoint { t: t + DT, x: f64::from(s.ball_position[0]), y: f64::from(s.ball_position[1]) });
                 r.robot.push([f64::from(s.base_position[0]), f64::from(s.base_position[1])]);
+                r.robot_yaw.push(f64::from(yaw_roll_pitch(s.base_orientation)[0]));
                 let c = env.command(i);
                 r.command.push([f64::from(c[0]), f64::from(c[1])]);
                 r.ball_velocity.push([f64::from(s.ball_linvel[0]), f64::from(s.ball_linvel[1])]);
@@ -266,12 +269,38 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64)
 /// (the line fit), degrees, left positive, unwrapped; rows (t since the turn, s; angle).
 #[must_use]
 pub fn heading_since_turn(track: &[TrackPoint]) -> Vec<(f64, f64)> {
-    let Some(k) = first_inside(track, TURN_CENTRE, TURN_RADIUS) else {
+    ball_heading_rows(track).map_or_else(Vec::new, |(_, rows)| rows.into_iter().map(|(_, t, a)| (t, a)).collect())
+}
+
+/// [`heading_since_turn`]'s rows with the robot's heading beside them: its base yaw against
+/// the same reference (the ball's direction before the turn) at the same samples, degrees,
+/// unwrapped; rows (t since the turn, s; ball; robot). Tells a body that turns slowly from a
+/// ball that lags a body that turned.
+#[must_use]
+pub fn headings_since_turn(rec: &Recording) -> Vec<(f64, f64, f64)> {
+    let Some((before, rows)) = ball_heading_rows(&rec.ball) else {
         return Vec::new();
     };
-    let Some(before) = dribble_core::evaluation::fit_direction(&track[..k]) else {
-        return Vec::new();
-    };
+    let mut last = 0.0;
+    rows.into_iter()
+        .map(|(j, t, a)| {
+            // NaN where the recording has no yaw.
+            let yaw = rec.robot_yaw.get(j).copied().unwrap_or(f64::NAN);
+            let rel = dribble_core::evaluation::angle_diff(yaw, before).to_degrees();
+            let rel = if rel.is_finite() { rel + 360.0 * ((last - rel) / 360.0).round() } else { rel };
+            if rel.is_finite() {
+                last = rel;
+            }
+            (t, a, rel)
+        })
+        .collect()
+}
+
+/// The ball's direction before the turn (rad) and [`heading_since_turn`]'s rows with their
+/// sample index.
+fn ball_heading_rows(track: &[TrackPoint]) -> Option<(f64, Vec<(usize, f64, f64)>)> {
+    let k = first_inside(track, TURN_CENTRE, TURN_RADIUS)?;
+    let before = dribble_core::evaluation::fit_direction(&track[..k])?;
     let half = (0.25 / DT).round() as usize;
     let mut out = Vec::new();
     let mut last = 0.0;
@@ -284,9 +313,9 @@ pub fn heading_since_turn(track: &[TrackPoint]) -> Vec<(f64, f64)> {
         // Unwrapped: the nearest turn of the circle to the last value.
         let rel = rel + 360.0 * ((last - rel) / 360.0).round();
         last = rel;
-        out.push((track[j].t - track[k].t, rel));
+        out.push((j, track[j].t - track[k].t, rel));
     }
-    out
+    Some((before, out))
 }
 
 /// The turn test's table (the paper's: per case the mean direction change and its relative
@@ -352,18 +381,20 @@ fn turn_table(trials: &[TurnTrial], pick: impl Fn(&TurnTrial) -> Option<TurnResu
     md
 }
 
-/// The ball's heading since the turn ([`heading_since_turn`]) of every roll-out as CSV, and
-/// its mean per case and 0.1 s bin as a plot with the commanded angles.
+/// The ball's and the robot's heading since the turn ([`headings_since_turn`]) of every
+/// roll-out as CSV, and the ball's mean per case and 0.1 s bin as a plot with the commanded
+/// angles (the robot's mean dotted).
 pub fn turn_heading(path_csv: &std::path::Path, path_png: &std::path::Path, trials: &[TurnTrial]) -> Result<()> {
     use plotters::prelude::*;
-    let mut csv = String::from("rollout,turn,t_since_turn_s,heading_change_deg\n");
-    let mut bins: Vec<std::collections::BTreeMap<i64, (f64, usize)>> = vec![Default::default(); TURNS.len()];
+    let mut csv = String::from("rollout,turn,t_since_turn_s,heading_change_deg,robot_heading_change_deg\n");
+    let mut bins: Vec<std::collections::BTreeMap<i64, (f64, f64, usize)>> = vec![Default::default(); TURNS.len()];
     for (i, t) in trials.iter().enumerate() {
-        for (ts, a) in heading_since_turn(&t.recording.ball) {
-            let _ = writeln!(csv, "{i},{},{ts:.2},{a:.2}", TURNS[t.case].0);
-            let e = bins[t.case].entry((ts / 0.1).round() as i64).or_insert((0.0, 0));
+        for (ts, a, r) in headings_since_turn(&t.recording) {
+            let _ = writeln!(csv, "{i},{},{ts:.2},{a:.2},{r:.2}", TURNS[t.case].0);
+            let e = bins[t.case].entry((ts / 0.1).round() as i64).or_insert((0.0, 0.0, 0));
             e.0 += a;
-            e.1 += 1;
+            e.1 += r;
+            e.2 += 1;
         }
     }
     std::fs::write(path_csv, csv)?;
@@ -372,7 +403,10 @@ pub fn turn_heading(path_csv: &std::path::Path, path_png: &std::path::Path, tria
     let root = BitMapBackend::new(path_png, (960, 560)).into_drawing_area();
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(&root)
-        .caption("turn test: the ball's heading change since the turn (mean per case; dashed: commanded)", ("sans-serif", 20))
+        .caption(
+            "turn test: the ball's heading change since the turn (mean per case; dotted: the robot's; dashed: commanded)",
+            ("sans-serif", 18),
+        )
         .margin(12)
         .x_label_area_size(36)
         .y_label_area_size(52)
@@ -381,7 +415,10 @@ pub fn turn_heading(path_csv: &std::path::Path, path_png: &std::path::Path, tria
     let palette = [RGBColor(31, 119, 180), RGBColor(255, 127, 14), RGBColor(44, 160, 44), RGBColor(214, 39, 40)];
     for (c, (name, commanded)) in TURNS.iter().enumerate() {
         let colour = palette[c];
-        let line: Vec<(f64, f64)> = bins[c].iter().map(|(k, (sum, n))| (*k as f64 * 0.1, sum / *n as f64)).collect();
+        let line: Vec<(f64, f64)> = bins[c].iter().map(|(k, (sum, _, n))| (*k as f64 * 0.1, sum / *n as f64)).collect();
+        let robot: Vec<(f64, f64)> =
+            bins[c].iter().map(|(k, (_, sum, n))| (*k as f64 * 0.1, sum / *n as f64)).filter(|p| p.1.is_finite()).collect();
+        chart.draw_series(DashedLineSeries::new(robot, 2, 3, colour.stroke_width(1)))?;
         chart
             .draw_series(LineSeries::new(line, colour.stroke_width(2)))?
             .label(*name)
@@ -821,6 +858,18 @@ mod tests {
         let at = |s: f64| h.iter().min_by(|a, b| (a.0 - s).abs().total_cmp(&(b.0 - s).abs())).expect("samples").1;
         assert!(at(-0.5).abs() < 0.5 && (at(2.5) - 30.0).abs() < 0.5 && (at(7.0) - 45.0).abs() < 0.5, "{:?}", [at(-0.5), at(2.5), at(7.0)]);
         assert!(at(0.25) < -60.0, "the touch: {}", at(0.25));
+        // The robot's heading beside it, against the ball's line before the turn: a body that
+        // faces +x until the turn and then yaws left at 20°/s, wrapping past 180°.
+        let k = first_inside(&track, TURN_CENTRE, TURN_RADIUS).expect("turned");
+        let t0 = track[k].t;
+        let robot_yaw: Vec<f64> =
+            track.iter().map(|p| dribble_core::evaluation::angle_diff((20.0 * (p.t - t0).max(0.0)).to_radians(), 0.0)).collect();
+        let rec = Recording { robot: vec![[0.0; 2]; track.len()], robot_yaw, ball: track, ..Recording::default() };
+        let rows = headings_since_turn(&rec);
+        assert_eq!(rows.len(), h.len(), "the ball's rows, each with the robot beside it");
+        let robot_at = |s: f64| rows.iter().min_by(|a, b| (a.0 - s).abs().total_cmp(&(b.0 - s).abs())).expect("rows").2;
+        assert!(robot_at(-0.5).abs() < 0.5 && (robot_at(2.0) - 40.0).abs() < 0.5, "{:?}", [robot_at(-0.5), robot_at(2.0)]);
+        assert!((robot_at(9.5) - 190.0).abs() < 0.5, "unwrapped past 180°: {}", robot_at(9.5));
     }
 
     #[test]

@@ -450,6 +450,7 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
         let names: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
         let col = |n: &str| names.iter().position(|h| *h == n).ok_or_else(|| anyhow::anyhow!("{}: no column {n}", dir.display()));
         let (t, bx, by, z, mode) = (col("t_s")?, col("ball_x")?, col("ball_y")?, col("base_z")?, col("mode")?);
+        let (x, y, yaw) = (col("base_x")?, col("base_y")?, col("yaw")?);
         let mut rec = protocols::Recording::default();
         let mut t0 = None;
         for l in lines {
@@ -459,6 +460,8 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
             }
             let start = *t0.get_or_insert(v[t]);
             rec.ball.push(TrackPoint { t: v[t] - start, x: v[bx], y: v[by] });
+            rec.robot.push([v[x], v[y]]);
+            rec.robot_yaw.push(v[yaw]);
             rec.fell |= v[z] < 0.45;
         }
         let (result, long_result) = protocols::turn_results(&rec.ball, a.settle_s, a.turn_hold_s, turn_deg, speed);
