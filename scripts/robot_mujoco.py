@@ -143,6 +143,74 @@ class Robot:
         return p if (0 <= u <= k["width"] and 0 <= v <= k["height"]) else None
 
 
+# The scripted operators of the paper's §IV-B tasks, as sim-worker/src/protocols.rs plays them in
+# rapier: the robot at the origin facing +x, the ball 0.5 m ahead; world-frame commands from the
+# ball's truth; trial time counts from the policy's takeover.
+FIELD_HALF = (7.0, 5.0)
+SUCCESS_M = 1.0
+OBSTACLE_POST, OBSTACLE_R, OBSTACLE_TARGET = (2.75, 0.0), 0.25, (5.0, 0.0)
+
+
+class Steer:
+    """protocols.rs `steer`: every 0.2 s a command from the ball toward the goal, 0.3 to 0.8 m/s
+    (0.4 m/s per metre of distance), zero within 0.6 m of it."""
+
+    def __init__(self):
+        self.held, self.next_t = (0.0, 0.0), 0.0
+
+    def __call__(self, ball, goal, t):
+        if t >= self.next_t - 1e-9:
+            self.next_t += 0.2
+            dx, dy = goal[0] - ball[0], goal[1] - ball[1]
+            d = math.hypot(dx, dy)
+            v = min(max(0.4 * d, 0.3), 0.8)
+            self.held = (0.0, 0.0) if d < 0.6 else (v * dx / max(d, 1e-6), v * dy / max(d, 1e-6))
+        return self.held
+
+
+def off_field(p):
+    return abs(p[0]) > FIELD_HALF[0] or abs(p[1]) > FIELD_HALF[1]
+
+
+class TargetTask:
+    """Dribble to a target: ends 2 s after the ball first gets within 1 m of it, or when the ball
+    leaves the field (the judging is dribble-eval's, on robot.csv)."""
+
+    def __init__(self, goal):
+        self.goal, self.steer, self.reached = goal, Steer(), None
+
+    def command(self, t, ball, robot):
+        if self.reached is None and math.hypot(ball[0] - self.goal[0], ball[1] - self.goal[1]) < SUCCESS_M:
+            self.reached = t
+        if self.reached is not None and t - self.reached > 2.0:
+            return None, f"the ball reached the target at {self.reached:.2f} s"
+        if off_field(ball):
+            return None, "the ball left the field"
+        return self.steer(ball, self.goal, t), ""
+
+
+class ObstacleTask:
+    """Obstacle avoidance: steer the ball through a point 1 m beside the post (side +1: left),
+    then to the target; ends on any overlap of ball, base or foot with the post (`collided`), the
+    ball within 1 m of the target, or the ball off the field."""
+
+    def __init__(self, side):
+        self.waypoint, self.steer, self.collided = (OBSTACLE_POST[0], OBSTACLE_POST[1] + side), Steer(), False
+
+    def command(self, t, ball, robot):
+        near = lambda p, margin: math.hypot(p[0] - OBSTACLE_POST[0], p[1] - OBSTACLE_POST[1]) < OBSTACLE_R + margin
+        base, feet = robot
+        if near(ball, 0.11) or near(base, 0.2) or any(near(f, 0.1) for f in feet):
+            self.collided = True
+            return None, f"the robot or the ball touched the post at {t:.2f} s"
+        if math.hypot(ball[0] - OBSTACLE_TARGET[0], ball[1] - OBSTACLE_TARGET[1]) < SUCCESS_M:
+            return None, f"the ball reached the target at {t:.2f} s"
+        if off_field(ball):
+            return None, "the ball left the field"
+        goal = self.waypoint if ball[0] < OBSTACLE_POST[0] else OBSTACLE_TARGET
+        return self.steer(ball, goal, t), ""
+
+
 STOP = []
 
 
@@ -181,21 +249,33 @@ def main():
                          "it by this many degrees (left positive) once the ball enters the 0.4 m circle 1.5 m past its "
                          "start; it stops 4 s after the turn")
     ap.add_argument("--turn-command", type=xy, default=(1.0, 0.0), help="the turn test's command before the turn, m/s")
+    ap.add_argument("--target", type=xy, default=None,
+                    help="dribble to target (paper §IV-B): this side is the operator — it steers the ball to x,y (m) as "
+                         "dribble-eval's does and stops 2 s after the ball first gets within 1 m of it")
+    ap.add_argument("--obstacle", type=int, choices=(-1, 1), default=None,
+                    help="obstacle avoidance (paper §IV-B): this side is the operator — a post of radius 0.25 m at "
+                         "(2.75, 0), the ball steered past it on this side (1: left) to (5, 0); stops on touching it")
+    ap.add_argument("--trial-s", type=float, default=40.0, help="--target/--obstacle: the time limit after the takeover, s")
     a = ap.parse_args()
     if not (0 < a.dt <= 0.02 and a.decimation >= 1):
         sys.exit(f"error: dt = {a.dt}, decimation = {a.decimation}: needs 0 < dt <= 0.02 and decimation >= 1")
     if not (1.0 <= a.fov_scale <= 3.0):
         sys.exit(f"error: fov_scale = {a.fov_scale} is not allowed: 1 to 3")
 
+    if sum(x is not None for x in (a.turn, a.target, a.obstacle)) > 1:
+        sys.exit("error: --turn, --target and --obstacle are different operators: give one")
+    task = TargetTask(a.target) if a.target is not None else ObstacleTask(a.obstacle) if a.obstacle is not None else None
     robot = Robot(a)
+    feet_bodies = [robot.m.body(f).id for f in robot.cfg["feet"]]
     k = intrinsics(a.fov_scale)
     rng = random.Random(a.seed)
     link = rio.RobotLink(a.domain, a.robot, "robot-mujoco")
     state_pub, ball_pub = link.publisher(rio.RobotState), link.publisher(rio.BallDetection)
     targets_sub = link.subscriber(rio.JointTargets)
-    command_pub = link.publisher(rio.OperatorCommand) if a.turn is not None else None
+    command_pub = link.publisher(rio.OperatorCommand) if a.turn is not None or task is not None else None
     ball0 = np.array(a.ball if a.ball is not None else (100.0, 100.0), dtype=float)
     turned_at = None
+    took_over_at, stop_at, ended_step = None, None, -1
     out = pathlib.Path(a.out) if a.out else None
     log = None
     if out:
@@ -203,7 +283,8 @@ def main():
         log = open(out / "robot.csv", "w")
         log.write("t_s,base_x,base_y,base_z,yaw,ball_x,ball_y,mode,latency_us\n")
     n = robot.n
-    summ = dict(states=0, targets=0, late_targets=0, frames=0, frames_with_ball=0, late_steps=0, last_mode=-1, min_base_height=math.inf)
+    summ = dict(states=0, targets=0, late_targets=0, frames=0, frames_with_ball=0, late_steps=0, last_mode=-1, min_base_height=math.inf,
+                collided=0)
     latencies, in_flight = [], collections.deque()
     on_gantry = not a.no_gantry
     last_latency = float("nan")
@@ -235,18 +316,37 @@ def main():
                 exit_reason = f"--seconds {a.seconds} reached"
                 break
             d = robot.d
+            if took_over_at is None and summ["last_mode"] == rio.MODE_POLICY:
+                took_over_at = t
+            if stop_at is not None and t >= stop_at:
+                break
             if command_pub is not None and step % a.decimation == 0:
                 bp = d.xpos[robot.ball_body]
-                if turned_at is None and summ["last_mode"] == rio.MODE_POLICY and math.hypot(bp[0] - ball0[0] - 1.5, bp[1] - ball0[1]) < 0.4:
-                    turned_at = t
-                    print(f"robot-mujoco: turn test: the ball entered the turn circle at {t:.2f} s", file=sys.stderr)
-                if turned_at is not None and t - turned_at > 4.0:
-                    exit_reason = "turn test done (4 s after the turn)"
-                    break
-                ang = math.radians(a.turn) if turned_at is not None else 0.0
-                cx, cy = a.turn_command
                 cmd = rio.OperatorCommand()
-                cmd.vx, cmd.vy = cx * math.cos(ang) - cy * math.sin(ang), cx * math.sin(ang) + cy * math.cos(ang)
+                if stop_at is not None:
+                    # Done: the E-stop ends deploy (its damping holds the robot) until this side stops.
+                    cmd.buttons = rio.BUTTON_ESTOP
+                elif task is not None:
+                    ts = t - took_over_at if took_over_at is not None else 0.0
+                    c, why = task.command(ts, (bp[0], bp[1]), ((d.qpos[0], d.qpos[1]), [d.xpos[f][:2] for f in feet_bodies]))
+                    if c is None or ts > a.trial_s:
+                        exit_reason = why or f"--trial-s {a.trial_s} reached"
+                        summ["collided"] = int(getattr(task, "collided", False))
+                        stop_at, ended_step = t + 0.5, step
+                        c = (0.0, 0.0)
+                    if took_over_at is None:
+                        c = (0.0, 0.0)
+                    cmd.vx, cmd.vy = c
+                else:
+                    if turned_at is None and summ["last_mode"] == rio.MODE_POLICY and math.hypot(bp[0] - ball0[0] - 1.5, bp[1] - ball0[1]) < 0.4:
+                        turned_at = t
+                        print(f"robot-mujoco: turn test: the ball entered the turn circle at {t:.2f} s", file=sys.stderr)
+                    if turned_at is not None and t - turned_at > 4.0:
+                        exit_reason = "turn test done (4 s after the turn)"
+                        stop_at, ended_step = t + 0.5, step
+                    ang = math.radians(a.turn) if turned_at is not None else 0.0
+                    cx, cy = a.turn_command
+                    cmd.vx, cmd.vy = cx * math.cos(ang) - cy * math.sin(ang), cx * math.sin(ang) + cy * math.cos(ang)
                 command_pub.send(cmd)
             if step % a.decimation == 0:
                 z = float(d.qpos[2])
@@ -274,7 +374,8 @@ def main():
                             break
                     if not answered and summ["targets"] > 0:
                         summ["late_targets"] += 1
-                if log:
+                # Rows until the one on which the operator ended the trial (the ball's last position).
+                if log and (stop_at is None or step == ended_step):
                     w, x, y, zq = d.qpos[3:7]
                     yaw = math.atan2(2 * (w * zq + x * y), 1 - 2 * (y * y + zq * zq))
                     bp = d.xpos[robot.ball_body]

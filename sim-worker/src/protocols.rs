@@ -514,16 +514,17 @@ pub fn dribble_to_target(bench: &Bench<'_>, per_target: usize) -> Result<Vec<Tar
             _ => Some(steer(ball, goal, &mut held[i], t)),
         }
     })?;
-    Ok(recs
-        .into_iter()
-        .enumerate()
-        .map(|(i, rec)| {
-            let goal = TARGETS[i / per_target];
-            let g = (f64::from(goal[0]), f64::from(goal[1]));
-            let outcome = (!rec.fell).then(|| target_outcome(&rec.ball, g, SUCCESS_M, APPROACH_M, FIELD_HALF));
-            TargetTrial { target: i / per_target, outcome, fell: rec.fell, collided: false, recording: rec }
-        })
-        .collect())
+    Ok(recs.into_iter().enumerate().map(|(i, rec)| judge_target(rec, i / per_target)).collect())
+}
+
+/// A dribble-to-target trial judged by the paper's rules ([`target_outcome`]; a fall: no
+/// outcome): the ball's track toward [`TARGETS`]`[target]`.
+#[must_use]
+pub fn judge_target(rec: Recording, target: usize) -> TargetTrial {
+    let goal = TARGETS[target];
+    let g = (f64::from(goal[0]), f64::from(goal[1]));
+    let outcome = (!rec.fell).then(|| target_outcome(&rec.ball, g, SUCCESS_M, APPROACH_M, FIELD_HALF));
+    TargetTrial { target, outcome, fell: rec.fell, collided: false, recording: rec }
 }
 
 /// The obstacle task's target and obstacle (a post of radius 0.25 m halfway), m.
@@ -567,20 +568,27 @@ pub fn obstacle_avoidance(bench: &Bench<'_>, trials: usize) -> Result<Vec<Target
             Some(steer(ball, goal, &mut held[i], t))
         }
     })?;
-    Ok(recs
-        .into_iter()
-        .enumerate()
-        .map(|(i, rec)| {
-            let out = rec.ball.iter().any(|p| off_field(p.x, p.y));
-            let outcome = match (rec.fell || collided[i], reached[i], out) {
-                (false, Some(t), false) => Some(TargetOutcome::Success { time_s: t }),
-                (false, _, true) => Some(TargetOutcome::LeftField),
-                (false, None, false) => Some(TargetOutcome::TimedOut),
-                _ => None,
-            };
-            TargetTrial { target: 0, outcome, fell: rec.fell, collided: collided[i], recording: rec }
-        })
-        .collect())
+    Ok(recs.into_iter().enumerate().map(|(i, rec)| judge_obstacle(rec, collided[i], reached[i])).collect())
+}
+
+/// An obstacle trial judged: `reached`, when the ball first got within 1 m of the target (s;
+/// `None`: take it from the track); success when it did with no collision, no fall and the ball
+/// inside the field throughout.
+#[must_use]
+pub fn judge_obstacle(rec: Recording, collided: bool, reached: Option<f64>) -> TargetTrial {
+    let goal = (f64::from(OBSTACLE_TARGET[0]), f64::from(OBSTACLE_TARGET[1]));
+    let reached = reached.or_else(|| {
+        let t0 = rec.ball.first().map_or(0.0, |p| p.t);
+        first_inside(&rec.ball, goal, SUCCESS_M).map(|k| rec.ball[k].t - t0)
+    });
+    let out = rec.ball.iter().any(|p| off_field(p.x, p.y));
+    let outcome = match (rec.fell || collided, reached, out) {
+        (false, Some(t), false) => Some(TargetOutcome::Success { time_s: t }),
+        (false, _, true) => Some(TargetOutcome::LeftField),
+        (false, None, false) => Some(TargetOutcome::TimedOut),
+        _ => None,
+    };
+    TargetTrial { target: 0, outcome, fell: rec.fell, collided, recording: rec }
 }
 
 /// Success rate and mean time of successes, by group (`names`: one per target).
@@ -870,6 +878,46 @@ mod tests {
         let robot_at = |s: f64| rows.iter().min_by(|a, b| (a.0 - s).abs().total_cmp(&(b.0 - s).abs())).expect("rows").2;
         assert!(robot_at(-0.5).abs() < 0.5 && (robot_at(2.0) - 40.0).abs() < 0.5, "{:?}", [robot_at(-0.5), robot_at(2.0)]);
         assert!((robot_at(9.5) - 190.0).abs() < 0.5, "unwrapped past 180°: {}", robot_at(9.5));
+    }
+
+    /// A recording of the ball along straight segments through `points` at 1 m/s.
+    fn ball_through(points: &[(f64, f64)]) -> Recording {
+        let mut rec = Recording::default();
+        let mut t = 0.0;
+        for w in points.windows(2) {
+            let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+            let n = ((x1 - x0).hypot(y1 - y0) / DT).round().max(1.0) as usize;
+            for k in 0..n {
+                let s = k as f64 / n as f64;
+                rec.ball.push(TrackPoint { t, x: x0 + s * (x1 - x0), y: y0 + s * (y1 - y0) });
+                t += DT;
+            }
+        }
+        rec
+    }
+
+    #[test]
+    fn target_and_obstacle_trials_are_judged_by_the_papers_rules() {
+        use dribble_core::evaluation::TargetOutcome::{LeftField, MissedAndLeft, Success, TimedOut};
+        // Straight to (4.5, 0), stopping 0.3 m short: a success, first within 1 m after 3 m.
+        let t = judge_target(ball_through(&[(0.5, 0.0), (4.2, 0.0)]), 0);
+        assert!(matches!(t.outcome, Some(Success { time_s }) if (time_s - 3.0).abs() < 0.05), "{:?}", t.outcome);
+        // Into the 3 m circle, 1.5 m beside the target and out again sideways: missed.
+        assert_eq!(judge_target(ball_through(&[(0.5, 0.0), (4.5, 1.5), (4.5, 4.9)]), 0).outcome, Some(MissedAndLeft));
+        // A fall: no outcome.
+        let mut fell = ball_through(&[(0.5, 0.0), (4.2, 0.0)]);
+        fell.fell = true;
+        assert_eq!(judge_target(fell, 0).outcome, None);
+        // Obstacle: past the post on the left and to (5, 0) — success, its time taken from the
+        // track when the operator gave none; the same path touching the post — no outcome.
+        let around = || ball_through(&[(0.5, 0.0), (2.75, 1.0), (4.5, 0.0)]);
+        let ok = judge_obstacle(around(), false, None);
+        assert!(matches!(ok.outcome, Some(Success { .. })) && !ok.collided, "{:?}", ok.outcome);
+        let hit = judge_obstacle(around(), true, None);
+        assert_eq!((hit.outcome, hit.collided), (None, true));
+        // Off the field, or never near the target.
+        assert_eq!(judge_obstacle(ball_through(&[(0.5, 0.0), (2.75, 4.0), (2.75, 6.0)]), false, None).outcome, Some(LeftField));
+        assert_eq!(judge_obstacle(ball_through(&[(0.5, 0.0), (2.0, 2.0)]), false, None).outcome, Some(TimedOut));
     }
 
     #[test]

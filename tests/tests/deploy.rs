@@ -402,3 +402,81 @@ fn the_operators_damping_switch_damps_then_ramps_back_to_the_policy() {
     assert_eq!(num(&s, "operator_damping"), 1.0, "{s:?}");
     assert_clean(&domain);
 }
+
+/// The MuJoCo robot side as the operator of the paper's §IV-B tasks: it steers the shipped
+/// dribbling policy's ball toward the first target (or past the post), ends the trial by its
+/// rule and E-stops deploy; `dribble-eval --target-tracks` judges the recording by the rapier
+/// protocols' rules and agrees with how the trial ended. Nothing here asserts that the policy
+/// succeeds: under load the wall-clock robot side may run late and a trial may fail; the check
+/// is that the operator, the E-stop and the judge tell one story.
+#[test]
+fn the_mujoco_side_plays_the_target_and_obstacle_operators_and_dribble_eval_judges_them() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let policy = "models/dribble-stage2-close";
+    let mut trials = Vec::new();
+    for (name, case, flags) in
+        [("target0", "task = \"target\"\ntarget = 0\n", ["--target", "4.5,0"]), ("obstacle", "task = \"obstacle\"\n", ["--obstacle", "1"])]
+    {
+        let domain = RunId::unique("deploy-target");
+        let out = dir.path().join(name);
+        let mut robot = robot_side(
+            Side::Mujoco,
+            &domain,
+            &out.join("robot"),
+            &["--ball", "0.5,0", "--seconds", "60", "--trial-s", "20", flags[0], flags[1]],
+        );
+        let mut dep = deploy(&domain, policy, &out.join("deploy"), &["--seconds", "50"]);
+        let line = dep.wait_line("deploy: ", Duration::from_secs(120));
+        assert!(line.contains("exit: E-stop"), "the robot side ended the trial with the E-stop: {line}\n{}", robot.report());
+        assert!(dep.wait_exit(T).success(), "{}", dep.report());
+        let rline = robot.wait_line("robot-mujoco: ", T);
+        assert!(robot.wait_exit(T).success(), "{rline}");
+        std::fs::write(out.join("case.toml"), case).expect("case.toml");
+        let s = summary(&out.join("robot/summary.toml"));
+        trials.push((out, s));
+        assert_clean(&domain);
+    }
+    let report = dir.path().join("report");
+    let r = Command::new(bin("dribble-eval"))
+        .current_dir(repo())
+        .args(["--checkpoint", policy, "--target-tracks"])
+        .args(trials.iter().map(|(d, _)| d))
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .expect("dribble-eval");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    for ((d, s), file) in trials.iter().zip(["target.csv", "obstacle.csv"]) {
+        let rows = csv(&report.join(file));
+        assert_eq!(rows.len(), 1, "{file}: one trial");
+        let (exit, outcome) = (&s["exit"], &rows[0]["outcome"]);
+        // The robot side's reason and the judge's outcome: the same trial seen twice.
+        let reached_at = exit.strip_prefix("the ball reached the target at ").and_then(|t| t.trim_end_matches(" s").parse::<f64>().ok());
+        let agree = match exit.as_str() {
+            // The obstacle trial ends there: a success at that time.
+            _ if reached_at.is_some() && file == "obstacle.csv" => {
+                outcome == "success" && (f(&rows[0], "time_s") - reached_at.unwrap_or(0.0)).abs() < 0.1
+            }
+            // The target trial ends 2 s later: a success at that time, or the ball rolled out of the 1 m again.
+            _ if reached_at.is_some() => {
+                let (x, y) = (f(&rows[0], "final_ball_x"), f(&rows[0], "final_ball_y"));
+                if outcome == "success" {
+                    (f(&rows[0], "time_s") - reached_at.unwrap_or(0.0)).abs() < 0.1
+                } else {
+                    (x - 4.5).hypot(y) >= 1.0
+                }
+            }
+            e if e.contains("left the field") => outcome == "left_field" || outcome == "missed_and_left",
+            e if e.contains("touched the post") => num(s, "collided") == 1.0 && rows[0]["collided"] == "1",
+            e if e.contains("--trial-s") => outcome != "success",
+            _ => false,
+        };
+        assert!(agree, "{}: the robot side says {exit:?}, dribble-eval {:?}", d.display(), rows[0]);
+        assert!(
+            csv(&d.join("robot/robot.csv")).iter().filter(|r| r["mode"] == "2").count() > 50,
+            "the trial under the policy was recorded"
+        );
+    }
+    assert!(report.join("target-tracks.png").exists() && report.join("obstacle-tracks.png").exists());
+}

@@ -68,6 +68,12 @@ struct Args {
     /// `robot/robot.csv`; writes `turn.md`, `turn.csv` and `turn-tracks.png` into `--out`.
     #[arg(long, num_args = 1.., value_name = "DIR")]
     turn_tracks: Vec<PathBuf>,
+    /// The dribble-to-target and obstacle tables from roll-outs run elsewhere
+    /// (`scripts/target_test_mujoco.sh`): directories each with `case.toml` (task = "target"
+    /// with target = its index in the three, or task = "obstacle") and `robot/robot.csv` and
+    /// `robot/summary.toml` (collided); writes `target.md`, `obstacle.md`, their CSVs and tracks.
+    #[arg(long, num_args = 1.., value_name = "DIR", conflicts_with = "turn_tracks")]
+    target_tracks: Vec<PathBuf>,
 }
 
 /// The evaluations.
@@ -113,6 +119,9 @@ fn main() -> Result<()> {
     let a = Args::parse();
     if !a.turn_tracks.is_empty() {
         return turn_from_tracks(&a);
+    }
+    if !a.target_tracks.is_empty() {
+        return targets_from_tracks(&a);
     }
     let cfg = load_config(&a.checkpoint.join("config.toml"))?;
     if cfg.env.kind == TaskKind::Pendulum {
@@ -345,31 +354,13 @@ fn run_protocols(
         let per = a.trials.unwrap_or(15) as usize;
         println!("dribble to target: {} trials", 3 * per);
         let trials = protocols::dribble_to_target(&bench, per)?;
-        let names: Vec<String> = protocols::TARGETS.iter().map(|t| format!("target ({}, {})", t[0], t[1])).collect();
-        let md = protocols::target_report(&trials, &names);
-        std::fs::write(a.out.join("target.csv"), outcomes_csv(&trials))?;
-        let _ = write!(report, "\n## Dribble to target (paper §IV-B, in simulation)\n\nSuccess: the ball ends within 1 m of the target (the trial ends 2 s after it first gets there, or at 40 s); failure: it enters the 3 m circle, never reaches 1 m and leaves; it leaves the field (±{} × ±{} m); the robot falls. Paper (real robot, 15 trials): 86.7 %, 22.0 s.\n\n{md}", protocols::FIELD_HALF.0, protocols::FIELD_HALF.1);
-        let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.target)).collect();
-        let marks: Vec<Mark> =
-            protocols::TARGETS.iter().zip(&names).map(|(t, n)| ((f64::from(t[0]), f64::from(t[1])), 1.0, n.clone())).collect();
-        protocols::tracks_png(&a.out.join("target-tracks.png"), "dribble to target: ball tracks (× a fall)", &tracks, &names, &marks)?;
+        report.push_str(&target_section(&a.out, &trials)?);
     }
     if all || a.protocol == Protocol::Obstacle {
         let n = a.trials.unwrap_or(15) as usize;
         println!("obstacle avoidance: {n} trials");
         let trials = protocols::obstacle_avoidance(&bench, n)?;
-        let names = vec!["obstacle".to_owned()];
-        let md = protocols::target_report(&trials, &names);
-        std::fs::write(a.out.join("obstacle.csv"), outcomes_csv(&trials))?;
-        let (p, r) = protocols::OBSTACLE;
-        let t = protocols::OBSTACLE_TARGET;
-        let _ = write!(report, "\n## Obstacle avoidance (paper §IV-B, in simulation)\n\nA post of radius {r} m at ({}, {}) between the ball and the target ({}, {}); the operator steers past it on alternating sides through a point 1 m beside it. Success: the ball within 1 m of the target with no overlap of robot or ball with the post, inside the field. Paper (real robot, 15 trials): 93.3 %, 31.4 s.\n\n{md}", p[0], p[1], t[0], t[1]);
-        let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, 0)).collect();
-        let marks: Vec<Mark> = vec![
-            ((f64::from(p[0]), f64::from(p[1])), f64::from(r), "post".into()),
-            ((f64::from(t[0]), f64::from(t[1])), 1.0, "target".into()),
-        ];
-        protocols::tracks_png(&a.out.join("obstacle-tracks.png"), "obstacle avoidance: ball tracks (× a fall)", &tracks, &names, &marks)?;
+        report.push_str(&obstacle_section(&a.out, &trials)?);
     }
     if all || a.protocol == Protocol::Ate {
         let per = a.trials.unwrap_or(5) as usize;
@@ -400,6 +391,33 @@ fn hold_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
+/// The dribble-to-target section of `protocols.md`; writes `target.csv` and `target-tracks.png`
+/// into `out`.
+fn target_section(out: &std::path::Path, trials: &[protocols::TargetTrial]) -> Result<String> {
+    let names: Vec<String> = protocols::TARGETS.iter().map(|t| format!("target ({}, {})", t[0], t[1])).collect();
+    let md = protocols::target_report(trials, &names);
+    std::fs::write(out.join("target.csv"), outcomes_csv(trials))?;
+    let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.target)).collect();
+    let marks: Vec<Mark> =
+        protocols::TARGETS.iter().zip(&names).map(|(t, n)| ((f64::from(t[0]), f64::from(t[1])), 1.0, n.clone())).collect();
+    protocols::tracks_png(&out.join("target-tracks.png"), "dribble to target: ball tracks (× a fall)", &tracks, &names, &marks)?;
+    Ok(format!("\n## Dribble to target (paper §IV-B, in simulation)\n\nSuccess: the ball ends within 1 m of the target (the trial ends 2 s after it first gets there, or at 40 s); failure: it enters the 3 m circle, never reaches 1 m and leaves; it leaves the field (±{} × ±{} m); the robot falls. Paper (real robot, 15 trials): 86.7 %, 22.0 s.\n\n{md}", protocols::FIELD_HALF.0, protocols::FIELD_HALF.1))
+}
+
+/// The obstacle section of `protocols.md`; writes `obstacle.csv` and `obstacle-tracks.png`.
+fn obstacle_section(out: &std::path::Path, trials: &[protocols::TargetTrial]) -> Result<String> {
+    let names = vec!["obstacle".to_owned()];
+    let md = protocols::target_report(trials, &names);
+    std::fs::write(out.join("obstacle.csv"), outcomes_csv(trials))?;
+    let (p, r) = protocols::OBSTACLE;
+    let t = protocols::OBSTACLE_TARGET;
+    let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, 0)).collect();
+    let marks: Vec<Mark> =
+        vec![((f64::from(p[0]), f64::from(p[1])), f64::from(r), "post".into()), ((f64::from(t[0]), f64::from(t[1])), 1.0, "target".into())];
+    protocols::tracks_png(&out.join("obstacle-tracks.png"), "obstacle avoidance: ball tracks (× a fall)", &tracks, &names, &marks)?;
+    Ok(format!("\n## Obstacle avoidance (paper §IV-B, in simulation)\n\nA post of radius {r} m at ({}, {}) between the ball and the target ({}, {}); the operator steers past it on alternating sides through a point 1 m beside it. Success: the ball within 1 m of the target with no overlap of robot or ball with the post, inside the field. Paper (real robot, 15 trials): 93.3 %, 31.4 s.\n\n{md}", p[0], p[1], t[0], t[1]))
+}
+
 /// One row per target or obstacle trial.
 fn outcomes_csv(trials: &[protocols::TargetTrial]) -> String {
     use std::fmt::Write as _;
@@ -428,10 +446,91 @@ fn outcomes_csv(trials: &[protocols::TargetTrial]) -> String {
     csv
 }
 
+/// A robot side's `robot/robot.csv` in `dir` as a recording: the part under the policy (mode
+/// 2), time from its first row; a fall where the base is below 0.45 m.
+fn robot_recording(dir: &std::path::Path) -> Result<protocols::Recording> {
+    use dribble_core::evaluation::TrackPoint;
+    let path = dir.join("robot/robot.csv");
+    let csv = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let mut lines = csv.lines();
+    let names: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let col = |n: &str| names.iter().position(|h| *h == n).ok_or_else(|| anyhow::anyhow!("{}: no column {n}", path.display()));
+    let (t, bx, by, z, mode) = (col("t_s")?, col("ball_x")?, col("ball_y")?, col("base_z")?, col("mode")?);
+    let (x, y, yaw) = (col("base_x")?, col("base_y")?, col("yaw")?);
+    let mut rec = protocols::Recording::default();
+    let mut t0 = None;
+    for l in lines {
+        let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        if v.len() != names.len() || v[mode] != 2.0 {
+            continue;
+        }
+        let start = *t0.get_or_insert(v[t]);
+        rec.ball.push(TrackPoint { t: v[t] - start, x: v[bx], y: v[by] });
+        rec.robot.push([v[x], v[y]]);
+        rec.robot_yaw.push(v[yaw]);
+        rec.fell |= v[z] < 0.45;
+    }
+    Ok(rec)
+}
+
+/// `--target-tracks`: the dribble-to-target and obstacle tables from robot-side recordings,
+/// judged by the rules of the rapier protocols (`protocols::judge_target`, `judge_obstacle`).
+fn targets_from_tracks(a: &Args) -> Result<()> {
+    let (mut targets, mut obstacle) = (Vec::new(), Vec::new());
+    for dir in &a.target_tracks {
+        let case_path = dir.join("case.toml");
+        let case: toml::Table = std::fs::read_to_string(&case_path)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", case_path.display()))?
+            .parse()
+            .map_err(|e| anyhow::anyhow!("{}: {e}", case_path.display()))?;
+        let rec = robot_recording(dir)?;
+        match case.get("task").and_then(toml::Value::as_str) {
+            Some("target") => {
+                let k = case.get("target").and_then(toml::Value::as_integer).unwrap_or(-1);
+                let Some(k) = usize::try_from(k).ok().filter(|k| *k < protocols::TARGETS.len()) else {
+                    bail!(
+                        "{}: target = {k}; allowed: 0 to {} (the index into the three targets)",
+                        case_path.display(),
+                        protocols::TARGETS.len() - 1
+                    );
+                };
+                targets.push(protocols::judge_target(rec, k));
+            }
+            Some("obstacle") => {
+                let summary_path = dir.join("robot/summary.toml");
+                let summary: toml::Table = std::fs::read_to_string(&summary_path)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", summary_path.display()))?
+                    .parse()
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", summary_path.display()))?;
+                let Some(collided) = summary.get("collided").and_then(toml::Value::as_integer) else {
+                    bail!("{}: no collided = 0|1 (an obstacle trial's robot side writes it)", summary_path.display());
+                };
+                obstacle.push(protocols::judge_obstacle(rec, collided != 0, None));
+            }
+            other => bail!("{}: task = {other:?}; allowed: \"target\" or \"obstacle\"", case_path.display()),
+        }
+    }
+    std::fs::create_dir_all(&a.out)?;
+    let mut report = String::from("# dribble-eval protocols from robot-side recordings (`--target-tracks`)\n");
+    if !targets.is_empty() {
+        let md = target_section(&a.out, &targets)?;
+        std::fs::write(a.out.join("target.md"), &md)?;
+        report.push_str(&md);
+    }
+    if !obstacle.is_empty() {
+        let md = obstacle_section(&a.out, &obstacle)?;
+        std::fs::write(a.out.join("obstacle.md"), &md)?;
+        report.push_str(&md);
+    }
+    std::fs::write(a.out.join("protocols.md"), &report)?;
+    print!("{report}");
+    println!("wrote {}", a.out.join("protocols.md").display());
+    Ok(())
+}
+
 /// `--turn-tracks`: the turn test's table from robot-side recordings (`robot.csv`: the ball's
 /// truth at every state message; the roll-out is the part under the policy, mode 2).
 fn turn_from_tracks(a: &Args) -> Result<()> {
-    use dribble_core::evaluation::TrackPoint;
     let mut trials = Vec::new();
     for dir in &a.turn_tracks {
         let case_text =
@@ -444,26 +543,7 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
         let Some(case) = protocols::TURNS.iter().position(|t| (t.1 - turn_deg).abs() < 1e-6) else {
             bail!("{}: turn_deg = {turn_deg}; the cases are ±45 and ±90", dir.display());
         };
-        let csv = std::fs::read_to_string(dir.join("robot/robot.csv"))
-            .map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("robot/robot.csv").display()))?;
-        let mut lines = csv.lines();
-        let names: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
-        let col = |n: &str| names.iter().position(|h| *h == n).ok_or_else(|| anyhow::anyhow!("{}: no column {n}", dir.display()));
-        let (t, bx, by, z, mode) = (col("t_s")?, col("ball_x")?, col("ball_y")?, col("base_z")?, col("mode")?);
-        let (x, y, yaw) = (col("base_x")?, col("base_y")?, col("yaw")?);
-        let mut rec = protocols::Recording::default();
-        let mut t0 = None;
-        for l in lines {
-            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
-            if v.len() != names.len() || v[mode] != 2.0 {
-                continue;
-            }
-            let start = *t0.get_or_insert(v[t]);
-            rec.ball.push(TrackPoint { t: v[t] - start, x: v[bx], y: v[by] });
-            rec.robot.push([v[x], v[y]]);
-            rec.robot_yaw.push(v[yaw]);
-            rec.fell |= v[z] < 0.45;
-        }
+        let rec = robot_recording(dir)?;
         let (result, long_result) = protocols::turn_results(&rec.ball, a.settle_s, a.turn_hold_s, turn_deg, speed);
         trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, recording: rec });
     }
