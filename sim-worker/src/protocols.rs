@@ -236,18 +236,18 @@ pub fn turn_results(
     (paper, long)
 }
 
-/// The turn test: the ball 0.5 m ahead of the robot, command +x at 1 m/s (each roll-out's
-/// command perturbed by up to ±0.1 m/s per axis); when the ball enters the 0.4 m circle 1.5 m
-/// past its start the command turns by the case's angle ([`TurnOperator`]); `hold_s` after the
-/// turn (the paper-style 4 s, or longer) or at 11 s + `hold_s` the roll-out ends. `per_case`
-/// roll-outs per case (the paper: 5). The line after the turn is fitted from `settle_s` after
-/// the turn on ([`turn_results`]).
-pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64) -> Result<Vec<TurnTrial>> {
+/// The turn test: the ball 0.5 m ahead of the robot, command +x at `speed` (the paper's 1 m/s;
+/// each roll-out's command perturbed by up to ±0.1 m/s per axis); when the ball enters the
+/// 0.4 m circle 1.5 m past its start the command turns by the case's angle ([`TurnOperator`]);
+/// `hold_s` after the turn (the paper-style 4 s, or longer) or at 11 s + `hold_s` the roll-out
+/// ends. `per_case` roll-outs per case (the paper: 5). The line after the turn is fitted from
+/// `settle_s` after the turn on ([`turn_results`]).
+pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64, speed: f32) -> Result<Vec<TurnTrial>> {
     let n = TURNS.len() * per_case;
     let mut rng = SplitMix::new(bench.seed ^ 0x7475_726e);
     let noise: Vec<[f32; 2]> = (0..n).map(|_| [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)]).collect();
     let mut ops: Vec<TurnOperator> =
-        (0..n).map(|i| TurnOperator::new([1.0 + noise[i][0], noise[i][1]], TURNS[i / per_case].1, hold_s)).collect();
+        (0..n).map(|i| TurnOperator::new([speed + noise[i][0], noise[i][1]], TURNS[i / per_case].1, hold_s)).collect();
     let recs = bench.run(n, 11.0 + hold_s, |i, t, env| {
         let ball = env.state(i).ball_position;
         ops[i].command(t, [f64::from(ball[0]), f64::from(ball[1])])
@@ -257,7 +257,7 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64)
         .enumerate()
         .map(|(i, rec)| {
             let case = i / per_case;
-            let speed = f64::from((1.0 + noise[i][0]).hypot(noise[i][1]));
+            let speed = f64::from((speed + noise[i][0]).hypot(noise[i][1]));
             let (result, long_result) = turn_results(&rec.ball, settle_s, hold_s, TURNS[case].1, speed);
             TurnTrial { case, speed, result, long_result, fell: rec.fell, recording: rec }
         })

@@ -110,6 +110,14 @@ fn bad_evaluation_flags_are_refused_by_name() {
         .expect("run");
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("--turn-hold-s") && err.contains("4 to 60 s"), "{err}");
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(stage1())
+        .args(["--protocol", "turn", "--turn-speed", "3"])
+        .output()
+        .expect("run");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--turn-speed") && err.contains("0.3 to 1.5 m/s"), "{err}");
     let dir = tempfile::tempdir().expect("tempdir");
     let r = Command::new(bin("render-episode"))
         .arg("--checkpoint")

@@ -63,6 +63,10 @@ struct Args {
     /// half, to tell a slow turner from one that never turns; `turn-heading.png` shows both).
     #[arg(long, default_value_t = protocols::TURN_HOLD_S, value_parser = hold_seconds)]
     turn_hold_s: f64,
+    /// Protocols: the turn test's command speed before and after the turn, m/s (the paper's 1;
+    /// slower tells a speed limit from a steering one).
+    #[arg(long, default_value_t = 1.0, value_parser = turn_speed)]
+    turn_speed: f32,
     /// The turn test's table from roll-outs run elsewhere (`scripts/turn_test_mujoco.sh`: MuJoCo
     /// through deploy): directories each with `case.toml` (turn_deg, speed) and
     /// `robot/robot.csv`; writes `turn.md`, `turn.csv` and `turn-tracks.png` into `--out`.
@@ -343,10 +347,10 @@ fn run_protocols(
     if all || a.protocol == Protocol::Turn {
         let per = a.trials.unwrap_or(5) as usize;
         println!("turn test: {} roll-outs", 4 * per);
-        let trials = protocols::turn_test(&bench, per, a.settle_s, a.turn_hold_s)?;
+        let trials = protocols::turn_test(&bench, per, a.settle_s, a.turn_hold_s, a.turn_speed)?;
         let (md, csv) = protocols::turn_report(&trials);
         std::fs::write(a.out.join("turn.csv"), csv)?;
-        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at 1 m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on and is held {} s; lines fitted before the turn and from {} s after it to 4 s after it. Paper (MuJoCo): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.turn_hold_s, a.settle_s);
+        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at {} m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on and is held {} s; lines fitted before the turn and from {} s after it to 4 s after it. Paper (MuJoCo, 1 m/s): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.turn_speed, a.turn_hold_s, a.settle_s);
         protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
         protocols::turn_heading(&a.out.join("turn-heading.csv"), &a.out.join("turn-heading.png"), &trials)?;
     }
@@ -379,6 +383,16 @@ fn run_protocols(
     print!("{report}");
     println!("wrote {}", a.out.join("protocols.md").display());
     Ok(())
+}
+
+/// `--turn-speed`: 0.3 to 1.5 m/s (the perturbation is ±0.1 per axis).
+fn turn_speed(s: &str) -> Result<f32, String> {
+    let v: f32 = s.parse().map_err(|_| format!("{s:?} is not a speed in m/s"))?;
+    if (0.3..=1.5).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} m/s; allowed: 0.3 to 1.5 m/s"))
+    }
 }
 
 /// `--turn-hold-s`: from the paper-style 4 s to 60 s.
