@@ -297,8 +297,11 @@ pub fn headings_since_turn(rec: &Recording) -> Vec<(f64, f64, f64)> {
 }
 
 /// The ball's direction before the turn (rad) and [`heading_since_turn`]'s rows with their
-/// sample index.
-fn ball_heading_rows(track: &[TrackPoint]) -> Option<(f64, Vec<(usize, f64, f64)>)> {
+/// sample index: (index, t since the turn, heading change).
+type HeadingRows = (f64, Vec<(usize, f64, f64)>);
+
+/// See [`HeadingRows`].
+fn ball_heading_rows(track: &[TrackPoint]) -> Option<HeadingRows> {
     let k = first_inside(track, TURN_CENTRE, TURN_RADIUS)?;
     let before = dribble_core::evaluation::fit_direction(&track[..k])?;
     let half = (0.25 / DT).round() as usize;
