@@ -166,10 +166,16 @@ pub struct BallPerception {
     cfg: PerceptionConfig,
     /// Captured and not yet delivered: (delivery time, position) — `None` for a frame without
     /// the ball in view.
-    in_flight: std::collections::VecDeque<(f64, Option<Vector3<f64>>)>,
+    /// With the yaw of the heading frame it was captured in.
+    in_flight: std::collections::VecDeque<(f64, Option<Vector3<f64>>, f64)>,
     held: Vector3<f64>,
+    /// The yaw of the heading frame `held` is in, rad.
+    held_yaw: f64,
+    /// The yaw of the caller's heading frame now ([`Self::set_frame_yaw`]), rad.
+    frame_yaw: f64,
     in_view: bool,
-    history: std::collections::VecDeque<Vector3<f64>>,
+    /// Entries with the yaw of their heading frame.
+    history: std::collections::VecDeque<(Vector3<f64>, f64)>,
     /// Frames captured with the ball in view.
     pub frames_seen: u64,
     /// Frames captured.
@@ -181,8 +187,25 @@ impl BallPerception {
     /// view, the history filled with it.
     #[must_use]
     pub fn new(cfg: PerceptionConfig, initial: Vector3<f64>) -> Self {
-        let history = std::iter::repeat_n(initial, cfg.history).collect();
-        Self { cfg, in_flight: Default::default(), held: initial, in_view: false, history, frames_seen: 0, frames: 0 }
+        let history = std::iter::repeat_n((initial, 0.0), cfg.history).collect();
+        Self {
+            cfg,
+            in_flight: Default::default(),
+            held: initial,
+            held_yaw: 0.0,
+            frame_yaw: 0.0,
+            in_view: false,
+            history,
+            frames_seen: 0,
+            frames: 0,
+        }
+    }
+
+    /// The yaw (rad, world) of the heading frame the positions given from now on are in: the
+    /// robot's heading at capture in simulation, the IMU's at delivery on the robot. Only the
+    /// `current` ball frame reads it (`env.dribble.ball_frame`).
+    pub fn set_frame_yaw(&mut self, yaw: f64) {
+        self.frame_yaw = yaw;
     }
 
     /// Advances to time `t` (s): captures every frame due up to `t` with `observe(capture time)`
@@ -197,13 +220,14 @@ impl BallPerception {
             let seen = observe(at).map(|p| p + Vector3::new(noise(), noise(), noise()) * self.cfg.noise_std);
             self.frames += 1;
             self.frames_seen += u64::from(seen.is_some());
-            self.in_flight.push_back((at + self.cfg.latency_s, seen));
+            self.in_flight.push_back((at + self.cfg.latency_s, seen, self.frame_yaw));
         }
-        while self.in_flight.front().is_some_and(|(due, _)| *due <= t + 1e-9) {
-            let (_, seen) = self.in_flight.pop_front().expect("front exists");
+        while self.in_flight.front().is_some_and(|(due, _, _)| *due <= t + 1e-9) {
+            let (_, seen, yaw) = self.in_flight.pop_front().expect("front exists");
             match seen {
                 Some(p) => {
                     self.held = p;
+                    self.held_yaw = yaw;
                     self.in_view = true;
                 }
                 None => self.in_view = false,
@@ -221,6 +245,7 @@ impl BallPerception {
         match seen {
             Some(p) => {
                 self.held = p;
+                self.held_yaw = self.frame_yaw;
                 self.in_view = true;
             }
             None => self.in_view = false,
@@ -237,7 +262,7 @@ impl BallPerception {
     pub fn end_step(&mut self) {
         if self.cfg.history > 0 {
             self.history.pop_front();
-            self.history.push_back(self.held);
+            self.history.push_back((self.held, self.held_yaw));
         }
     }
 
@@ -253,9 +278,20 @@ impl BallPerception {
         self.in_view
     }
 
+    /// The yaw of the heading frame [`Self::position`] is in, rad.
+    #[must_use]
+    pub fn position_yaw(&self) -> f64 {
+        self.held_yaw
+    }
+
     /// Observed positions of the last `history` policy steps, oldest first.
     pub fn history(&self) -> impl Iterator<Item = &Vector3<f64>> {
-        self.history.iter()
+        self.history.iter().map(|(p, _)| p)
+    }
+
+    /// [`Self::history`] with the yaw of each entry's heading frame.
+    pub fn history_with_yaw(&self) -> impl Iterator<Item = (&Vector3<f64>, f64)> {
+        self.history.iter().map(|(p, yaw)| (p, *yaw))
     }
 }
 

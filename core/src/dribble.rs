@@ -62,6 +62,12 @@ pub struct DribbleConfig {
     /// of the camera — every ball the feet touch (~0.3 m ahead); stage 2 uses 1.0 (57°, the
     /// ball at the toes in view; the T1's pitch range is −20° to 70°).
     pub head_action_scale: f32,
+    /// The frame the actor sees the ball's position and history in. `capture` (the default,
+    /// every policy before 2026-12-18): each entry in the heading frame of the robot when its
+    /// frame was captured. `current`: every entry turned into the heading frame of now by the
+    /// yaw since its capture — the body's ±15° sway at the gait's period and its turns then do
+    /// not move a ball that did not move.
+    pub ball_frame: BallFrame,
     /// Rough terrain.
     pub terrain: TerrainMix,
     /// Approach speed the chasing reward asks for far from the ball, m/s. Default 0.7.
@@ -100,6 +106,7 @@ impl Default for DribbleConfig {
             perception_noise_m: 0.02,
             active_sensing: true,
             head_action_scale: 0.4,
+            ball_frame: BallFrame::Capture,
             terrain: TerrainMix::default(),
             approach_speed: 0.7,
             base_height_target: 0.62,
@@ -110,6 +117,17 @@ impl Default for DribbleConfig {
             rewards: RewardWeights::default(),
         }
     }
+}
+
+/// The frame of the ball's observed position and history (`env.dribble.ball_frame`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BallFrame {
+    /// The heading frame at each entry's capture.
+    #[default]
+    Capture,
+    /// The heading frame now.
+    Current,
 }
 
 /// The target ball velocity (world frame), resampled every `resample_s`.
@@ -600,6 +618,8 @@ pub struct ActorInputs<'a> {
     pub clock: GaitClock,
     /// The previous action.
     pub last_action: &'a [f32],
+    /// The frame of the ball's position and history (`env.dribble.ball_frame`).
+    pub ball_frame: BallFrame,
 }
 
 /// Writes the dribbling actor's observation (`DRIBBLE.actor_terms`) into `out`.
@@ -618,9 +638,18 @@ pub fn write_actor_obs(inp: &ActorInputs<'_>, out: &mut [f32]) {
     w.put("joint_vel", inp.joint_vel.iter().copied());
     w.put("base_euler", euler);
     w.put("base_angvel", inp.base_angvel);
-    w.put("ball_position", [p.x as f32, p.y as f32]);
+    // In the frame of now: turned by the yaw since capture (about z; the entries are planar).
+    let now = f64::from(euler[0]);
+    let frame = |p: Vector3<f64>, yaw: f64| match inp.ball_frame {
+        BallFrame::Capture => [p.x as f32, p.y as f32],
+        BallFrame::Current => {
+            let (s, c) = (yaw - now).sin_cos();
+            [(c * p.x - s * p.y) as f32, (s * p.x + c * p.y) as f32]
+        }
+    };
+    w.put("ball_position", frame(p, inp.ball.position_yaw()));
     w.put("ball_in_view", [if inp.ball.in_view() { 1.0 } else { 0.0 }]);
-    w.put("ball_history", inp.ball.history().flat_map(|h| [h.x as f32, h.y as f32]));
+    w.put("ball_history", inp.ball.history_with_yaw().flat_map(|(h, yaw)| frame(*h, yaw)));
     w.put("clock", [s, -s]);
     w.put("clock_cos", [c]);
     w.put("last_action", inp.last_action.iter().copied());
@@ -722,7 +751,56 @@ mod tests {
             t,
             clock: GaitClock { period_s: 0.8, amplitude: 0.17 },
             last_action: q,
+            ball_frame: BallFrame::Capture,
         }
+    }
+
+    #[test]
+    fn in_the_current_frame_a_still_ball_stays_still_while_the_robot_turns() {
+        // The robot turns on the spot at 2.5 rad/s (the gait's sway at its fastest); the ball
+        // lies still 2 m along world +x.
+        let cfg = DribbleConfig::default();
+        let mut sensor = BallSensor::new(cfg.camera(), cfg.perception());
+        let yaw_at = |k: u32| 0.05 * f64::from(k);
+        let seen_at = |yaw: f64| [(2.0 * yaw.cos()) as f32, (-2.0 * yaw.sin()) as f32];
+        let steps = BALL_HISTORY as u32 + 10;
+        for k in 0..steps {
+            sensor.perception.set_frame_yaw(yaw_at(k));
+            sensor.step(f64::from(k) * 0.02, true, seen_at(yaw_at(k)), || 0.0);
+        }
+        let now = yaw_at(steps - 1);
+        let (s, c) = ((now / 2.0).sin() as f32, (now / 2.0).cos() as f32);
+        let q = [0.0; 14];
+        let obs = |frame: BallFrame| {
+            let inp = ActorInputs { base_orientation: [0.0, 0.0, s, c], ball_frame: frame, ..upright_inputs(&q, &sensor.perception, 0.0) };
+            let mut out = vec![0.0; DRIBBLE.obs];
+            write_actor_obs(&inp, &mut out);
+            // A term's raw values (the writer scales them).
+            let raw = |name: &str| {
+                let mut at = 0;
+                for t in DRIBBLE.actor_terms {
+                    if t.name == name {
+                        return out[at..at + t.width].iter().map(|x| x / t.scale).collect::<Vec<f32>>();
+                    }
+                    at += t.width;
+                }
+                panic!("no term {name}")
+            };
+            (raw("ball_position"), raw("ball_history"))
+        };
+        let expect = seen_at(now);
+        let (p, h) = obs(BallFrame::Current);
+        assert!((p[0] - expect[0]).abs() < 1e-4 && (p[1] - expect[1]).abs() < 1e-4, "{p:?} against {expect:?}");
+        for e in h.chunks(2) {
+            assert!((e[0] - expect[0]).abs() < 1e-4 && (e[1] - expect[1]).abs() < 1e-4, "every entry where the ball is now: {h:?}");
+        }
+        // In the capture frame the same ball sweeps across the history: 0.05 rad a step over
+        // its 0.3 s (the 30 Hz frames held at 50 Hz: within a frame of that).
+        let (_, h) = obs(BallFrame::Capture);
+        let angle = |e: &[f32]| e[1].atan2(e[0]);
+        let sweep = angle(&h[..2]) - angle(&h[h.len() - 2..]);
+        let span = 0.05 * BALL_HISTORY as f64;
+        assert!((f64::from(sweep) - span).abs() < 0.05 * 2.0, "{sweep} against {span}");
     }
 
     #[test]

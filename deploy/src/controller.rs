@@ -283,13 +283,14 @@ impl Controller {
             DETECTION_PIXEL => pixel_to_optical(&k, f64::from(d.pixel[0]), f64::from(d.pixel[1]), f64::from(d.pixel[2]), BALL_RADIUS_M),
             _ => None,
         };
+        let yaw = yaw_roll_pitch(state.imu_quat_xyzw)[0];
         let seen = optical.and_then(|p| {
             let trunk = self.model.optical_to_trunk(&state.q, p)?;
             let world = dribble_core::dribble::rotate(state.imu_quat_xyzw, [trunk.x as f32, trunk.y as f32, trunk.z as f32]);
-            let yaw = yaw_roll_pitch(state.imu_quat_xyzw)[0];
             let h = to_heading([0.0; 3], yaw, world);
             Some(Vector3::new(f64::from(h[0]), f64::from(h[1]), 0.0))
         });
+        self.perception.set_frame_yaw(f64::from(yaw));
         self.perception.deliver(seen);
     }
 
@@ -362,6 +363,7 @@ impl Controller {
                     t,
                     clock: self.clock,
                     last_action: &self.last_action,
+                    ball_frame: self.dribble.ball_frame,
                 };
                 write_actor_obs(&inputs, &mut self.obs);
             }

@@ -640,6 +640,7 @@ impl Dribble {
         r.in_view_offset = pixel.map(|p| centre_offset(&self.camera, p));
         let t = f64::from(r.steps) * POLICY_PERIOD_S;
         let rng = &mut self.rng;
+        r.sensor.perception.set_frame_yaw(f64::from(yaw));
         r.sensor.step(t, pixel.is_some(), heading, || normal(rng));
     }
 
@@ -669,6 +670,7 @@ impl Dribble {
             t: self.episode_time(i),
             clock: self.clock,
             last_action: &self.last_action[i * nj..(i + 1) * nj],
+            ball_frame: self.cfg.ball_frame,
         };
         write_actor_obs(&inputs, obs);
         critic[..self.spec.obs].copy_from_slice(obs);
