@@ -91,33 +91,17 @@ fn the_shipped_policy_turns_the_ball_the_commanded_way_in_every_turn_test_case_w
 
 #[test]
 fn bad_evaluation_flags_are_refused_by_name() {
-    let r = Command::new(bin("dribble-eval")).arg("--checkpoint").arg(stage1()).args(["--protocol", "penalty"]).output().expect("run");
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("--protocol") && err.contains("turn"), "{err}");
-    let r = Command::new(bin("dribble-eval"))
-        .arg("--checkpoint")
-        .arg(stage1())
-        .args(["--protocol", "turn", "--trials", "0"])
-        .output()
-        .expect("run");
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("--trials"), "{err}");
-    let r = Command::new(bin("dribble-eval"))
-        .arg("--checkpoint")
-        .arg(stage1())
-        .args(["--protocol", "turn", "--turn-hold-s", "2"])
-        .output()
-        .expect("run");
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("--turn-hold-s") && err.contains("4 to 60 s"), "{err}");
-    let r = Command::new(bin("dribble-eval"))
-        .arg("--checkpoint")
-        .arg(stage1())
-        .args(["--protocol", "turn", "--turn-speed", "3"])
-        .output()
-        .expect("run");
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("--turn-speed") && err.contains("0.3 to 1.5 m/s"), "{err}");
+    // Each bad flag: a failed run whose error names the flag and what is allowed.
+    for (args, names) in [
+        (&["--protocol", "penalty"][..], &["--protocol", "turn"][..]),
+        (&["--protocol", "turn", "--trials", "0"], &["--trials"]),
+        (&["--protocol", "turn", "--turn-hold-s", "2"], &["--turn-hold-s", "4 to 60 s"]),
+        (&["--protocol", "turn", "--turn-speed", "3"], &["--turn-speed", "0.3 to 1.5 m/s"]),
+    ] {
+        let r = Command::new(bin("dribble-eval")).arg("--checkpoint").arg(stage1()).args(args).output().expect("run");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success() && names.iter().all(|n| err.contains(n)), "{args:?}: {err}");
+    }
     let dir = tempfile::tempdir().expect("tempdir");
     let r = Command::new(bin("render-episode"))
         .arg("--checkpoint")
