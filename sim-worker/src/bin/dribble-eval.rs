@@ -358,13 +358,13 @@ fn run_protocols(
         let per = a.trials.unwrap_or(15) as usize;
         println!("dribble to target: {} trials", 3 * per);
         let trials = protocols::dribble_to_target(&bench, per)?;
-        report.push_str(&target_section(&a.out, &trials)?);
+        report.push_str(&target_section(&a.out, &trials, "in simulation")?);
     }
     if all || a.protocol == Protocol::Obstacle {
         let n = a.trials.unwrap_or(15) as usize;
         println!("obstacle avoidance: {n} trials");
         let trials = protocols::obstacle_avoidance(&bench, n)?;
-        report.push_str(&obstacle_section(&a.out, &trials)?);
+        report.push_str(&obstacle_section(&a.out, &trials, "in simulation")?);
     }
     if all || a.protocol == Protocol::Ate {
         let per = a.trials.unwrap_or(5) as usize;
@@ -407,7 +407,7 @@ fn hold_seconds(s: &str) -> Result<f64, String> {
 
 /// The dribble-to-target section of `protocols.md`; writes `target.csv` and `target-tracks.png`
 /// into `out`.
-fn target_section(out: &std::path::Path, trials: &[protocols::TargetTrial]) -> Result<String> {
+fn target_section(out: &std::path::Path, trials: &[protocols::TargetTrial], engine: &str) -> Result<String> {
     let names: Vec<String> = protocols::TARGETS.iter().map(|t| format!("target ({}, {})", t[0], t[1])).collect();
     let md = protocols::target_report(trials, &names);
     std::fs::write(out.join("target.csv"), outcomes_csv(trials))?;
@@ -415,11 +415,11 @@ fn target_section(out: &std::path::Path, trials: &[protocols::TargetTrial]) -> R
     let marks: Vec<Mark> =
         protocols::TARGETS.iter().zip(&names).map(|(t, n)| ((f64::from(t[0]), f64::from(t[1])), 1.0, n.clone())).collect();
     protocols::tracks_png(&out.join("target-tracks.png"), "dribble to target: ball tracks (× a fall)", &tracks, &names, &marks)?;
-    Ok(format!("\n## Dribble to target (paper §IV-B, in simulation)\n\nSuccess: the ball ends within 1 m of the target (the trial ends 2 s after it first gets there, or at 40 s); failure: it enters the 3 m circle, never reaches 1 m and leaves; it leaves the field (±{} × ±{} m); the robot falls. Paper (real robot, 15 trials): 86.7 %, 22.0 s.\n\n{md}", protocols::FIELD_HALF.0, protocols::FIELD_HALF.1))
+    Ok(format!("\n## Dribble to target (paper §IV-B, {engine})\n\nSuccess: the ball ends within 1 m of the target (the trial ends 2 s after it first gets there, or at 40 s); failure: it enters the 3 m circle, never reaches 1 m and leaves; it leaves the field (±{} × ±{} m); the robot falls. Paper (real robot, 15 trials): 86.7 %, 22.0 s.\n\n{md}", protocols::FIELD_HALF.0, protocols::FIELD_HALF.1))
 }
 
 /// The obstacle section of `protocols.md`; writes `obstacle.csv` and `obstacle-tracks.png`.
-fn obstacle_section(out: &std::path::Path, trials: &[protocols::TargetTrial]) -> Result<String> {
+fn obstacle_section(out: &std::path::Path, trials: &[protocols::TargetTrial], engine: &str) -> Result<String> {
     let names = vec!["obstacle".to_owned()];
     let md = protocols::target_report(trials, &names);
     std::fs::write(out.join("obstacle.csv"), outcomes_csv(trials))?;
@@ -429,7 +429,7 @@ fn obstacle_section(out: &std::path::Path, trials: &[protocols::TargetTrial]) ->
     let marks: Vec<Mark> =
         vec![((f64::from(p[0]), f64::from(p[1])), f64::from(r), "post".into()), ((f64::from(t[0]), f64::from(t[1])), 1.0, "target".into())];
     protocols::tracks_png(&out.join("obstacle-tracks.png"), "obstacle avoidance: ball tracks (× a fall)", &tracks, &names, &marks)?;
-    Ok(format!("\n## Obstacle avoidance (paper §IV-B, in simulation)\n\nA post of radius {r} m at ({}, {}) between the ball and the target ({}, {}); the operator steers past it on alternating sides through a point 1 m beside it. Success: the ball within 1 m of the target with no overlap of robot or ball with the post, inside the field. Paper (real robot, 15 trials): 93.3 %, 31.4 s.\n\n{md}", p[0], p[1], t[0], t[1]))
+    Ok(format!("\n## Obstacle avoidance (paper §IV-B, {engine})\n\nA post of radius {r} m at ({}, {}) between the ball and the target ({}, {}); the operator steers past it on alternating sides through a point 1 m beside it. Success: the ball within 1 m of the target with no overlap of robot or ball with the post, inside the field. Paper (real robot, 15 trials): 93.3 %, 31.4 s.\n\n{md}", p[0], p[1], t[0], t[1]))
 }
 
 /// One row per target or obstacle trial.
@@ -527,12 +527,12 @@ fn targets_from_tracks(a: &Args) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     let mut report = String::from("# dribble-eval protocols from robot-side recordings (`--target-tracks`)\n");
     if !targets.is_empty() {
-        let md = target_section(&a.out, &targets)?;
+        let md = target_section(&a.out, &targets, "robot-side recordings")?;
         std::fs::write(a.out.join("target.md"), &md)?;
         report.push_str(&md);
     }
     if !obstacle.is_empty() {
-        let md = obstacle_section(&a.out, &obstacle)?;
+        let md = obstacle_section(&a.out, &obstacle, "robot-side recordings")?;
         std::fs::write(a.out.join("obstacle.md"), &md)?;
         report.push_str(&md);
     }
