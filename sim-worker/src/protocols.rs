@@ -286,12 +286,7 @@ pub fn headings_since_turn(rec: &Recording) -> Vec<(f64, f64, f64)> {
         .map(|(j, t, a)| {
             // NaN where the recording has no yaw.
             let yaw = rec.robot_yaw.get(j).copied().unwrap_or(f64::NAN);
-            let rel = dribble_core::evaluation::angle_diff(yaw, before).to_degrees();
-            let rel = if rel.is_finite() { rel + 360.0 * ((last - rel) / 360.0).round() } else { rel };
-            if rel.is_finite() {
-                last = rel;
-            }
-            (t, a, rel)
+            (t, a, unwrap_deg(&mut last, dribble_core::evaluation::angle_diff(yaw, before).to_degrees()))
         })
         .collect()
 }
@@ -313,12 +308,19 @@ fn ball_heading_rows(track: &[TrackPoint]) -> Option<HeadingRows> {
             continue;
         }
         let rel = dribble_core::evaluation::angle_diff((b.y - a.y).atan2(b.x - a.x), before).to_degrees();
-        // Unwrapped: the nearest turn of the circle to the last value.
-        let rel = rel + 360.0 * ((last - rel) / 360.0).round();
-        last = rel;
-        out.push((j, track[j].t - track[k].t, rel));
+        out.push((j, track[j].t - track[k].t, unwrap_deg(&mut last, rel)));
     }
     Some((before, out))
+}
+
+/// `deg` unwrapped: the turn of the circle nearest the `last` value, which it then becomes (a
+/// NaN passes through and leaves `last` as it was).
+fn unwrap_deg(last: &mut f64, deg: f64) -> f64 {
+    if !deg.is_finite() {
+        return deg;
+    }
+    *last = deg + 360.0 * ((*last - deg) / 360.0).round();
+    *last
 }
 
 /// The turn test's table (the paper's: per case the mean direction change and its relative

@@ -460,6 +460,12 @@ fn outcomes_csv(trials: &[protocols::TargetTrial]) -> String {
     csv
 }
 
+/// A TOML file as a table; errors name the file.
+fn read_table(path: &std::path::Path) -> Result<toml::Table> {
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    text.parse().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+}
+
 /// A robot side's `robot/robot.csv` in `dir` as a recording: the part under the policy (mode
 /// 2), time from its first row; a fall where the base is below 0.45 m.
 fn robot_recording(dir: &std::path::Path) -> Result<protocols::Recording> {
@@ -493,10 +499,7 @@ fn targets_from_tracks(a: &Args) -> Result<()> {
     let (mut targets, mut obstacle) = (Vec::new(), Vec::new());
     for dir in &a.target_tracks {
         let case_path = dir.join("case.toml");
-        let case: toml::Table = std::fs::read_to_string(&case_path)
-            .map_err(|e| anyhow::anyhow!("{}: {e}", case_path.display()))?
-            .parse()
-            .map_err(|e| anyhow::anyhow!("{}: {e}", case_path.display()))?;
+        let case = read_table(&case_path)?;
         let rec = robot_recording(dir)?;
         match case.get("task").and_then(toml::Value::as_str) {
             Some("target") => {
@@ -512,10 +515,7 @@ fn targets_from_tracks(a: &Args) -> Result<()> {
             }
             Some("obstacle") => {
                 let summary_path = dir.join("robot/summary.toml");
-                let summary: toml::Table = std::fs::read_to_string(&summary_path)
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", summary_path.display()))?
-                    .parse()
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", summary_path.display()))?;
+                let summary = read_table(&summary_path)?;
                 let Some(collided) = summary.get("collided").and_then(toml::Value::as_integer) else {
                     bail!("{}: no collided = 0|1 (an obstacle trial's robot side writes it)", summary_path.display());
                 };
@@ -547,9 +547,7 @@ fn targets_from_tracks(a: &Args) -> Result<()> {
 fn turn_from_tracks(a: &Args) -> Result<()> {
     let mut trials = Vec::new();
     for dir in &a.turn_tracks {
-        let case_text =
-            std::fs::read_to_string(dir.join("case.toml")).map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("case.toml").display()))?;
-        let case: toml::Table = case_text.parse().map_err(|e| anyhow::anyhow!("{}: {e}", dir.join("case.toml").display()))?;
+        let case = read_table(&dir.join("case.toml"))?;
         let num = |k: &str| case.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
         let (Some(turn_deg), Some(speed)) = (num("turn_deg"), num("speed")) else {
             bail!("{}: needs turn_deg and speed", dir.join("case.toml").display());
