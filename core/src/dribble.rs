@@ -281,6 +281,15 @@ pub struct RewardWeights {
     /// above are projections and norms, which pay a ball 10–20° off the command 90–97 % of
     /// one on it.
     pub ball_direction: f32,
+    /// A touch toward the command (ours, 2026-12-18): ‖v_prev − v_cmd‖ − ‖v_ball − v_cmd‖, how
+    /// much nearer the command this policy step brought the ball's velocity (xy, m/s; v_prev
+    /// the ball's velocity a policy step before, v_cmd the command now). With the command held
+    /// it telescopes to the first velocity error minus the last (a potential difference, up to
+    /// the discount's 1 − γ), so it barely moves the optimum: it pays the touch that turns the
+    /// ball at once, where `ball_direction` pays the turned ball over the seconds after it. A
+    /// touch turning a 0.7 m/s ball from 45° to 30° off a 1 m/s command pays +0.18; rolling
+    /// friction on a ball along the command ±0.01 per step.
+    pub ball_touch: f32,
 }
 
 impl Default for RewardWeights {
@@ -307,6 +316,7 @@ impl Default for RewardWeights {
             ball_progress: 0.0,
             ball_close: 0.0,
             ball_direction: 0.0,
+            ball_touch: 0.0,
         }
     }
 }
@@ -314,7 +324,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 21] {
+    pub fn as_array(&self) -> [f32; 22] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -337,6 +347,7 @@ impl RewardWeights {
             self.ball_progress,
             self.ball_close,
             self.ball_direction,
+            self.ball_touch,
         ]
     }
 }

@@ -289,6 +289,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "ball_progress",
     "ball_close",
     "ball_direction",
+    "ball_touch",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

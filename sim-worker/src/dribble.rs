@@ -46,7 +46,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 21;
+pub const N_TERMS: usize = 22;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -107,6 +107,8 @@ pub struct RewardInputs {
     pub ball_position: [f32; 3],
     /// See `ball_position`.
     pub ball_linvel: [f32; 3],
+    /// The ball's velocity a policy step before (at the episode's first step: at its start), m/s.
+    pub ball_linvel_prev: [f32; 3],
     /// The camera's pixel offset from the centre while the ball is in view (`None` out of view).
     pub in_view_offset: Option<f32>,
     /// The command, m/s.
@@ -174,6 +176,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     } else {
         0.0
     };
+    let ball_touch = (r.ball_linvel_prev[0] - r.command[0]).hypot(r.ball_linvel_prev[1] - r.command[1]) - dv[0].hypot(dv[1]);
     [
         ref_joint_pos,
         orientation,
@@ -196,6 +199,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         ball_progress,
         ball_close,
         ball_direction,
+        ball_touch,
     ]
 }
 
@@ -284,6 +288,8 @@ struct Episode {
     start_distance: f32,
     /// Σ of ‖v_cmd − v_ball‖ over the steps, m/s (DexDribbler's tracking error).
     velocity_error_sum: f32,
+    /// The ball's velocity after the last step (at the start: the ball's), m/s (`ball_touch`).
+    ball_linvel: [f32; 3],
     /// A turn-test episode's turn (`command.held_turn_share`): no resampling, one turn.
     held: Option<HeldTurn>,
 }
@@ -438,6 +444,7 @@ impl Dribble {
             in_view_offset: None,
             start_distance: 0.0,
             velocity_error_sum: 0.0,
+            ball_linvel: [0.0; 3],
             held: None,
         };
         let mut env = Self {
@@ -627,6 +634,7 @@ impl Dribble {
         self.last_action[i * nj..(i + 1) * nj].fill(0.0);
         let s = &self.states[i];
         self.runs[i].start_distance = (s.ball_position[0] - s.base_position[0]).hypot(s.ball_position[1] - s.base_position[1]);
+        self.runs[i].ball_linvel = s.ball_linvel;
         self.sense(i);
     }
 
@@ -738,6 +746,7 @@ impl Dribble {
             joints_at_limit,
             ball_position: s.ball_position,
             ball_linvel: s.ball_linvel,
+            ball_linvel_prev: r.ball_linvel,
             in_view_offset: r.in_view_offset,
             command: r.command,
         }
@@ -827,6 +836,7 @@ impl VecEnv for Dribble {
             r.visible_steps += u32::from(r.in_view_offset.is_some());
             r.speed_sum += (inputs.base_linvel[0] * to_ball[0] + inputs.base_linvel[1] * to_ball[1]) / dist.max(1e-6);
             r.velocity_error_sum += (inputs.command[0] - inputs.ball_linvel[0]).hypot(inputs.command[1] - inputs.ball_linvel[1]);
+            r.ball_linvel = inputs.ball_linvel;
             if let Some(h) = &mut r.held {
                 h.observe(r.steps, [inputs.ball_linvel[0], inputs.ball_linvel[1]]);
             }
@@ -1092,6 +1102,37 @@ mod tests {
         assert!((with([0.0, 0.5], [0.0, 2.0])[g] - 1.0).abs() < 1e-6, "capped at 1");
         assert!((with([1.0, 0.0], [-0.5, 0.0])[g] + 0.5).abs() < 1e-6, "against the command");
         assert!((with([0.0, 0.0], [0.3, 0.4])[g] + 0.5).abs() < 1e-6, "a zero command: the ball's speed, negated");
+    }
+
+    #[test]
+    fn ball_touch_pays_the_step_that_brings_the_ball_nearer_the_command() {
+        let cfg = DribbleConfig::default();
+        let k = DRIBBLE.reward_terms.iter().position(|t| *t == "ball_touch").expect("term");
+        let touch = |cmd: [f32; 2], before: [f32; 2], after: [f32; 2]| {
+            let mut r = upright_at(0.0, 0.0);
+            r.command = cmd;
+            r.ball_linvel_prev = [before[0], before[1], 0.0];
+            r.ball_linvel = [after[0], after[1], 0.0];
+            raw_terms(&r, &cfg)[k]
+        };
+        let at = |speed: f32, deg: f32| [speed * deg.to_radians().cos(), speed * deg.to_radians().sin()];
+        let err = |v: [f32; 2]| (v[0] - 1.0).hypot(v[1]);
+        // A touch turning a 0.7 m/s ball from 45° to 30° off a 1 m/s command: +0.18.
+        let turned = touch([1.0, 0.0], at(0.7, 45.0), at(0.7, 30.0));
+        assert!((turned - (err(at(0.7, 45.0)) - err(at(0.7, 30.0)))).abs() < 1e-6 && (turned - 0.18).abs() < 0.005, "{turned}");
+        // The same touch the other way costs as much; a ball left alone earns nothing.
+        assert!((touch([1.0, 0.0], at(0.7, 30.0), at(0.7, 45.0)) + turned).abs() < 1e-6);
+        assert_eq!(touch([1.0, 0.0], at(0.7, 30.0), at(0.7, 30.0)), 0.0);
+        // Exact: a ball stopped under a command along x from 1 m/s the wrong way: 2 − 1.
+        assert!((touch([1.0, 0.0], [-1.0, 0.0], [0.0, 0.0]) - 1.0).abs() < 1e-6);
+        // A zero command: the ball slowed from 0.5 to 0.3 m/s pays 0.2.
+        assert!((touch([0.0, 0.0], [0.3, 0.4], [0.18, 0.24]) - 0.2).abs() < 1e-6);
+        // Over an episode it telescopes: kicks and rolls sum to the first error minus the last.
+        let path = [at(0.2, 80.0), at(1.4, 60.0), at(1.3, 58.0), at(0.9, 20.0), at(0.85, 19.0), at(1.0, 2.0)];
+        let sum: f32 = path.windows(2).map(|w| touch([1.0, 0.0], w[0], w[1])).sum();
+        assert!((sum - (err(path[0]) - err(path[5]))).abs() < 1e-5, "{sum}");
+        // Rolling friction on a ball along the command: small per step (−0.01 m/s per 20 ms).
+        assert!(touch([1.0, 0.0], [0.8, 0.0], [0.79, 0.0]).abs() <= 0.0100001);
     }
 
     #[test]
