@@ -1,7 +1,10 @@
 """Touches in the turn test: from dribble-eval's turn-heading.csv (the ball's heading since the
 turn, per roll-out), a touch is a step of more than 4° in the ball's heading within 0.2 s (the
 ball rolls straight between touches). Prints, per file, when the first touch after the turn
-comes, how often the ball is touched, and how far each touch turns it toward the command.
+comes, how often the ball is touched, how far each touch turns it toward the command, and the
+ball's heading change from 1 s before the turn to 0.3 s after it — a touch the policy made
+before it could know the turn, the same in every case, which the test's line fit counts as
+part of the turn.
 
   python3 scripts/turn_touches.py runs/eval/turn-heading.csv [more.csv ...]
 """
@@ -34,10 +37,15 @@ def main():
     mean = lambda x: sum(x) / len(x) if x else float("nan")
     for path in sys.argv[1:]:
         by = collections.defaultdict(list)
+        around = collections.defaultdict(dict)
         for r in csv.DictReader(open(path)):
-            t = float(r["t_since_turn_s"])
+            t, h = float(r["t_since_turn_s"]), float(r["heading_change_deg"])
             if t >= 0.0:
-                by[(r["rollout"], r["turn"])].append((t, float(r["heading_change_deg"])))
+                by[(r["rollout"], r["turn"])].append((t, h))
+            for at in (-1.0, 0.3):
+                if abs(t - at) < 0.011:
+                    around[r["rollout"]][at] = h
+        before = [a[0.3] - a[-1.0] for a in around.values() if len(a) == 2]
         first, gaps, toward, rates = [], [], [], []
         for (_, turn), v in by.items():
             sign = 1.0 if turn.startswith("left") else -1.0
@@ -50,7 +58,8 @@ def main():
                 rates.append(len(ev) / v[-1][0])
         right_way = sum(d > 0 for d in toward)
         print(f"{path}: first touch after the turn {mean(first):.2f} s; {mean(rates):.2f} touches/s (one per {mean(gaps):.2f} s); "
-              f"per touch {mean(toward):+.1f}° toward the command; {right_way} of {len(toward)} touches the commanded way")
+              f"per touch {mean(toward):+.1f}° toward the command; {right_way} of {len(toward)} touches the commanded way; "
+              f"before the turn (−1 s to +0.3 s) {mean(before):+.1f}° left")
 
 
 if __name__ == "__main__":
