@@ -49,7 +49,7 @@ fn every_protocol_runs_on_a_committed_policy_and_writes_its_tables_and_plots() {
     }
 }
 
-/// The policy the README ships (`models/README.md` names it).
+/// The policy the README ships (`README.md` and `docs/RESULTS.md` name it).
 fn shipped() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-close")
 }
