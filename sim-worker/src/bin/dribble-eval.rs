@@ -547,10 +547,11 @@ fn targets_from_tracks(a: &Args) -> Result<()> {
 fn turn_from_tracks(a: &Args) -> Result<()> {
     let mut trials = Vec::new();
     for dir in &a.turn_tracks {
-        let case = read_table(&dir.join("case.toml"))?;
+        let case_path = dir.join("case.toml");
+        let case = read_table(&case_path)?;
         let num = |k: &str| case.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
         let (Some(turn_deg), Some(speed)) = (num("turn_deg"), num("speed")) else {
-            bail!("{}: needs turn_deg and speed", dir.join("case.toml").display());
+            bail!("{}: needs turn_deg and speed", case_path.display());
         };
         let Some(case) = protocols::TURNS.iter().position(|t| (t.1 - turn_deg).abs() < 1e-6) else {
             bail!("{}: turn_deg = {turn_deg}; the cases are ±45 and ±90", dir.display());
