@@ -4,7 +4,8 @@ ball rolls straight between touches). Prints, per file, when the first touch aft
 comes, how often the ball is touched, how far each touch turns it toward the command, and the
 ball's heading change from 1 s before the turn to 0.3 s after it — a touch the policy made
 before it could know the turn, the same in every case, which the test's line fit counts as
-part of the turn.
+part of the turn. Where the CSV has the robot–ball distance (`ball_distance_m`), also its mean
+over the half second before the turn and over the paper's window (1 to 4 s after it).
 
   python3 scripts/turn_touches.py runs/eval/turn-heading.csv [more.csv ...]
 """
@@ -38,8 +39,14 @@ def main():
     for path in sys.argv[1:]:
         by = collections.defaultdict(list)
         around = collections.defaultdict(dict)
+        at_turn, in_window = [], []
         for r in csv.DictReader(open(path)):
             t, h = float(r["t_since_turn_s"]), float(r["heading_change_deg"])
+            d = float(r.get("ball_distance_m") or "nan")
+            if d == d and -0.5 <= t <= 0.0:
+                at_turn.append(d)
+            if d == d and 1.0 <= t <= 4.0:
+                in_window.append(d)
             if t >= 0.0:
                 by[(r["rollout"], r["turn"])].append((t, h))
             for at in (-1.0, 0.3):
@@ -59,7 +66,8 @@ def main():
         right_way = sum(d > 0 for d in toward)
         print(f"{path}: first touch after the turn {mean(first):.2f} s; {mean(rates):.2f} touches/s (one per {mean(gaps):.2f} s); "
               f"per touch {mean(toward):+.1f}° toward the command; {right_way} of {len(toward)} touches the commanded way; "
-              f"before the turn (−1 s to +0.3 s) {mean(before):+.1f}° left")
+              f"before the turn (−1 s to +0.3 s) {mean(before):+.1f}° left"
+              + (f"; ball {mean(at_turn):.2f} m from the base at the turn, {mean(in_window):.2f} m in the window" if at_turn else ""))
 
 
 if __name__ == "__main__":

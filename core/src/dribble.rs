@@ -74,6 +74,12 @@ pub struct DribbleConfig {
     pub approach_speed: f32,
     /// Base height above the feet the reward asks for, m. Default 0.62 (the T1 standing).
     pub base_height_target: f32,
+    /// `ball_close` pays 1 with the ball within this of the base (xy), m. Default 0.35 (a ball
+    /// at the toes is ~0.3 m from the base; every policy before 2026-12-18).
+    pub ball_close_radius_m: f32,
+    /// ... and falls off beyond it as exp(−excess / this), m. Default 0.2 (0.47 at 0.5 m,
+    /// 0.04 at 1 m; every policy before 2026-12-18).
+    pub ball_close_falloff_m: f32,
     /// An episode ends as a fall below this base height above the terrain, m. Default 0.45.
     pub fall_height: f32,
     /// ... or beyond this trunk tilt, degrees. Default 60.
@@ -110,6 +116,8 @@ impl Default for DribbleConfig {
             terrain: TerrainMix::default(),
             approach_speed: 0.7,
             base_height_target: 0.62,
+            ball_close_radius_m: 0.35,
+            ball_close_falloff_m: 0.2,
             fall_height: 0.45,
             fall_tilt_deg: 60.0,
             reach_distance: 0.5,
@@ -268,8 +276,8 @@ pub struct RewardWeights {
     /// ball still rolling the old way scores 0 and one starting the new way more at once; for
     /// a zero command −min(‖v_ball‖, 1).
     pub ball_progress: f32,
-    /// The ball at the robot's feet (ours, `models/dribble-stage2-close`): exp(−max(0, d − 0.35) / 0.2), d the
-    /// robot–ball distance (xy): 1 within 0.35 m (a ball at the toes is ~0.3 m from the base),
+    /// The ball at the robot's feet (ours, `models/dribble-stage2-close`): exp(−max(0, d − r) / s), d the
+    /// robot–ball distance (xy), r `ball_close_radius_m` (0.35), s `ball_close_falloff_m` (0.2): 1 within 0.35 m (a ball at the toes is ~0.3 m from the base),
     /// 0.47 at 0.5 m, 0.04 at 1 m. `ball_distance`'s exp(−d / 2) pays 0.78 at 0.5 m and 0.61
     /// at 1 m, too flat to keep the robot from kicking the ball ahead and following it, and a
     /// ball rolling ahead cannot be turned until the robot catches it.
@@ -410,6 +418,8 @@ impl DribbleConfig {
         check_range(out, "env.dribble.terrain.slope_max_deg", f(t.slope_max_deg), 0.0, 20.0, "0 to 20 degrees");
         check_range(out, "env.dribble.approach_speed", f(self.approach_speed), 0.0, 3.0, "0 to 3 m/s");
         check_range(out, "env.dribble.base_height_target", f(self.base_height_target), 0.2, 1.2, "0.2 to 1.2 m");
+        check_range(out, "env.dribble.ball_close_radius_m", f(self.ball_close_radius_m), 0.0, 2.0, "0 to 2 m");
+        check_range(out, "env.dribble.ball_close_falloff_m", f(self.ball_close_falloff_m), 0.01, 2.0, "0.01 to 2 m");
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
         check_range(out, "env.dribble.reach_distance", f(self.reach_distance), 0.0, 10.0, "0 to 10 m");

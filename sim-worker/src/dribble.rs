@@ -168,7 +168,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     } else {
         -ball_speed_now.min(1.0)
     };
-    let ball_close = (-(dist - 0.35).max(0.0) / 0.2).exp();
+    let ball_close = (-(dist - cfg.ball_close_radius_m).max(0.0) / cfg.ball_close_falloff_m).exp();
     let ball_direction = if c_speed > 1e-3 && ball_speed_now > 1e-6 {
         let cos = ((r.ball_linvel[0] * c_hat[0] + r.ball_linvel[1] * c_hat[1]) / ball_speed_now).clamp(-1.0, 1.0);
         let theta = cos.acos();
@@ -1368,6 +1368,16 @@ mod tests {
         assert!((at(0.55)[c] - (-1.0f32).exp()).abs() < 1e-5, "0.2 m beyond the feet: 1/e");
         assert!(at(1.0)[c] < 0.05, "a metre ahead");
         assert!(at(1.0)[far] > 0.6, "ball_distance barely tells 1 m from the feet");
+        // A tighter shape (ball_close_radius_m, ball_close_falloff_m): 1 within 0.3 m, 1/e
+        // 0.07 m beyond it.
+        let tight = DribbleConfig { ball_close_radius_m: 0.3, ball_close_falloff_m: 0.07, ..DribbleConfig::default() };
+        let at = |d: f32| {
+            let mut r = upright_at(0.0, 0.0);
+            r.ball_position = [d, 0.0, 0.11];
+            raw_terms(&r, &tight)[c]
+        };
+        assert!((at(0.29) - 1.0).abs() < 1e-6 && (at(0.37) - (-1.0f32).exp()).abs() < 1e-5, "{}", at(0.37));
+        assert!(at(0.5) < 0.06, "0.5 m, where the default pays 0.47: {}", at(0.5));
     }
 
     #[test]
