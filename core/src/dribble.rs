@@ -276,9 +276,10 @@ pub struct RewardWeights {
     /// ball still rolling the old way scores 0 and one starting the new way more at once; for
     /// a zero command −min(‖v_ball‖, 1).
     pub ball_progress: f32,
-    /// The ball at the robot's feet (ours, `models/dribble-stage2-close`): exp(−max(0, d − r) / s), d the
-    /// robot–ball distance (xy), r `ball_close_radius_m` (0.35), s `ball_close_falloff_m` (0.2): 1 within 0.35 m (a ball at the toes is ~0.3 m from the base),
-    /// 0.47 at 0.5 m, 0.04 at 1 m. `ball_distance`'s exp(−d / 2) pays 0.78 at 0.5 m and 0.61
+    /// The ball at the robot's feet (ours, `models/dribble-stage2-close`): exp(−max(0, d − r) / s),
+    /// d the robot–ball distance (xy), r `DribbleConfig::ball_close_radius_m` (0.35), s
+    /// `ball_close_falloff_m` (0.2): 1 within 0.35 m (a ball at the toes is ~0.3 m from the
+    /// base), 0.47 at 0.5 m, 0.04 at 1 m. `ball_distance`'s exp(−d / 2) pays 0.78 at 0.5 m and 0.61
     /// at 1 m, too flat to keep the robot from kicking the ball ahead and following it, and a
     /// ball rolling ahead cannot be turned until the robot catches it.
     pub ball_close: f32,
