@@ -11,6 +11,7 @@ over the half second before the turn and over the paper's window (1 to 4 s after
 """
 import collections
 import csv
+import math
 import sys
 
 
@@ -43,9 +44,9 @@ def main():
         for r in csv.DictReader(open(path)):
             t, h = float(r["t_since_turn_s"]), float(r["heading_change_deg"])
             d = float(r.get("ball_distance_m") or "nan")
-            if d == d and -0.5 <= t <= 0.0:
+            if not math.isnan(d) and -0.5 <= t <= 0.0:
                 at_turn.append(d)
-            if d == d and 1.0 <= t <= 4.0:
+            if not math.isnan(d) and 1.0 <= t <= 4.0:
                 in_window.append(d)
             if t >= 0.0:
                 by[(r["rollout"], r["turn"])].append((t, h))

@@ -272,23 +272,40 @@ pub fn heading_since_turn(track: &[TrackPoint]) -> Vec<(f64, f64)> {
     ball_heading_rows(track).map_or_else(Vec::new, |(_, rows)| rows.into_iter().map(|(_, t, a)| (t, a)).collect())
 }
 
+/// One row of [`headings_since_turn`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingRow {
+    /// Seconds since the turn.
+    pub t: f64,
+    /// The ball's heading change ([`heading_since_turn`]), degrees, left positive.
+    pub ball_deg: f64,
+    /// The robot's base yaw against the same reference, degrees, unwrapped (NaN where the
+    /// recording has no yaw).
+    pub robot_deg: f64,
+    /// The robot–ball distance (xy, base to ball centre), m (NaN where the recording has no
+    /// robot position).
+    pub ball_distance_m: f64,
+}
+
 /// [`heading_since_turn`]'s rows with the robot beside them: its base yaw against the same
-/// reference (the ball's direction before the turn) at the same samples, degrees, unwrapped,
-/// and its distance to the ball (xy, base to ball centre, m); rows (t since the turn, s; ball;
-/// robot; distance). The yaw tells a body that turns slowly from a ball that lags a body that
-/// turned; the distance, a ball kept at the feet from one kicked ahead and chased.
+/// reference (the ball's direction before the turn) at the same samples and its distance to
+/// the ball. The yaw tells a body that turns slowly from a ball that lags a body that turned;
+/// the distance, a ball kept at the feet from one kicked ahead and chased.
 #[must_use]
-pub fn headings_since_turn(rec: &Recording) -> Vec<(f64, f64, f64, f64)> {
+pub fn headings_since_turn(rec: &Recording) -> Vec<HeadingRow> {
     let Some((before, rows)) = ball_heading_rows(&rec.ball) else {
         return Vec::new();
     };
     let mut last = 0.0;
     rows.into_iter()
         .map(|(j, t, a)| {
-            // NaN where the recording has no yaw or no robot position.
             let yaw = rec.robot_yaw.get(j).copied().unwrap_or(f64::NAN);
-            let dist = rec.robot.get(j).map_or(f64::NAN, |r| (rec.ball[j].x - r[0]).hypot(rec.ball[j].y - r[1]));
-            (t, a, unwrap_deg(&mut last, dribble_core::evaluation::angle_diff(yaw, before).to_degrees()), dist)
+            HeadingRow {
+                t,
+                ball_deg: a,
+                robot_deg: unwrap_deg(&mut last, dribble_core::evaluation::angle_diff(yaw, before).to_degrees()),
+                ball_distance_m: rec.robot.get(j).map_or(f64::NAN, |r| (rec.ball[j].x - r[0]).hypot(rec.ball[j].y - r[1])),
+            }
         })
         .collect()
 }
@@ -396,7 +413,7 @@ pub fn turn_heading(path_csv: &std::path::Path, path_png: &std::path::Path, tria
     let mut csv = String::from("rollout,turn,t_since_turn_s,heading_change_deg,robot_heading_change_deg,ball_distance_m\n");
     let mut bins: Vec<std::collections::BTreeMap<i64, (f64, f64, usize)>> = vec![Default::default(); TURNS.len()];
     for (i, t) in trials.iter().enumerate() {
-        for (ts, a, r, d) in headings_since_turn(&t.recording) {
+        for HeadingRow { t: ts, ball_deg: a, robot_deg: r, ball_distance_m: d } in headings_since_turn(&t.recording) {
             let _ = writeln!(csv, "{i},{},{ts:.2},{a:.2},{r:.2},{d:.3}", TURNS[t.case].0);
             let e = bins[t.case].entry((ts / 0.1).round() as i64).or_insert((0.0, 0.0, 0));
             e.0 += a;
@@ -884,8 +901,8 @@ mod tests {
         let rec = Recording { robot, robot_yaw, ball: track, ..Recording::default() };
         let rows = headings_since_turn(&rec);
         assert_eq!(rows.len(), h.len(), "the ball's rows, each with the robot beside it");
-        assert!(rows.iter().all(|r| (r.3 - 0.4).abs() < 1e-9), "the robot–ball distance: {:?}", rows.first());
-        let robot_at = |s: f64| rows.iter().min_by(|a, b| (a.0 - s).abs().total_cmp(&(b.0 - s).abs())).expect("rows").2;
+        assert!(rows.iter().all(|r| (r.ball_distance_m - 0.4).abs() < 1e-9), "the robot–ball distance: {:?}", rows.first());
+        let robot_at = |s: f64| rows.iter().min_by(|a, b| (a.t - s).abs().total_cmp(&(b.t - s).abs())).expect("rows").robot_deg;
         assert!(robot_at(-0.5).abs() < 0.5 && (robot_at(2.0) - 40.0).abs() < 0.5, "{:?}", [robot_at(-0.5), robot_at(2.0)]);
         assert!((robot_at(9.5) - 190.0).abs() < 0.5, "unwrapped past 180°: {}", robot_at(9.5));
     }
