@@ -80,6 +80,10 @@ pub struct DribbleConfig {
     /// ... and falls off beyond it as exp(−excess / this), m. Default 0.2 (0.47 at 0.5 m,
     /// 0.04 at 1 m; every policy before 2026-12-18).
     pub ball_close_falloff_m: f32,
+    /// `ball_direction`'s two Gaussian widths, rad²: ½[exp(−θ²/w₀) + exp(−θ²/w₁)]. Default
+    /// [0.05, 0.5] (every policy before 2026-12-18): 0.15 at 45°, 0.004 at 90°, so a ball
+    /// still rolling the old way after a 90° turn earns nothing for a first deflection.
+    pub ball_direction_widths_rad2: [f32; 2],
     /// An episode ends as a fall below this base height above the terrain, m. Default 0.45.
     pub fall_height: f32,
     /// ... or beyond this trunk tilt, degrees. Default 60.
@@ -118,6 +122,7 @@ impl Default for DribbleConfig {
             base_height_target: 0.62,
             ball_close_radius_m: 0.35,
             ball_close_falloff_m: 0.2,
+            ball_direction_widths_rad2: [0.05, 0.5],
             fall_height: 0.45,
             fall_tilt_deg: 60.0,
             reach_distance: 0.5,
@@ -284,8 +289,9 @@ pub struct RewardWeights {
     /// ball rolling ahead cannot be turned until the robot catches it.
     pub ball_close: f32,
     /// The ball's direction of motion against the command's (ours, 2026-12-17; DribbleBot's
-    /// vel_angle): s·½[exp(−θ²/0.05) + exp(−θ²/0.5)], θ the angle between v_ball and v_cmd
-    /// (rad), s = min(1, ‖v_ball‖ / 0.3) (a ball at rest has no direction); 0 for a zero
+    /// vel_angle): s·½[exp(−θ²/w₀) + exp(−θ²/w₁)], θ the angle between v_ball and v_cmd
+    /// (rad), [w₀, w₁] `DribbleConfig::ball_direction_widths_rad2` ([0.05, 0.5]),
+    /// s = min(1, ‖v_ball‖ / 0.3) (a ball at rest has no direction); 0 for a zero
     /// command. 1 on the command's line, 0.74 at 10°, 0.44 at 20°, 0.15 at 45°: the terms
     /// above are projections and norms, which pay a ball 10–20° off the command 90–97 % of
     /// one on it.
@@ -421,6 +427,10 @@ impl DribbleConfig {
         check_range(out, "env.dribble.base_height_target", f(self.base_height_target), 0.2, 1.2, "0.2 to 1.2 m");
         check_range(out, "env.dribble.ball_close_radius_m", f(self.ball_close_radius_m), 0.0, 2.0, "0 to 2 m");
         check_range(out, "env.dribble.ball_close_falloff_m", f(self.ball_close_falloff_m), 0.01, 2.0, "0.01 to 2 m");
+        for (k, w) in self.ball_direction_widths_rad2.iter().enumerate() {
+            let field = format!("env.dribble.ball_direction_widths_rad2[{k}]");
+            check_range(out, &field, f(*w), 0.001, 20.0, "0.001 to 20 rad²");
+        }
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
         check_range(out, "env.dribble.reach_distance", f(self.reach_distance), 0.0, 10.0, "0 to 10 m");
@@ -687,11 +697,18 @@ mod tests {
         let mut out = Vec::new();
         DribbleConfig::default().validate(&mut out);
         assert!(out.is_empty(), "{out:?}");
-        let bad = DribbleConfig { fov_scale: 3.0, ball_distance: [5.0, 2.0], ..DribbleConfig::default() };
+        let bad = DribbleConfig {
+            fov_scale: 3.0,
+            ball_distance: [5.0, 2.0],
+            ball_direction_widths_rad2: [0.05, 0.0],
+            ..DribbleConfig::default()
+        };
         bad.validate(&mut out);
         let text: Vec<String> = out.iter().map(ToString::to_string).collect();
         assert!(text.iter().any(|e| e.contains("env.dribble.fov_scale") && e.contains('3')), "{text:?}");
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_distance")), "{text:?}");
+        assert!(text.iter().any(|e| e.contains("env.dribble.ball_direction_widths_rad2[1]") && e.contains("rad²")), "{text:?}");
+        assert!(!text.iter().any(|e| e.contains("ball_direction_widths_rad2[0]")), "{text:?}");
     }
 
     #[test]

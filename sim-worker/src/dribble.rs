@@ -172,7 +172,8 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let ball_direction = if c_speed > 1e-3 && ball_speed_now > 1e-6 {
         let cos = ((r.ball_linvel[0] * c_hat[0] + r.ball_linvel[1] * c_hat[1]) / ball_speed_now).clamp(-1.0, 1.0);
         let theta = cos.acos();
-        (ball_speed_now / 0.3).min(1.0) * 0.5 * ((-theta * theta / 0.05).exp() + (-theta * theta / 0.5).exp())
+        let [w0, w1] = cfg.ball_direction_widths_rad2;
+        (ball_speed_now / 0.3).min(1.0) * 0.5 * ((-theta * theta / w0).exp() + (-theta * theta / w1).exp())
     } else {
         0.0
     };
@@ -1169,6 +1170,15 @@ mod tests {
         assert!(close(with([0.0, 0.5], [0.0, 0.15])[dir], 0.5), "a slow ball on the line: its speed over 0.3 m/s");
         assert_eq!(with([0.0, 0.0], [1.0, 0.0])[dir], 0.0, "a zero command has no direction");
         assert_eq!(with([1.0, 0.0], [0.0, 0.0])[dir], 0.0, "a ball at rest has none");
+        // Wider (ball_direction_widths_rad2 [0.05, 2]): a ball still rolling the old way after
+        // a 90° turn scores ½e^−(π/2)²/2 = 0.146 where the default pays 0.004, so the first
+        // deflection pays.
+        let wide = DribbleConfig { ball_direction_widths_rad2: [0.05, 2.0], ..DribbleConfig::default() };
+        let mut r = upright_at(0.0, 0.0);
+        (r.command, r.ball_linvel) = ([0.0, 1.0], [1.0, 0.0, 0.0]);
+        let t = std::f32::consts::FRAC_PI_2;
+        assert!(close(raw_terms(&r, &wide)[dir], 0.5 * ((-t * t / 0.05).exp() + (-t * t / 2.0).exp())));
+        assert!((raw_terms(&r, &wide)[dir] - 0.1456).abs() < 1e-3, "{}", raw_terms(&r, &wide)[dir]);
         // The penalties are the raw quantities (their weights are negative).
         let mut r = upright_at(0.0, 0.0);
         r.action_rate = 0.37;
