@@ -25,6 +25,8 @@ pub struct DribbleConfig {
     pub episode_s: f32,
     /// The ball-velocity command.
     pub command: CommandConfig,
+    /// Turn drills: a share of the episodes that practise the turn test's maneuver.
+    pub drill: DrillConfig,
     /// Gait clock period, s. Default 0.8 (soccerLab's T1 dribbling port).
     pub gait_period_s: f32,
     /// Reference hip-pitch swing at the peak of the clock, rad (knee twice, ankle once).
@@ -103,6 +105,7 @@ impl Default for DribbleConfig {
             stage: 1,
             episode_s: 20.0,
             command: CommandConfig::default(),
+            drill: DrillConfig::default(),
             gait_period_s: 0.8,
             gait_amplitude: 0.17,
             gait_feedforward: 0.0,
@@ -194,6 +197,73 @@ impl Default for CommandConfig {
             held_turn_share: 0.0,
             held_turn_at_s: [3.0, 8.0],
             held_turn_deg: [45.0, 90.0],
+        }
+    }
+}
+
+/// Turn drills (`env.dribble.drill`, ours, 2026-12-18): a share of the episodes that practise
+/// the turn test's maneuver. Such an episode puts the ball at the feet, dribbles it toward
+/// where it lies at the test's speed and turns the command once, held (a held turn, reported
+/// as `episode/turn_*`), and ends `episode_s` after its start; the other episodes are drawn as
+/// without drills. Round 5 of the turn A/B (`docs/RESULTS.md`) ran every episode so.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DrillConfig {
+    /// Share of the episodes that are drills. Default 0 (off).
+    pub share: f32,
+    /// The ball's distance from the base at the start, m. Default [0.4, 0.7].
+    pub ball_distance: [f32; 2],
+    /// ... and its bearing, degrees either side of the robot's heading. Default 15.
+    pub ball_bearing_deg: f32,
+    /// The first command's direction: robot → ball turned by up to ± this, degrees. Default 10.
+    pub toward_ball_deg: f32,
+    /// The command's speed, m/s. Default [0.8, 1.2] (the turn test's 1 m/s inside).
+    pub speed: [f32; 2],
+    /// When the command turns, s after the start. Default [1.5, 4].
+    pub turn_at_s: [f32; 2],
+    /// The turn, degrees left or right. Default [45, 100].
+    pub turn_deg: [f32; 2],
+    /// The drill episode's length, s. Default 10.
+    pub episode_s: f32,
+}
+
+impl Default for DrillConfig {
+    fn default() -> Self {
+        Self {
+            share: 0.0,
+            ball_distance: [0.4, 0.7],
+            ball_bearing_deg: 15.0,
+            toward_ball_deg: 10.0,
+            speed: [0.8, 1.2],
+            turn_at_s: [1.5, 4.0],
+            turn_deg: [45.0, 100.0],
+            episode_s: 10.0,
+        }
+    }
+}
+
+impl DrillConfig {
+    /// Appends every value that is not allowed (field, value, what is allowed).
+    pub fn validate(&self, out: &mut Vec<ConfigError>) {
+        let f = |x: f32| f64::from(x);
+        check_range(out, "env.dribble.drill.share", f(self.share), 0.0, 1.0, "0 (off) to 1");
+        check_interval(
+            out,
+            "env.dribble.drill.ball_distance",
+            self.ball_distance,
+            [0.3, 15.0],
+            "[low, high] with 0.3 <= low <= high <= 15 m",
+        );
+        check_range(out, "env.dribble.drill.ball_bearing_deg", f(self.ball_bearing_deg), 0.0, 180.0, "0 to 180 degrees");
+        check_range(out, "env.dribble.drill.toward_ball_deg", f(self.toward_ball_deg), 0.0, 180.0, "0 to 180 degrees");
+        check_interval(out, "env.dribble.drill.speed", self.speed, [0.05, 5.0], "[low, high] with 0.05 <= low <= high <= 5 m/s");
+        let allowed = "[low, high] with 1.5 <= low <= high, the turn at least 1.5 s after the start (the metric's window before it)";
+        check_interval(out, "env.dribble.drill.turn_at_s", self.turn_at_s, [1.5, 3600.0], allowed);
+        check_interval(out, "env.dribble.drill.turn_deg", self.turn_deg, [1.0, 180.0], "[low, high] with 1 <= low <= high <= 180 degrees");
+        check_range(out, "env.dribble.drill.episode_s", f(self.episode_s), 0.1, 3600.0, "0.1 to 3600 s");
+        if self.share > 0.0 && self.episode_s < self.turn_at_s[1] + 4.0 {
+            let allowed = "at least drill.turn_at_s's high + 4 s (the turn metric's window)";
+            out.push(err("env.dribble.drill.episode_s", self.episode_s, allowed));
         }
     }
 }
@@ -399,6 +469,7 @@ impl DribbleConfig {
         check_interval(out, "env.dribble.command.held_turn_at_s", c.held_turn_at_s, [1.5, 3600.0], allowed);
         let allowed = "[low, high] with 1 <= low <= high <= 180 degrees";
         check_interval(out, "env.dribble.command.held_turn_deg", c.held_turn_deg, [1.0, 180.0], allowed);
+        self.drill.validate(out);
         check_range(out, "env.dribble.gait_period_s", f(self.gait_period_s), 0.1, 10.0, "0.1 to 10 s");
         check_range(out, "env.dribble.gait_amplitude", f(self.gait_amplitude), 0.0, 1.0, "0 to 1 rad");
         check_range(out, "env.dribble.gait_feedforward", f(self.gait_feedforward), 0.0, 1.0, "0 (the paper's) to 1");
@@ -701,6 +772,7 @@ mod tests {
             fov_scale: 3.0,
             ball_distance: [5.0, 2.0],
             ball_direction_widths_rad2: [0.05, 0.0],
+            drill: DrillConfig { share: 0.5, episode_s: 6.0, ..DrillConfig::default() },
             ..DribbleConfig::default()
         };
         bad.validate(&mut out);
@@ -709,6 +781,10 @@ mod tests {
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_distance")), "{text:?}");
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_direction_widths_rad2[1]") && e.contains("rad²")), "{text:?}");
         assert!(!text.iter().any(|e| e.contains("ball_direction_widths_rad2[0]")), "{text:?}");
+        assert!(
+            text.iter().any(|e| e.contains("env.dribble.drill.episode_s") && e.contains("+ 4 s")),
+            "too short for the window: {text:?}"
+        );
     }
 
     #[test]

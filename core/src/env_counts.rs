@@ -24,11 +24,13 @@ pub enum EnvCount {
     EpisodesRestarted,
     /// Dribble: commands turned within an episode (`command.turn_share`).
     CommandTurns,
+    /// Dribble: episodes begun as turn drills (`drill.share`).
+    TurnDrills,
 }
 
 impl EnvCount {
     /// How many counters there are.
-    pub const COUNT: usize = 9;
+    pub const COUNT: usize = 10;
     /// Every counter, in index order.
     pub const ALL: [Self; Self::COUNT] = [
         Self::BrokenResets,
@@ -40,6 +42,7 @@ impl EnvCount {
         Self::BallLost,
         Self::EpisodesRestarted,
         Self::CommandTurns,
+        Self::TurnDrills,
     ];
 
     /// Its name in `metrics.csv` (after `counts/`).
@@ -55,6 +58,7 @@ impl EnvCount {
             Self::BallLost => "ball_lost",
             Self::EpisodesRestarted => "episodes_restarted",
             Self::CommandTurns => "command_turns",
+            Self::TurnDrills => "turn_drills",
         }
     }
 }

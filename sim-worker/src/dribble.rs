@@ -310,6 +310,8 @@ pub struct DribbleCounters {
     pub restarted: u64,
     /// Commands turned within an episode (`command.turn_share`).
     pub turns: u64,
+    /// Episodes begun as turn drills (`drill.share`).
+    pub drills: u64,
 }
 
 /// M dribbling scenes as a [`VecEnv`].
@@ -585,14 +587,31 @@ impl Dribble {
     fn moving_command(&mut self, i: usize) -> [f32; 2] {
         let c = &self.cfg.command;
         if c.toward_ball_deg > 0.0 {
-            let s = &self.states[i];
-            let toward = (s.ball_position[1] - s.base_position[1]).atan2(s.ball_position[0] - s.base_position[0]);
-            let angle = toward + self.rng.uniform(-c.toward_ball_deg, c.toward_ball_deg).to_radians();
-            let speed = self.rng.uniform(c.speed[0], c.speed[1]);
-            [speed * angle.cos(), speed * angle.sin()]
+            let (spread, speed) = (c.toward_ball_deg, c.speed);
+            self.toward_ball(i, spread, speed)
         } else {
             [self.rng.uniform(c.vx[0], c.vx[1]), self.rng.uniform(c.vy[0], c.vy[1])]
         }
+    }
+
+    /// A command along scene `i`'s robot → ball direction turned by up to ±`spread_deg`, its
+    /// speed uniform in `speed`.
+    fn toward_ball(&mut self, i: usize, spread_deg: f32, speed: [f32; 2]) -> [f32; 2] {
+        let s = &self.states[i];
+        let toward = (s.ball_position[1] - s.base_position[1]).atan2(s.ball_position[0] - s.base_position[0]);
+        let angle = toward + self.rng.uniform(-spread_deg, spread_deg).to_radians();
+        let speed = self.rng.uniform(speed[0], speed[1]);
+        [speed * angle.cos(), speed * angle.sin()]
+    }
+
+    /// A turn drill's first command and turn (`env.dribble.drill`; the ball already placed).
+    fn draw_drill_turn(&mut self, i: usize) -> ([f32; 2], HeldTurn) {
+        let d = self.cfg.drill.clone();
+        let command = self.toward_ball(i, d.toward_ball_deg, d.speed);
+        let at = policy_steps(self.rng.uniform(d.turn_at_s[0], d.turn_at_s[1]));
+        let side = if self.rng.uniform(0.0, 1.0) < 0.5 { -1.0 } else { 1.0 };
+        let angle = side * self.rng.uniform(d.turn_deg[0], d.turn_deg[1]).to_radians();
+        (command, HeldTurn::new(at, angle))
     }
 
     /// A turn-test episode's first command and turn (`command.held_turn_share`), or `None`.
@@ -610,18 +629,33 @@ impl Dribble {
 
     /// Starts env `i`'s episode: a fresh randomization draw, the robot at the origin with a
     /// random yaw, the ball placed, a command, the sensor restarted and its first frame taken.
+    /// A share `drill.share` of the episodes are turn drills.
     fn begin_episode(&mut self, i: usize) {
         let yaw = self.rng.uniform(-self.cfg.start_yaw_deg, self.cfg.start_yaw_deg).to_radians();
         self.scenes.scene_mut(i).start_yaw = yaw;
         self.scenes.reset(i);
-        let d = self.rng.uniform(self.cfg.ball_distance[0], self.cfg.ball_distance[1]);
-        let bearing = self.rng.uniform(self.cfg.ball_bearing_deg[0], self.cfg.ball_bearing_deg[1]).to_radians() + yaw;
+        // The draw only with drills on: without them every draw is as before drills existed.
+        let drill = self.cfg.drill.share > 0.0 && self.rng.uniform(0.0, 1.0) < self.cfg.drill.share;
+        let (distance, bearing) = if drill {
+            let b = self.cfg.drill.ball_bearing_deg;
+            (self.cfg.drill.ball_distance, [-b, b])
+        } else {
+            (self.cfg.ball_distance, self.cfg.ball_bearing_deg)
+        };
+        let d = self.rng.uniform(distance[0], distance[1]);
+        let bearing = self.rng.uniform(bearing[0], bearing[1]).to_radians() + yaw;
         let (x, y) = (d * bearing.cos(), d * bearing.sin());
         let t = &self.terrains[i];
         let z = t.nominal_height(x, y) + t.bump() + self.scenes.ball(i).params.radius + 0.005;
         self.scenes.place_ball(i, [x, y, z]);
         self.scenes.state_into(i, &mut self.states[i]);
-        let held = self.draw_held_turn(i);
+        let held = if drill {
+            self.episodes.set_episode_time_limit(i, policy_steps(self.cfg.drill.episode_s));
+            self.counters.drills += 1;
+            Some(self.draw_drill_turn(i))
+        } else {
+            self.draw_held_turn(i)
+        };
         let command = held.map_or_else(|| self.sample_command(i, false), |h| h.0);
         let r = &mut self.runs[i];
         r.sensor = BallSensor::new(self.camera, self.cfg.perception());
@@ -902,6 +936,7 @@ impl VecEnv for Dribble {
         c.set(EnvCount::BallLost, self.counters.lost);
         c.set(EnvCount::EpisodesRestarted, self.counters.restarted);
         c.set(EnvCount::CommandTurns, self.counters.turns);
+        c.set(EnvCount::TurnDrills, self.counters.drills);
         c
     }
 
@@ -1296,6 +1331,62 @@ mod tests {
             h.observe(t, v);
         }
         assert!((h.change(at + steps(TURN_WINDOW_S)).expect("over") - 0.5).abs() < 1e-4);
+    }
+
+    #[test]
+    fn turn_drills_start_at_the_feet_toward_the_ball_turn_once_and_end_early() {
+        let mut cfg = flat();
+        cfg.command.zero_share = 1.0; // the other episodes' commands are zero: told apart
+        cfg.ball_distance = [3.0, 4.0];
+        cfg.drill.share = 0.5;
+        cfg.drill.turn_at_s = [1.5, 1.6];
+        cfg.drill.turn_deg = [60.0, 70.0];
+        cfg.drill.episode_s = 6.0;
+        let n = 8;
+        let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), n, 7, None, &cfg).expect("env");
+        for i in 0..n {
+            env.scenes_mut().scene_mut(i).override_kp("Ankle", 400.0);
+        }
+        let drills: Vec<bool> = (0..n).map(|i| env.runs[i].held.is_some()).collect();
+        assert!(drills.iter().any(|d| *d) && drills.iter().any(|d| !*d), "{drills:?}");
+        assert_eq!(env.counters.drills, drills.iter().filter(|d| **d).count() as u64);
+        for (i, drill) in drills.iter().enumerate() {
+            let s = env.state(i);
+            let to = [s.ball_position[0] - s.base_position[0], s.ball_position[1] - s.base_position[1]];
+            let (d, c) = (to[0].hypot(to[1]), env.command(i));
+            if *drill {
+                assert!((0.39..=0.71).contains(&d), "the ball at the feet: {d} m");
+                let yaw = yaw_roll_pitch(s.base_orientation)[0];
+                let bearing = dribble_core::evaluation::angle_diff(f64::from(to[1].atan2(to[0])), f64::from(yaw)).to_degrees();
+                assert!(bearing.abs() <= 15.5, "bearing {bearing}°");
+                assert!((0.8..=1.2).contains(&c[0].hypot(c[1])), "the test's speed: {c:?}");
+                let off = dribble_core::evaluation::angle_diff(f64::from(c[1].atan2(c[0])), f64::from(to[1].atan2(to[0])));
+                assert!(off.to_degrees().abs() <= 10.5, "toward the ball: {}°", off.to_degrees());
+                let h = env.runs[i].held.expect("a held turn");
+                assert!((75..=80).contains(&h.at_step) && (60.0..=70.0).contains(&h.angle.to_degrees().abs()), "{h:?}");
+            } else {
+                assert!((2.99..=4.01).contains(&d) && c == [0.0, 0.0], "as without drills: {d} m, {c:?}");
+            }
+        }
+        // A drill ends as a time-out at its 6 s (unless it falls first); the others run on to 20 s.
+        let mut b = StepBuffers::new(&DRIBBLE.layout(1, n));
+        let mut ended = vec![None; n];
+        for k in 1..=policy_steps(6.0) + 5 {
+            env.step(&mut b.slices());
+            for (i, e) in ended.iter_mut().enumerate() {
+                if e.is_none() && b.terminated[i] + b.truncated[i] > 0.0 {
+                    *e = Some((k, b.truncated[i] == 1.0));
+                }
+            }
+        }
+        for i in 0..n {
+            match (drills[i], ended[i]) {
+                (true, Some((k, true))) => assert_eq!(k, policy_steps(6.0), "env {i}"),
+                (true, Some((_, false))) | (false, None) => {}
+                (d, e) => panic!("env {i}: drill {d}, ended {e:?}"),
+            }
+        }
+        assert!(drills.iter().zip(&ended).any(|(d, e)| *d && matches!(e, Some((_, true)))), "{ended:?}");
     }
 
     #[test]

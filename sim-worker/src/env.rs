@@ -48,19 +48,22 @@ pub struct Episodes {
     steps: Vec<u32>,
     returns: Vec<f32>,
     time_limit: u32,
+    /// Each env's limit for its episode in progress (`time_limit` unless set for it).
+    limits: Vec<u32>,
 }
 
 impl Episodes {
     /// `n` envs whose episodes are truncated after `time_limit` steps.
     #[must_use]
     pub fn new(n: usize, time_limit: u32) -> Self {
-        Self { steps: vec![0; n], returns: vec![0.0; n], time_limit }
+        Self { steps: vec![0; n], returns: vec![0.0; n], time_limit, limits: vec![time_limit; n] }
     }
 
     /// Forgets every episode in progress.
     pub fn reset_all(&mut self) {
         self.steps.fill(0);
         self.returns.fill(0.0);
+        self.limits.fill(self.time_limit);
     }
 
     /// Steps env `i` has taken in its episode.
@@ -69,9 +72,16 @@ impl Episodes {
         self.steps[i]
     }
 
-    /// Sets the time limit, steps.
+    /// Sets the time limit, steps (every env's, the episodes in progress too).
     pub fn set_time_limit(&mut self, steps: u32) {
         self.time_limit = steps;
+        self.limits.fill(steps);
+    }
+
+    /// Sets env `i`'s time limit for its episode in progress only, steps: the next one has
+    /// the common limit again.
+    pub fn set_episode_time_limit(&mut self, i: usize, steps: u32) {
+        self.limits[i] = steps;
     }
 
     /// Records env `i`'s step with `reward`, `terminated` or not, and writes `reward`,
@@ -81,7 +91,7 @@ impl Episodes {
     pub fn record(&mut self, i: usize, reward: f32, terminated: bool, s: &mut StepSlices<'_>) -> bool {
         self.steps[i] += 1;
         self.returns[i] += reward;
-        let truncated = !terminated && self.steps[i] >= self.time_limit;
+        let truncated = !terminated && self.steps[i] >= self.limits[i];
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
         s.reward[i] = reward;
         s.terminated[i] = flag(terminated);
@@ -92,6 +102,7 @@ impl Episodes {
         if ended {
             self.steps[i] = 0;
             self.returns[i] = 0.0;
+            self.limits[i] = self.time_limit;
         }
         ended
     }
@@ -121,5 +132,28 @@ mod tests {
             }
         }
         assert_eq!((e.steps(0), e.steps(1)), (0, 1));
+    }
+
+    #[test]
+    fn an_episode_s_own_time_limit_lasts_for_that_episode_only() {
+        let layout = dribble_core::task::PENDULUM.layout(1, 2);
+        let mut b = StepBuffers::new(&layout);
+        let mut e = Episodes::new(2, 3);
+        e.set_episode_time_limit(0, 2);
+        // Env 0: its episode ends at 2 steps, the next ones at the common 3.
+        let mut at = Vec::new();
+        let mut k = 0;
+        for _ in 0..8 {
+            k += 1;
+            if e.record(0, 1.0, false, &mut b.slices()) {
+                at.push(k);
+            }
+        }
+        assert_eq!(at, [2, 5, 8]);
+        assert!(b.truncated[0] == 1.0 && b.terminated[0] == 0.0, "a time-out, bootstrapped");
+        // A limit set for an episode is gone after reset_all.
+        e.set_episode_time_limit(1, 1);
+        e.reset_all();
+        assert!(!e.record(1, 1.0, false, &mut b.slices()), "the common limit again");
     }
 }

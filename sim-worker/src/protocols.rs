@@ -76,6 +76,7 @@ impl Bench<'_> {
         t.ball_bearing_deg = [0.0, 0.0];
         t.command.resample_s = 3600.0;
         t.command.held_turn_share = 0.0;
+        t.drill.share = 0.0;
         t.command.zero_share = 0.0;
         t.command.toward_ball_deg = 0.0;
         t.ball_lost_distance = 0.0;

@@ -315,6 +315,7 @@ mod dribble_view {
             task.ball_bearing_deg = [0.0, 0.0];
             task.command.resample_s = 3600.0;
             task.command.held_turn_share = 0.0;
+            task.drill.share = 0.0;
             task.ball_lost_distance = 0.0;
             task.episode_s = task.episode_s.max(a.seconds + 1.0);
         }
