@@ -589,9 +589,12 @@ fn a_killed_worker_is_restarted_and_training_goes_on() {
 /// heartbeat gives it away, and the broker kills and restarts it.
 #[test]
 fn a_hung_worker_is_found_by_its_heartbeat_killed_and_restarted() {
-    // 4 s: a hung worker is found quickly, and a healthy learner beats far more often than that
-    // even on a loaded 2-core machine (between minibatches; its disk I/O is on its own thread).
-    let config = SMALL.replace("max_iterations = 12", "max_iterations = 0\nhang_timeout_s = 4.0");
+    // 20 s: a hung worker is still found well within T, and a healthy child beats far more often
+    // than that on a loaded 2-core machine (the learner between minibatches, its disk I/O on its
+    // own thread; a worker once per chunk). The workers run at nice 0 here: at the default nice 10
+    // beside CPU hogs and the other tests, a live worker once went 4 s without a beat (its chunk
+    // starved) and was taken for the hung one.
+    let config = SMALL.replace("max_iterations = 12", "max_iterations = 0\nhang_timeout_s = 20.0\nworker_nice = 0");
     let fx = Fixture::new(&config);
     let mut b = fx.broker(&["--runs-dir", "runs"]);
     let (run_dir, _run_id) = run_of(&mut b, fx.path());
