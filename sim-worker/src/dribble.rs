@@ -608,10 +608,15 @@ impl Dribble {
     fn draw_drill_turn(&mut self, i: usize) -> ([f32; 2], HeldTurn) {
         let d = self.cfg.drill.clone();
         let command = self.toward_ball(i, d.toward_ball_deg, d.speed);
-        let at = policy_steps(self.rng.uniform(d.turn_at_s[0], d.turn_at_s[1]));
+        (command, self.draw_turn(d.turn_at_s, d.turn_deg))
+    }
+
+    /// A held turn at a time uniform in `at_s` (s) by an angle uniform in `deg`, left or right.
+    fn draw_turn(&mut self, at_s: [f32; 2], deg: [f32; 2]) -> HeldTurn {
+        let at = policy_steps(self.rng.uniform(at_s[0], at_s[1]));
         let side = if self.rng.uniform(0.0, 1.0) < 0.5 { -1.0 } else { 1.0 };
-        let angle = side * self.rng.uniform(d.turn_deg[0], d.turn_deg[1]).to_radians();
-        (command, HeldTurn::new(at, angle))
+        let angle = side * self.rng.uniform(deg[0], deg[1]).to_radians();
+        HeldTurn::new(at, angle)
     }
 
     /// A turn-test episode's first command and turn (`command.held_turn_share`), or `None`.
@@ -621,10 +626,7 @@ impl Dribble {
             return None;
         }
         let command = self.moving_command(i);
-        let at = policy_steps(self.rng.uniform(c.held_turn_at_s[0], c.held_turn_at_s[1]));
-        let side = if self.rng.uniform(0.0, 1.0) < 0.5 { -1.0 } else { 1.0 };
-        let angle = side * self.rng.uniform(c.held_turn_deg[0], c.held_turn_deg[1]).to_radians();
-        Some((command, HeldTurn::new(at, angle)))
+        Some((command, self.draw_turn(c.held_turn_at_s, c.held_turn_deg)))
     }
 
     /// Starts env `i`'s episode: a fresh randomization draw, the robot at the origin with a

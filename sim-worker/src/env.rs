@@ -141,14 +141,7 @@ mod tests {
         let mut e = Episodes::new(2, 3);
         e.set_episode_time_limit(0, 2);
         // Env 0: its episode ends at 2 steps, the next ones at the common 3.
-        let mut at = Vec::new();
-        let mut k = 0;
-        for _ in 0..8 {
-            k += 1;
-            if e.record(0, 1.0, false, &mut b.slices()) {
-                at.push(k);
-            }
-        }
+        let at: Vec<u32> = (1..=8).filter(|_| e.record(0, 1.0, false, &mut b.slices())).collect();
         assert_eq!(at, [2, 5, 8]);
         assert!(b.truncated[0] == 1.0 && b.terminated[0] == 0.0, "a time-out, bootstrapped");
         // A limit set for an episode is gone after reset_all.
