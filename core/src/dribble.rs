@@ -86,6 +86,12 @@ pub struct DribbleConfig {
     /// [0.05, 0.5] (every policy before 2026-12-18): 0.15 at 45°, 0.004 at 90°, so a ball
     /// still rolling the old way after a 90° turn earns nothing for a first deflection.
     pub ball_direction_widths_rad2: [f32; 2],
+    /// `ball_front` pays 1 with the ball here in the robot's heading frame (x ahead, y left,
+    /// from the base), m. Default [0.3, 0.0]: the ball at the toes, straight ahead.
+    pub ball_front_m: [f32; 2],
+    /// ... and exp(−(e / this)²) with the ball e away from that point, m. Default 0.15 (1/e at
+    /// 15 cm, 0.02 at 30 cm).
+    pub ball_front_width_m: f32,
     /// An episode ends as a fall below this base height above the terrain, m. Default 0.45.
     pub fall_height: f32,
     /// ... or beyond this trunk tilt, degrees. Default 60.
@@ -126,6 +132,8 @@ impl Default for DribbleConfig {
             ball_close_radius_m: 0.35,
             ball_close_falloff_m: 0.2,
             ball_direction_widths_rad2: [0.05, 0.5],
+            ball_front_m: [0.3, 0.0],
+            ball_front_width_m: 0.15,
             fall_height: 0.45,
             fall_tilt_deg: 60.0,
             reach_distance: 0.5,
@@ -375,6 +383,12 @@ pub struct RewardWeights {
     /// touch turning a 0.7 m/s ball from 45° to 30° off a 1 m/s command pays +0.18; rolling
     /// friction on a ball along the command ±0.01 per step.
     pub ball_touch: f32,
+    /// The ball held at one point in front of the feet (ours, 2026-12-18; DribbleBot's
+    /// robot_ball_pos, there weight 4 of ~20): exp(−(‖b − p‖ / w)²), b the ball in the robot's
+    /// heading frame, p `DribbleConfig::ball_front_m` ([0.3, 0]), w `ball_front_width_m`
+    /// (0.15). `ball_close` is radial and `behind_ball` a pair of directions; this ties the
+    /// ball to the body, so a body that turns takes the ball with it.
+    pub ball_front: f32,
 }
 
 impl Default for RewardWeights {
@@ -402,6 +416,7 @@ impl Default for RewardWeights {
             ball_close: 0.0,
             ball_direction: 0.0,
             ball_touch: 0.0,
+            ball_front: 0.0,
         }
     }
 }
@@ -409,7 +424,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 22] {
+    pub fn as_array(&self) -> [f32; 23] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -433,6 +448,7 @@ impl RewardWeights {
             self.ball_close,
             self.ball_direction,
             self.ball_touch,
+            self.ball_front,
         ]
     }
 }
@@ -502,6 +518,9 @@ impl DribbleConfig {
             let field = format!("env.dribble.ball_direction_widths_rad2[{k}]");
             check_range(out, &field, f(*w), 0.001, 20.0, "0.001 to 20 rad²");
         }
+        check_range(out, "env.dribble.ball_front_m[0]", f(self.ball_front_m[0]), 0.0, 1.0, "0 to 1 m ahead");
+        check_range(out, "env.dribble.ball_front_m[1]", f(self.ball_front_m[1]), -0.5, 0.5, "-0.5 to 0.5 m");
+        check_range(out, "env.dribble.ball_front_width_m", f(self.ball_front_width_m), 0.02, 2.0, "0.02 to 2 m");
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
         check_range(out, "env.dribble.reach_distance", f(self.reach_distance), 0.0, 10.0, "0 to 10 m");
@@ -772,6 +791,7 @@ mod tests {
             fov_scale: 3.0,
             ball_distance: [5.0, 2.0],
             ball_direction_widths_rad2: [0.05, 0.0],
+            ball_front_width_m: 0.0,
             drill: DrillConfig { share: 0.5, episode_s: 6.0, ..DrillConfig::default() },
             ..DribbleConfig::default()
         };
@@ -781,6 +801,7 @@ mod tests {
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_distance")), "{text:?}");
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_direction_widths_rad2[1]") && e.contains("rad²")), "{text:?}");
         assert!(!text.iter().any(|e| e.contains("ball_direction_widths_rad2[0]")), "{text:?}");
+        assert!(text.iter().any(|e| e.contains("env.dribble.ball_front_width_m") && e.contains("0.02 to 2 m")), "{text:?}");
         assert!(
             text.iter().any(|e| e.contains("env.dribble.drill.episode_s") && e.contains("+ 4 s")),
             "too short for the window: {text:?}"

@@ -290,6 +290,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "ball_close",
     "ball_direction",
     "ball_touch",
+    "ball_front",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

@@ -46,7 +46,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 22;
+pub const N_TERMS: usize = 23;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -177,6 +177,8 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     } else {
         0.0
     };
+    let front = [hb[0] - cfg.ball_front_m[0], hb[1] - cfg.ball_front_m[1]];
+    let ball_front = (-(front[0] * front[0] + front[1] * front[1]) / (cfg.ball_front_width_m * cfg.ball_front_width_m)).exp();
     let ball_touch = (r.ball_linvel_prev[0] - r.command[0]).hypot(r.ball_linvel_prev[1] - r.command[1]) - dv[0].hypot(dv[1]);
     [
         ref_joint_pos,
@@ -201,6 +203,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         ball_close,
         ball_direction,
         ball_touch,
+        ball_front,
     ]
 }
 
@@ -1171,6 +1174,35 @@ mod tests {
         assert!((sum - (err(path[0]) - err(path[5]))).abs() < 1e-5, "{sum}");
         // Rolling friction on a ball along the command: small per step (−0.01 m/s per 20 ms).
         assert!(touch([1.0, 0.0], [0.8, 0.0], [0.79, 0.0]).abs() <= 0.0100001);
+    }
+
+    #[test]
+    fn ball_front_pays_the_ball_at_one_point_before_the_feet_in_the_heading_frame() {
+        let cfg = DribbleConfig::default();
+        let k = DRIBBLE.reward_terms.iter().position(|t| *t == "ball_front").expect("term");
+        // The robot at (1, 2) facing `yaw`; the ball `ahead` m in front of it and `left` m to its left.
+        let front = |yaw: f32, ahead: f32, left: f32| {
+            let mut r = upright_at(1.0, 2.0);
+            r.base_orientation = [0.0, 0.0, (yaw / 2.0).sin(), (yaw / 2.0).cos()];
+            let (c, s) = (yaw.cos(), yaw.sin());
+            r.ball_position = [1.0 + ahead * c - left * s, 2.0 + ahead * s + left * c, 0.11];
+            raw_terms(&r, &cfg)[k]
+        };
+        for yaw in [0.0f32, 1.2, -2.5] {
+            assert!((front(yaw, 0.3, 0.0) - 1.0).abs() < 1e-5, "at the point, facing {yaw}");
+            // 15 cm off, ahead, behind or beside: 1/e; 30 cm: e^−4.
+            for (a, l) in [(0.45, 0.0), (0.15, 0.0), (0.3, 0.15), (0.3, -0.15)] {
+                assert!((front(yaw, a, l) - (-1.0f32).exp()).abs() < 1e-4, "{a}, {l} facing {yaw}: {}", front(yaw, a, l));
+            }
+            assert!((front(yaw, 0.3, 0.3) - (-4.0f32).exp()).abs() < 1e-4);
+        }
+        // The ball 0.3 m away but beside the robot: `ball_close` pays it in full, this term not.
+        assert!(front(0.0, 0.0, 0.3) < 0.02);
+        // The point and width are the config's.
+        let wide = DribbleConfig { ball_front_m: [0.4, 0.1], ball_front_width_m: 0.3, ..DribbleConfig::default() };
+        let mut r = upright_at(0.0, 0.0);
+        r.ball_position = [0.7, 0.1, 0.11];
+        assert!((raw_terms(&r, &wide)[k] - (-1.0f32).exp()).abs() < 1e-4);
     }
 
     #[test]
