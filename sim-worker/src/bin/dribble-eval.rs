@@ -78,6 +78,12 @@ struct Args {
     /// `robot/summary.toml` (collided); writes `target.md`, `obstacle.md`, their CSVs and tracks.
     #[arg(long, num_args = 1.., value_name = "DIR", conflicts_with = "turn_tracks")]
     target_tracks: Vec<PathBuf>,
+    /// Run rapier at this physics step instead of the checkpoint's `env.dt`, s; the decimation
+    /// follows so that the policy keeps its period (`env.dt` × `env.decimation`, 20 ms). 0.002
+    /// is the physics-step study's reference: judge a policy trained at 10 ms there too — some
+    /// of its turns are the coarse step's (`docs/RESULTS.md`, round 6).
+    #[arg(long, value_name = "S", value_parser = physics_dt)]
+    physics_dt: Option<f64>,
 }
 
 /// The evaluations.
@@ -146,7 +152,7 @@ fn main() -> Result<()> {
     let n = a.episodes as usize;
     let r = cfg.env.randomize.then_some(&cfg.env.randomization);
     let d = &dribble_policy::checkpoint_task(&cfg, &weights);
-    let mut env = Dribble::new(&cfg.env.robot, PolicyStep::of(&cfg.env), n, a.seed, r, d)?;
+    let mut env = Dribble::new(&cfg.env.robot, policy_step(a.physics_dt, &cfg.env)?, n, a.seed, r, d)?;
     let mut b = StepBuffers::new(&DRIBBLE.layout(1, n));
     let mut out: Vec<Outcome> = (0..n)
         .map(|i| Outcome {
@@ -324,21 +330,16 @@ fn run_protocols(
 ) -> Result<()> {
     use std::fmt::Write as _;
     let task = &dribble_policy::checkpoint_task(cfg, weights);
-    let bench = Bench {
-        robot: &cfg.env.robot,
-        step: PolicyStep::of(&cfg.env),
-        task,
-        randomization: a.randomize.then_some(&cfg.env.randomization),
-        actor,
-        seed: a.seed,
-    };
+    let step = policy_step(a.physics_dt, &cfg.env)?;
+    let bench =
+        Bench { robot: &cfg.env.robot, step, task, randomization: a.randomize.then_some(&cfg.env.randomization), actor, seed: a.seed };
     std::fs::create_dir_all(&a.out)?;
     let all = a.protocol == Protocol::All;
     let mut report = format!(
         "# dribble-eval protocols: {}\n\nrapier, dt {} s × {}, flat ground, {}, field of view × {}, seed {}; the policy's mean action; a scripted operator (`sim-worker/src/protocols.rs`).\n",
         weights.display(),
-        cfg.env.dt,
-        cfg.env.decimation,
+        step.dt,
+        step.decimation,
         if a.randomize { "domain randomization on" } else { "the nominal robot" },
         task.fov_scale,
         a.seed
@@ -383,6 +384,30 @@ fn run_protocols(
     print!("{report}");
     println!("wrote {}", a.out.join("protocols.md").display());
     Ok(())
+}
+
+/// `--physics-dt`: 0.5 to 20 ms.
+fn physics_dt(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a physics step in seconds"))?;
+    if (0.0005..=0.02).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} s; allowed: 0.0005 to 0.02 s"))
+    }
+}
+
+/// The physics step to run: the checkpoint's, or `--physics-dt` with the decimation that keeps
+/// the policy's period (which the step must divide).
+fn policy_step(physics_dt: Option<f64>, env: &dribble_core::config::EnvConfig) -> Result<PolicyStep> {
+    let Some(dt) = physics_dt else {
+        return Ok(PolicyStep::of(env));
+    };
+    let period = env.dt * f64::from(env.decimation);
+    let decimation = (period / dt).round();
+    if decimation < 1.0 || (decimation * dt - period).abs() > 1e-9 {
+        bail!("--physics-dt {dt}: must divide the policy's period, env.dt × env.decimation = {period} s (e.g. 0.002, 0.005, 0.01)");
+    }
+    Ok(PolicyStep { dt: dt as f32, decimation: decimation as u32 })
 }
 
 /// `--turn-speed`: 0.3 to 1.5 m/s (the perturbation is ±0.1 per axis).
@@ -569,4 +594,22 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
     print!("{md}");
     println!("wrote {}", a.out.join("turn.md").display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn physics_dt_keeps_the_policy_period_and_names_a_step_that_does_not_divide_it() {
+        let env = dribble_core::config::EnvConfig { dt: 0.01, decimation: 2, ..Default::default() };
+        let step = |dt: Option<f64>| policy_step(dt, &env).map(|s| (s.dt, s.decimation));
+        assert_eq!(step(None).expect("the checkpoint's"), (0.01, 2));
+        assert_eq!(step(Some(0.002)).expect("the reference"), (0.002, 10));
+        assert_eq!(step(Some(0.005)).expect("5 ms"), (0.005, 4));
+        let e = step(Some(0.003)).expect_err("3 ms does not divide 20 ms").to_string();
+        assert!(e.contains("--physics-dt 0.003") && e.contains("0.02 s"), "{e}");
+        assert!(physics_dt("0.05").expect_err("too coarse").contains("allowed: 0.0005 to 0.02 s"));
+        assert!(physics_dt("fast").is_err());
+    }
 }
