@@ -87,7 +87,9 @@ pub struct DribbleConfig {
     /// still rolling the old way after a 90° turn earns nothing for a first deflection.
     pub ball_direction_widths_rad2: [f32; 2],
     /// `ball_front` pays 1 with the ball here in the robot's heading frame (x ahead, y left,
-    /// from the base), m. Default [0.3, 0.0]: the ball at the toes, straight ahead.
+    /// from the base), m. Default [0.3, 0.0]: the ball at the toes, straight ahead. A point off
+    /// the centre line (y ≠ 0) is not its own mirror image, so the left–right symmetry loss
+    /// (`ppo.mirror_coef`) then argues against the reward.
     pub ball_front_m: [f32; 2],
     /// ... and exp(−(e / this)²) with the ball e away from that point, m. Default 0.15 (1/e at
     /// 15 cm, 0.02 at 30 cm).
