@@ -278,6 +278,25 @@ pub fn find_checkpoint(run_dir: &Path) -> Result<std::path::PathBuf> {
         .with_context(|| format!("no complete checkpoint in {}", dir.display()))
 }
 
+/// The weights file of a run's checkpoint at `iteration` (a complete one: weights and metadata),
+/// or an error that names the iterations the run has — for judging one checkpoint of a run
+/// (`dribble-eval --iteration`) without copying it out.
+pub fn checkpoint_at(run_dir: &Path, iteration: u64) -> Result<std::path::PathBuf> {
+    let dir = run_dir.join("checkpoints");
+    let mut have = complete_checkpoints(&dir);
+    if have.contains(&iteration) {
+        return Ok(dir.join(format!("{}.safetensors", checkpoint_stem(iteration))));
+    }
+    have.sort_unstable();
+    let names: Vec<String> = have.iter().map(ToString::to_string).collect();
+    let list = match names.len() {
+        0 => "none".to_string(),
+        1..=8 => names.join(", "),
+        n => format!("{}, …, {} ({n} checkpoints)", names[..3].join(", "), names[n - 3..].join(", ")),
+    };
+    bail!("--iteration {iteration}: {} has no complete checkpoint of that iteration; it has {list}", dir.display())
+}
+
 /// Reads the actor out of a checkpoint's weights file (safetensors with the actor under
 /// `actor.`, as the learner writes them): the sizes come from the tensors' shapes, the values
 /// from the file, the normaliser included.
@@ -360,6 +379,26 @@ mod tests {
             assert!(x.equal(y), "{k} differs after the round trip");
         }
         assert_eq!(variables_layout_hash(&va), variables_layout_hash(&vb));
+    }
+
+    #[test]
+    fn checkpoint_at_finds_a_complete_checkpoint_and_names_the_others() {
+        let run = tempfile::tempdir().expect("tempdir");
+        let dir = run.path().join("checkpoints");
+        std::fs::create_dir(&dir).expect("mkdir");
+        for it in [25u64, 50, 75] {
+            std::fs::write(dir.join(format!("{}.safetensors", checkpoint_stem(it))), b"w").expect("write");
+            if it != 75 {
+                std::fs::write(dir.join(format!("{}.msgpack", checkpoint_stem(it))), b"m").expect("write");
+            }
+        }
+        assert_eq!(checkpoint_at(run.path(), 50).expect("50 is there"), dir.join("ckpt-00000050.safetensors"));
+        // 75 has no metadata yet (the learner writes it last): not complete.
+        let e = format!("{:#}", checkpoint_at(run.path(), 75).expect_err("incomplete"));
+        assert!(e.contains("--iteration 75") && e.ends_with("it has 25, 50"), "{e}");
+        let empty = tempfile::tempdir().expect("tempdir");
+        let e = format!("{:#}", checkpoint_at(empty.path(), 1).expect_err("no checkpoints"));
+        assert!(e.ends_with("it has none"), "{e}");
     }
 
     #[test]

@@ -22,7 +22,7 @@ use anyhow::{bail, Result};
 use clap::{Parser, ValueEnum};
 use dribble_core::task::DRIBBLE;
 use dribble_core::TaskKind;
-use dribble_policy::{find_checkpoint, load_actor};
+use dribble_policy::{checkpoint_at, find_checkpoint, load_actor};
 use dribble_sim_worker::dribble::{Dribble, N_METRICS, OBS_DIM};
 use dribble_sim_worker::env::StepBuffers;
 use dribble_sim_worker::protocols::{self, Bench, Mark};
@@ -36,6 +36,10 @@ struct Args {
     /// A `dribble` run or `models/<name>` directory (`checkpoints/best`, else the newest).
     #[arg(long, alias = "run")]
     checkpoint: PathBuf,
+    /// Play the run's checkpoint of this iteration instead (`checkpoints/ckpt-<N>`): to judge
+    /// a run checkpoint by checkpoint — its policies swing between them (`docs/RESULTS.md`).
+    #[arg(long, value_name = "N")]
+    iteration: Option<u64>,
     /// Episodes (one env each, all stepped together).
     #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u32).range(1..=1000))]
     episodes: u32,
@@ -135,12 +139,18 @@ fn main() -> Result<()> {
     }
     let cfg = load_config(&a.checkpoint.join("config.toml"))?;
     if cfg.env.kind == TaskKind::Pendulum {
+        if let Some(it) = a.iteration {
+            bail!("--iteration {it}: a pendulum run is judged on its final and best checkpoints; leave --iteration out");
+        }
         return pendulum(&a);
     }
     if cfg.env.kind != TaskKind::Dribble {
         bail!("{}: env.kind = {:?}; dribble-eval evaluates dribble policies", a.checkpoint.display(), cfg.env.kind.to_string());
     }
-    let weights = find_checkpoint(&a.checkpoint)?;
+    let weights = match a.iteration {
+        Some(it) => checkpoint_at(&a.checkpoint, it)?,
+        None => find_checkpoint(&a.checkpoint)?,
+    };
     let policy = load_actor(&weights)?;
     if policy.spec.obs_dim != OBS_DIM as i64 {
         bail!("{}: the actor takes {} observations; dribble has {OBS_DIM}", weights.display(), policy.spec.obs_dim);

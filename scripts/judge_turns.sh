@@ -1,0 +1,46 @@
+#!/usr/bin/env bash
+# Judge a run checkpoint by checkpoint on the turn test at the reference physics step: for each
+# iteration, `dribble-eval --iteration N --protocol turn` (10 per case, the command held 10 s,
+# rapier at 2 ms), then one summary line per checkpoint (scripts/turn_summary.py). Policies of
+# this task swing between checkpoints, and one trained at 10 ms can turn there and not at 2 ms
+# (docs/RESULTS.md, round 6): pick a checkpoint from these lines, not from the last one.
+#
+#   scripts/judge_turns.sh --run DIR [--trials N] [--seed S] [--physics-dt S] [--out DIR] ITER...
+set -euo pipefail
+source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
+cd "$DRIBBLE_ROOT"
+run=""
+trials=10
+seed=2000
+dt=0.002
+out=""
+iters=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --run) run="$2"; shift 2 ;;
+    --trials) trials="$2"; shift 2 ;;
+    --seed) seed="$2"; shift 2 ;;
+    --physics-dt) dt="$2"; shift 2 ;;
+    --out) out="$2"; shift 2 ;;
+    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
+    -*) echo "judge_turns.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
+    *) [[ "$1" =~ ^[0-9]+$ ]] || { echo "judge_turns.sh: iteration '$1': a whole number" >&2; exit 2; }
+       iters+=("$1"); shift ;;
+  esac
+done
+[ -n "$run" ] || { echo "judge_turns.sh: --run DIR is required (see --help)" >&2; exit 2; }
+[ -f "$run/config.toml" ] || { echo "judge_turns.sh: --run $run: no config.toml there (a run directory)" >&2; exit 2; }
+[ ${#iters[@]} -gt 0 ] || { echo "judge_turns.sh: no iterations given (e.g. 200 300 400)" >&2; exit 2; }
+out="${out:-$run/judge-turns}"
+mkdir -p "$out"
+dirs=()
+for it in "${iters[@]}"; do
+  d="$out/it-$(printf '%08d' "$it")-seed$seed-dt$dt"
+  target/release/dribble-eval --checkpoint "$run" --iteration "$it" --protocol turn --trials "$trials" \
+    --seed "$seed" --turn-hold-s 10 --physics-dt "$dt" --out "$d" > "$d.log" 2>&1 \
+    || { echo "judge_turns.sh: iteration $it failed:" >&2; tail -n 5 "$d.log" >&2; exit 1; }
+  .venv/bin/python scripts/turn_summary.py "$d"
+  dirs+=("$d")
+done
+.venv/bin/python scripts/turn_summary.py "${dirs[@]}" > "$out/summary-seed$seed-dt$dt.txt"
+echo "judge_turns.sh: $out/summary-seed$seed-dt$dt.txt"
