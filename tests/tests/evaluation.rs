@@ -1,6 +1,6 @@
 //! The evaluation commands on a committed policy: `dribble-eval --protocol all` runs every
-//! protocol and writes its tables, CSVs and plots; `render-episode --commands` scripts the
-//! command; bad flags are refused by name.
+//! protocol and writes its tables, CSVs and plots; `scripts/judge_turns.sh` judges a run by
+//! iteration; `render-episode --commands` scripts the command; bad flags are refused by name.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -87,6 +87,53 @@ fn the_shipped_policy_turns_the_ball_the_commanded_way_in_every_turn_test_case_w
     let heading = std::fs::read_to_string(out.join("turn-heading.csv")).expect("turn-heading.csv");
     assert!(heading.lines().count() > 8 * 100, "the heading of every roll-out through its 6 s hold");
     assert!(out.join("turn-heading.png").metadata().expect("png").len() > 5000);
+}
+
+/// `scripts/judge_turns.sh`: one checkpoint of a run by its iteration at the 2 ms step, and a
+/// summary line whose mean error is the mean of dribble-eval's own table.
+#[test]
+fn judge_turns_plays_a_checkpoint_by_iteration_at_2_ms_and_its_summary_agrees_with_the_table() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
+    let iteration = "1247"; // models/dribble-stage2-close/checkpoints/ckpt-00001247
+    let r = Command::new("bash")
+        .arg(repo.join("scripts/judge_turns.sh"))
+        .arg("--run")
+        .arg(shipped())
+        .args(["--trials", "1", "--out"])
+        .arg(dir.path())
+        .arg(iteration)
+        .output()
+        .expect("judge_turns.sh");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+    let eval = dir.path().join("it-00001247-seed2000-dt0.002");
+    let md = std::fs::read_to_string(eval.join("protocols.md")).expect("protocols.md");
+    assert!(md.contains("ckpt-00001247.safetensors") && md.contains("rapier, dt 0.002 s × 10"), "{md}");
+    // The paper-style table's four relative errors, as dribble-eval wrote them.
+    let errors: Vec<f64> = md
+        .lines()
+        .filter(|l| l.starts_with("| left") || l.starts_with("| right"))
+        .take(4)
+        .map(|l| l.split('|').nth(4).expect("error column").trim().trim_end_matches(" %").parse().expect("a percentage"))
+        .collect();
+    assert_eq!(errors.len(), 4, "{md}");
+    let mean = errors.iter().sum::<f64>() / 4.0;
+    let line = text.lines().find(|l| l.starts_with("it-00001247-seed2000-dt0.002: window ")).expect("a summary line");
+    let got: f64 = line["it-00001247-seed2000-dt0.002: window ".len()..].split(' ').next().expect("mean").parse().expect("a number");
+    assert!((got - mean).abs() <= 0.5, "summary {got} against the table's mean {mean}: {line}");
+    assert!(line.contains("of 4 completed"), "{line}");
+    let summary = std::fs::read_to_string(dir.path().join("summary-seed2000-dt0.002.txt")).expect("summary file");
+    assert_eq!(summary.trim(), line.trim());
+    // An iteration the run does not have: a named error that lists the ones it has.
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(shipped())
+        .args(["--iteration", "3", "--protocol", "turn"])
+        .output()
+        .expect("dribble-eval");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--iteration 3") && err.contains("it has 1247"), "{err}");
 }
 
 #[test]
