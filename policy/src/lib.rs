@@ -227,6 +227,12 @@ pub fn checkpoint_stem(iteration: u64) -> String {
     format!("ckpt-{iteration:08}")
 }
 
+/// The weights file of the checkpoint of `iteration` in a run's `checkpoints/` directory `dir`.
+#[must_use]
+pub fn checkpoint_weights(dir: &Path, iteration: u64) -> std::path::PathBuf {
+    dir.join(format!("{}.safetensors", checkpoint_stem(iteration)))
+}
+
 /// Iterations of the complete checkpoints in `dir`: both files present (the metadata is written
 /// last, so its presence marks a complete checkpoint).
 #[must_use]
@@ -273,9 +279,7 @@ pub fn find_checkpoint(run_dir: &Path) -> Result<std::path::PathBuf> {
         return Ok(best);
     }
     let newest = complete_checkpoints(&dir).into_iter().max();
-    newest
-        .map(|it| dir.join(format!("{}.safetensors", checkpoint_stem(it))))
-        .with_context(|| format!("no complete checkpoint in {}", dir.display()))
+    newest.map(|it| checkpoint_weights(&dir, it)).with_context(|| format!("no complete checkpoint in {}", dir.display()))
 }
 
 /// The weights file of a run's checkpoint at `iteration` (a complete one: weights and metadata),
@@ -285,7 +289,7 @@ pub fn checkpoint_at(run_dir: &Path, iteration: u64) -> Result<std::path::PathBu
     let dir = run_dir.join("checkpoints");
     let mut have = complete_checkpoints(&dir);
     if have.contains(&iteration) {
-        return Ok(dir.join(format!("{}.safetensors", checkpoint_stem(iteration))));
+        return Ok(checkpoint_weights(&dir, iteration));
     }
     have.sort_unstable();
     let names: Vec<String> = have.iter().map(ToString::to_string).collect();
@@ -387,7 +391,7 @@ mod tests {
         let dir = run.path().join("checkpoints");
         std::fs::create_dir(&dir).expect("mkdir");
         for it in [25u64, 50, 75] {
-            std::fs::write(dir.join(format!("{}.safetensors", checkpoint_stem(it))), b"w").expect("write");
+            std::fs::write(checkpoint_weights(&dir, it), b"w").expect("write");
             if it != 75 {
                 std::fs::write(dir.join(format!("{}.msgpack", checkpoint_stem(it))), b"m").expect("write");
             }

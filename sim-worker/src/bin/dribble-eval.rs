@@ -297,9 +297,7 @@ fn pendulum(a: &Args) -> Result<()> {
     let Some(newest) = newest else { bail!("no complete checkpoint in {}", dir.display()) };
     let mut text = String::new();
     let mut event = String::from("event=pendulum_eval");
-    for (label, weights) in
-        [("final", dir.join(format!("{}.safetensors", dribble_policy::checkpoint_stem(newest)))), ("best", dir.join("best.safetensors"))]
-    {
+    for (label, weights) in [("final", dribble_policy::checkpoint_weights(&dir, newest)), ("best", dir.join("best.safetensors"))] {
         if !weights.is_file() {
             continue;
         }
