@@ -33,14 +33,13 @@ done
 [ ${#iters[@]} -gt 0 ] || { echo "judge_turns.sh: no iterations given (e.g. 200 300 400)" >&2; exit 2; }
 out="${out:-$run/judge-turns}"
 mkdir -p "$out"
-dirs=()
+summary="$out/summary-seed$seed-dt$dt.txt"
+: > "$summary"
 for it in "${iters[@]}"; do
   d="$out/it-$(printf '%08d' "$it")-seed$seed-dt$dt"
   target/release/dribble-eval --checkpoint "$run" --iteration "$it" --protocol turn --trials "$trials" \
     --seed "$seed" --turn-hold-s 10 --physics-dt "$dt" --out "$d" > "$d.log" 2>&1 \
     || { echo "judge_turns.sh: iteration $it failed:" >&2; tail -n 5 "$d.log" >&2; exit 1; }
-  .venv/bin/python scripts/turn_summary.py "$d"
-  dirs+=("$d")
+  .venv/bin/python scripts/turn_summary.py "$d" | tee -a "$summary"
 done
-.venv/bin/python scripts/turn_summary.py "${dirs[@]}" > "$out/summary-seed$seed-dt$dt.txt"
-echo "judge_turns.sh: $out/summary-seed$seed-dt$dt.txt"
+echo "judge_turns.sh: $summary"

@@ -7,6 +7,7 @@ ball speed. `scripts/judge_turns.sh` runs the evaluations and calls this.
   python3 scripts/turn_summary.py runs/judge/it-00000400 [more evaluation directories ...]
 """
 import csv
+import math
 import os
 import sys
 
@@ -30,7 +31,7 @@ def summary(path):
             mean = sum(got) / len(got)
             errs.append(abs(mean - want) / abs(want))
             wrong |= mean * sign <= 0.0
-        if not errs or any(e != e for e in errs):
+        if not errs or any(math.isnan(e) for e in errs):
             parts.append("– (a case never reached the circle)")
         else:
             parts.append(f"{100 * sum(errs) / len(errs):.0f} %{' ⟲' if wrong else ''}")
