@@ -94,6 +94,14 @@ pub struct DribbleConfig {
     /// ... and exp(−(e / this)²) with the ball e away from that point, m. Default 0.15 (1/e at
     /// 15 cm, 0.02 at 30 cm).
     pub ball_front_width_m: f32,
+    /// `foot_push`'s push point lies this far behind the ball along the command (from the
+    /// ball's centre back along the command), m. Default 0.2: the ball's radius (0.11) plus
+    /// between the foot's half-width (0.05: its side on the ball) and half-length (0.12 from
+    /// the origin to the toe: its toe on the ball).
+    pub foot_push_offset_m: f32,
+    /// ... and `foot_push` is ½[exp(−(d / w)²) + exp(−(d / 3w)²)] with the nearer foot d from
+    /// it, w this, m. Default 0.15 (0.68 at 10 cm, 0.44 at 20 cm, 0.15 at 50 cm).
+    pub foot_push_width_m: f32,
     /// An episode ends as a fall below this base height above the terrain, m. Default 0.45.
     pub fall_height: f32,
     /// ... or beyond this trunk tilt, degrees. Default 60.
@@ -136,6 +144,8 @@ impl Default for DribbleConfig {
             ball_direction_widths_rad2: [0.05, 0.5],
             ball_front_m: [0.3, 0.0],
             ball_front_width_m: 0.15,
+            foot_push_offset_m: 0.2,
+            foot_push_width_m: 0.15,
             fall_height: 0.45,
             fall_tilt_deg: 60.0,
             reach_distance: 0.5,
@@ -391,6 +401,14 @@ pub struct RewardWeights {
     /// (0.15). `ball_close` is radial and `behind_ball` a pair of directions; this ties the
     /// ball to the body, so a body that turns takes the ball with it.
     pub ball_front: f32,
+    /// A foot at the push point (ours, 2026-12-23): ½[exp(−(d / w)²) + exp(−(d / 3w)²)], d the
+    /// distance (xy) from the nearer foot origin to p = ball − o·ĉ, ĉ the command's direction,
+    /// o `DribbleConfig::foot_push_offset_m` (0.2), w `foot_push_width_m` (0.15); 0 for a zero
+    /// command. The push point is where a foot must be to push the ball along the command:
+    /// behind it when the command is straight on, at its right side when the command turns
+    /// left by 90° — so it pays the way round the ball foot by foot, which `behind_ball` (the
+    /// base's bearing) and `ball_touch` (the outcome) do not.
+    pub foot_push: f32,
 }
 
 impl Default for RewardWeights {
@@ -419,6 +437,7 @@ impl Default for RewardWeights {
             ball_direction: 0.0,
             ball_touch: 0.0,
             ball_front: 0.0,
+            foot_push: 0.0,
         }
     }
 }
@@ -426,7 +445,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 23] {
+    pub fn as_array(&self) -> [f32; 24] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -451,6 +470,7 @@ impl RewardWeights {
             self.ball_direction,
             self.ball_touch,
             self.ball_front,
+            self.foot_push,
         ]
     }
 }
@@ -523,6 +543,8 @@ impl DribbleConfig {
         check_range(out, "env.dribble.ball_front_m[0]", f(self.ball_front_m[0]), 0.0, 1.0, "0 to 1 m ahead");
         check_range(out, "env.dribble.ball_front_m[1]", f(self.ball_front_m[1]), -0.5, 0.5, "-0.5 to 0.5 m");
         check_range(out, "env.dribble.ball_front_width_m", f(self.ball_front_width_m), 0.02, 2.0, "0.02 to 2 m");
+        check_range(out, "env.dribble.foot_push_offset_m", f(self.foot_push_offset_m), 0.0, 1.0, "0 to 1 m");
+        check_range(out, "env.dribble.foot_push_width_m", f(self.foot_push_width_m), 0.02, 2.0, "0.02 to 2 m");
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
         check_range(out, "env.dribble.reach_distance", f(self.reach_distance), 0.0, 10.0, "0 to 10 m");
@@ -794,6 +816,7 @@ mod tests {
             ball_distance: [5.0, 2.0],
             ball_direction_widths_rad2: [0.05, 0.0],
             ball_front_width_m: 0.0,
+            foot_push_offset_m: -0.1,
             drill: DrillConfig { share: 0.5, episode_s: 6.0, ..DrillConfig::default() },
             ..DribbleConfig::default()
         };
@@ -804,6 +827,7 @@ mod tests {
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_direction_widths_rad2[1]") && e.contains("rad²")), "{text:?}");
         assert!(!text.iter().any(|e| e.contains("ball_direction_widths_rad2[0]")), "{text:?}");
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_front_width_m") && e.contains("0.02 to 2 m")), "{text:?}");
+        assert!(text.iter().any(|e| e.contains("env.dribble.foot_push_offset_m") && e.contains("0 to 1 m")), "{text:?}");
         assert!(
             text.iter().any(|e| e.contains("env.dribble.drill.episode_s") && e.contains("+ 4 s")),
             "too short for the window: {text:?}"

@@ -291,6 +291,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "ball_direction",
     "ball_touch",
     "ball_front",
+    "foot_push",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

@@ -46,7 +46,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 23;
+pub const N_TERMS: usize = 24;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -97,6 +97,8 @@ pub struct RewardInputs {
     pub foot_z: f32,
     /// Distance between the foot origins (xy), m.
     pub feet_distance: f32,
+    /// The foot origins (left, right; xy), m.
+    pub feet_xy: [[f32; 2]; 2],
     /// Σ (a_t − a_{t−1})².
     pub action_rate: f32,
     /// Σ τ², N²·m².
@@ -180,6 +182,14 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let front = [hb[0] - cfg.ball_front_m[0], hb[1] - cfg.ball_front_m[1]];
     let ball_front = (-(front[0] * front[0] + front[1] * front[1]) / (cfg.ball_front_width_m * cfg.ball_front_width_m)).exp();
     let ball_touch = (r.ball_linvel_prev[0] - r.command[0]).hypot(r.ball_linvel_prev[1] - r.command[1]) - dv[0].hypot(dv[1]);
+    let foot_push = if c_speed > 1e-3 {
+        let p = [r.ball_position[0] - cfg.foot_push_offset_m * c_hat[0], r.ball_position[1] - cfg.foot_push_offset_m * c_hat[1]];
+        let d = r.feet_xy.iter().map(|f| (f[0] - p[0]).hypot(f[1] - p[1])).fold(f32::INFINITY, f32::min);
+        let w = cfg.foot_push_width_m;
+        0.5 * ((-(d / w).powi(2)).exp() + (-(d / (3.0 * w)).powi(2)).exp())
+    } else {
+        0.0
+    };
     [
         ref_joint_pos,
         orientation,
@@ -204,6 +214,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         ball_direction,
         ball_touch,
         ball_front,
+        foot_push,
     ]
 }
 
@@ -781,6 +792,7 @@ impl Dribble {
             stance: [stl, str_],
             foot_z: fl[2].min(fr[2]),
             feet_distance: ((fl[0] - fr[0]).powi(2) + (fl[1] - fr[1]).powi(2)).sqrt(),
+            feet_xy: [[fl[0], fl[1]], [fr[0], fr[1]]],
             action_rate,
             torque_sq: s.tau.iter().map(|t| t * t).sum(),
             joints_at_limit,
@@ -1203,6 +1215,46 @@ mod tests {
         let mut r = upright_at(0.0, 0.0);
         r.ball_position = [0.7, 0.1, 0.11];
         assert!((raw_terms(&r, &wide)[k] - (-1.0f32).exp()).abs() < 1e-4);
+    }
+
+    #[test]
+    fn foot_push_pays_a_foot_at_the_push_point_behind_the_ball_along_the_command() {
+        let cfg = DribbleConfig::default();
+        let k = DRIBBLE.reward_terms.iter().position(|t| *t == "foot_push").expect("term");
+        let w = cfg.foot_push_width_m;
+        let expect = |d: f32| 0.5 * ((-(d / w).powi(2)).exp() + (-(d / (3.0 * w)).powi(2)).exp());
+        // The ball at (0.5, 0); the left foot at `left`, the right one at `right`, the command `cmd`.
+        let push = |cmd: [f32; 2], left: [f32; 2], right: [f32; 2]| {
+            let mut r = upright_at(0.0, 0.0);
+            r.ball_position = [0.5, 0.0, 0.11];
+            r.command = cmd;
+            r.feet_xy = [left, right];
+            raw_terms(&r, &cfg)[k]
+        };
+        // A straight command: the point is 0.2 m behind the ball, (0.3, 0); speed does not matter.
+        assert!((push([1.0, 0.0], [0.3, 0.0], [0.0, -0.2]) - 1.0).abs() < 1e-6);
+        assert!((push([0.3, 0.0], [0.0, 0.1], [0.3, -0.1]) - expect(0.1)).abs() < 1e-6);
+        // A left 90° command: the point is at the ball's right, (0.5, −0.2). The right foot there
+        // pays in full; the same feet straight behind the ball earn only their 0.28 m.
+        assert!((push([0.0, 1.0], [0.1, 0.1], [0.5, -0.2]) - 1.0).abs() < 1e-6);
+        let behind = push([0.0, 1.0], [0.3, 0.1], [0.3, -0.1]);
+        assert!((behind - expect(0.2f32.hypot(0.1))).abs() < 1e-6, "{behind}");
+        // ... and a foot at the ball's left (the wrong side for a left push) is farther still.
+        assert!(push([0.0, 1.0], [0.5, 0.2], [0.0, -0.5]) < push([0.0, 1.0], [0.3, 0.0], [0.0, -0.5]));
+        // Mirror: a right 90° command and mirrored feet pay the same.
+        let (l, rr) = ([0.35, 0.12], [0.2, -0.15]);
+        let mirrored = push([0.0, -1.0], [rr[0], -rr[1]], [l[0], -l[1]]);
+        assert!((push([0.0, 1.0], l, rr) - mirrored).abs() < 1e-6);
+        // A zero command has no push point.
+        assert_eq!(push([0.0, 0.0], [0.3, 0.0], [0.3, 0.0]), 0.0);
+        // The offset and width are the config's.
+        let near = DribbleConfig { foot_push_offset_m: 0.1, foot_push_width_m: 0.3, ..DribbleConfig::default() };
+        let mut r = upright_at(0.0, 0.0);
+        r.ball_position = [0.5, 0.0, 0.11];
+        r.command = [1.0, 0.0];
+        r.feet_xy = [[0.4, 0.3], [5.0, 5.0]];
+        let v = raw_terms(&r, &near)[k];
+        assert!((v - 0.5 * ((-1.0f32).exp() + (-1.0f32 / 9.0).exp())).abs() < 1e-6, "{v}");
     }
 
     #[test]
