@@ -95,8 +95,6 @@ pub struct RewardInputs {
     pub stance: [bool; 2],
     /// Lowest foot-origin height, m.
     pub foot_z: f32,
-    /// Distance between the foot origins (xy), m.
-    pub feet_distance: f32,
     /// The foot origins (left, right; xy), m.
     pub feet_xy: [[f32; 2]; 2],
     /// Σ (a_t − a_{t−1})².
@@ -128,7 +126,8 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let contact_pattern = (0..2).map(|k| if r.contacts[k] == r.stance[k] { 1.0 } else { -0.3 }).sum::<f32>() / 2.0;
     let h = r.base_position[2] - r.foot_z;
     let base_height = (-200.0 * (h - cfg.base_height_target).powi(2)).exp();
-    let d = r.feet_distance;
+    let [fl, fr] = r.feet_xy;
+    let d = ((fl[0] - fr[0]).powi(2) + (fl[1] - fr[1]).powi(2)).sqrt();
     let feet_distance = 0.5 * ((-100.0 * (0.17 - d).max(0.0)).exp() + (-100.0 * (d - 0.45).max(0.0)).exp());
     let to_ball = [r.ball_position[0] - r.base_position[0], r.ball_position[1] - r.base_position[1]];
     let dist = (to_ball[0] * to_ball[0] + to_ball[1] * to_ball[1]).sqrt().max(1e-6);
@@ -791,7 +790,6 @@ impl Dribble {
             contacts: [s.feet[0].in_contact, s.feet[1].in_contact],
             stance: [stl, str_],
             foot_z: fl[2].min(fr[2]),
-            feet_distance: ((fl[0] - fr[0]).powi(2) + (fl[1] - fr[1]).powi(2)).sqrt(),
             feet_xy: [[fl[0], fl[1]], [fr[0], fr[1]]],
             action_rate,
             torque_sq: s.tau.iter().map(|t| t * t).sum(),
@@ -987,7 +985,7 @@ mod tests {
             contacts: [true, true],
             stance: [true, true],
             foot_z: 0.06,
-            feet_distance: 0.25,
+            feet_xy: [[0.0, 0.125], [0.0, -0.125]],
             ball_position: [5.0, 0.0, 0.11],
             ..RewardInputs::default()
         }
@@ -1096,7 +1094,7 @@ mod tests {
         low.base_position[2] = 0.5;
         assert!(raw_terms(&low, &cfg)[k("base_height")] < up[k("base_height")]);
         let mut crossed = upright_at(0.0, 0.0);
-        crossed.feet_distance = 0.05;
+        crossed.feet_xy = [[0.0, 0.025], [0.0, -0.025]];
         assert!(raw_terms(&crossed, &cfg)[k("feet_distance")] < up[k("feet_distance")]);
         // Penalties are raw magnitudes the (negative) weights turn into costs.
         let w = cfg.rewards.as_array();
