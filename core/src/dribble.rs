@@ -102,6 +102,14 @@ pub struct DribbleConfig {
     /// ... and `foot_push` is ½[exp(−(d / w)²) + exp(−(d / 3w)²)] with the nearer foot d from
     /// it, w this, m. Default 0.15 (0.68 at 10 cm, 0.44 at 20 cm, 0.15 at 50 cm).
     pub foot_push_width_m: f32,
+    /// A teacher probe on the actor's input (`docs/RESULTS.md`, round 11): the actor sees the
+    /// ball's position and history shifted sideways in the heading frame by −this × ĉ_y, ĉ the
+    /// command's unit direction in the heading frame — for a command turned left, the ball seen
+    /// to the right of where it is, so the policy centres itself to the right of the ball and
+    /// its forward push strikes the ball's right side. A function of the actor's own inputs, so
+    /// a policy with it is still a policy of the same observation (deploy applies it too), m.
+    /// Default 0 (every policy before 2026-12-24).
+    pub ball_shift_m: f32,
     /// An episode ends as a fall below this base height above the terrain, m. Default 0.45.
     pub fall_height: f32,
     /// ... or beyond this trunk tilt, degrees. Default 60.
@@ -146,6 +154,7 @@ impl Default for DribbleConfig {
             ball_front_width_m: 0.15,
             foot_push_offset_m: 0.2,
             foot_push_width_m: 0.15,
+            ball_shift_m: 0.0,
             fall_height: 0.45,
             fall_tilt_deg: 60.0,
             reach_distance: 0.5,
@@ -544,6 +553,7 @@ impl DribbleConfig {
         check_range(out, "env.dribble.ball_front_m[1]", f(self.ball_front_m[1]), -0.5, 0.5, "-0.5 to 0.5 m");
         check_range(out, "env.dribble.ball_front_width_m", f(self.ball_front_width_m), 0.02, 2.0, "0.02 to 2 m");
         check_range(out, "env.dribble.foot_push_offset_m", f(self.foot_push_offset_m), 0.0, 1.0, "0 to 1 m");
+        check_range(out, "env.dribble.ball_shift_m", f(self.ball_shift_m), -0.5, 0.5, "-0.5 to 0.5 m");
         check_range(out, "env.dribble.foot_push_width_m", f(self.foot_push_width_m), 0.02, 2.0, "0.02 to 2 m");
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
@@ -766,6 +776,8 @@ pub struct ActorInputs<'a> {
     pub last_action: &'a [f32],
     /// The frame of the ball's position and history (`env.dribble.ball_frame`).
     pub ball_frame: BallFrame,
+    /// `env.dribble.ball_shift_m`.
+    pub ball_shift_m: f32,
 }
 
 /// Writes the dribbling actor's observation (`DRIBBLE.actor_terms`) into `out`.
@@ -779,18 +791,21 @@ pub fn write_actor_obs(inp: &ActorInputs<'_>, out: &mut [f32]) {
     // the heading frame, the frame of everything else it sees about the ball. Yaw stays
     // observed, so no information is lost: an MLP would otherwise have to learn the rotation
     // from a wrapped angle (our first 10.9M stage-2 steps never read the command).
-    w.put("command", dir_to_heading(euler[0], [inp.command[0], inp.command[1], 0.0]));
+    let command = dir_to_heading(euler[0], [inp.command[0], inp.command[1], 0.0]);
+    w.put("command", command);
     w.put("joint_pos", inp.joint_pos_rel.iter().copied());
     w.put("joint_vel", inp.joint_vel.iter().copied());
     w.put("base_euler", euler);
     w.put("base_angvel", inp.base_angvel);
     // In the frame of now: turned by the yaw since capture (about z; the entries are planar).
     let now = f64::from(euler[0]);
+    let speed = command[0].hypot(command[1]);
+    let shift = if speed > 1e-3 { -inp.ball_shift_m * command[1] / speed } else { 0.0 };
     let frame = |p: Vector3<f64>, yaw: f64| match inp.ball_frame {
-        BallFrame::Capture => [p.x as f32, p.y as f32],
+        BallFrame::Capture => [p.x as f32, p.y as f32 + shift],
         BallFrame::Current => {
             let (s, c) = (yaw - now).sin_cos();
-            [(c * p.x - s * p.y) as f32, (s * p.x + c * p.y) as f32]
+            [(c * p.x - s * p.y) as f32, (s * p.x + c * p.y) as f32 + shift]
         }
     };
     w.put("ball_position", frame(p, inp.ball.position_yaw()));
@@ -817,6 +832,7 @@ mod tests {
             ball_direction_widths_rad2: [0.05, 0.0],
             ball_front_width_m: 0.0,
             foot_push_offset_m: -0.1,
+            ball_shift_m: 0.6,
             drill: DrillConfig { share: 0.5, episode_s: 6.0, ..DrillConfig::default() },
             ..DribbleConfig::default()
         };
@@ -828,6 +844,7 @@ mod tests {
         assert!(!text.iter().any(|e| e.contains("ball_direction_widths_rad2[0]")), "{text:?}");
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_front_width_m") && e.contains("0.02 to 2 m")), "{text:?}");
         assert!(text.iter().any(|e| e.contains("env.dribble.foot_push_offset_m") && e.contains("0 to 1 m")), "{text:?}");
+        assert!(text.iter().any(|e| e.contains("env.dribble.ball_shift_m") && e.contains("-0.5 to 0.5 m")), "{text:?}");
         assert!(
             text.iter().any(|e| e.contains("env.dribble.drill.episode_s") && e.contains("+ 4 s")),
             "too short for the window: {text:?}"
@@ -914,6 +931,7 @@ mod tests {
             clock: GaitClock { period_s: 0.8, amplitude: 0.17 },
             last_action: q,
             ball_frame: BallFrame::Capture,
+            ball_shift_m: 0.0,
         }
     }
 
@@ -1000,6 +1018,46 @@ mod tests {
         assert_eq!(out[38], 1.0, "in view");
         // The clock at a quarter period: sin 1, −sin −1, cos 0.
         assert!((out[69] - 1.0).abs() < 1e-6 && (out[70] + 1.0).abs() < 1e-6 && out[71].abs() < 1e-6, "{:?}", &out[69..72]);
+    }
+
+    #[test]
+    fn the_ball_shift_moves_the_seen_ball_against_the_command_s_side() {
+        let cfg = DribbleConfig::default();
+        let mut sensor = BallSensor::new(cfg.camera(), cfg.perception());
+        for k in 0..5 {
+            sensor.step(f64::from(k) * 0.02, true, [0.3, 0.0], || 0.0);
+        }
+        let q = [0.1; 14];
+        let base = upright_inputs(&q, &sensor.perception, 0.2);
+        let obs = |command: [f32; 2], shift: f32| {
+            let mut out = vec![0.0; DRIBBLE.obs];
+            write_actor_obs(&ActorInputs { command, ball_shift_m: shift, ..base }, &mut out);
+            out
+        };
+        // ball_position (offset 36) and the history (39..69, x and y in turn), scale 0.2: every
+        // ball entry's y moved by the same shift, nothing else.
+        let seen = |command: [f32; 2], shift: f32| {
+            let (a, b) = (obs(command, 0.0), obs(command, shift));
+            for (k, (x, y)) in a.iter().zip(&b).enumerate() {
+                let ball_y = k == 37 || (39..69).contains(&k) && (k - 39) % 2 == 1;
+                if !ball_y {
+                    assert!((x - y).abs() < 1e-6, "entry {k}: {x} → {y}");
+                }
+            }
+            let dy: Vec<f32> = (39..69).step_by(2).map(|k| (b[k + 1] - a[k + 1]) / 0.2).collect();
+            assert!(dy.iter().all(|d| (d - dy[0]).abs() < 1e-5), "{dy:?}");
+            [b[36] / 0.2, b[37] / 0.2, dy[0]]
+        };
+        let close = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-5);
+        // No shift, or a straight command: the ball where it is.
+        assert!(close(seen([0.0, 1.0], 0.0), [0.3, 0.0, 0.0]), "{:?}", seen([0.0, 1.0], 0.0));
+        assert!(close(seen([1.0, 0.0], 0.1), [0.3, 0.0, 0.0]), "{:?}", seen([1.0, 0.0], 0.1));
+        // A command to the left: seen 0.1 m to the right; 45° right: 0.1·sin 45° to the left.
+        assert!(close(seen([0.0, 0.5], 0.1), [0.3, -0.1, -0.1]), "{:?}", seen([0.0, 0.5], 0.1));
+        let h = 0.1 * std::f32::consts::FRAC_1_SQRT_2;
+        assert!(close(seen([0.7, -0.7], 0.1), [0.3, h, h]), "{:?}", seen([0.7, -0.7], 0.1));
+        // A zero command: no side, no shift.
+        assert!(close(seen([0.0, 0.0], 0.1), [0.3, 0.0, 0.0]), "{:?}", seen([0.0, 0.0], 0.1));
     }
 
     /// A head camera 0.96 m up at the origin, turned by `yaw` and tipped down by `pitch`

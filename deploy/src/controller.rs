@@ -364,6 +364,7 @@ impl Controller {
                     clock: self.clock,
                     last_action: &self.last_action,
                     ball_frame: self.dribble.ball_frame,
+                    ball_shift_m: self.dribble.ball_shift_m,
                 };
                 write_actor_obs(&inputs, &mut self.obs);
             }

@@ -729,6 +729,7 @@ impl Dribble {
             clock: self.clock,
             last_action: &self.last_action[i * nj..(i + 1) * nj],
             ball_frame: self.cfg.ball_frame,
+            ball_shift_m: self.cfg.ball_shift_m,
         };
         write_actor_obs(&inputs, obs);
         critic[..self.spec.obs].copy_from_slice(obs);
