@@ -110,6 +110,18 @@ pub struct DribbleConfig {
     /// a policy with it is still a policy of the same observation (deploy applies it too), m.
     /// Default 0 (every policy before 2026-12-24).
     pub ball_shift_m: f32,
+    /// A training aid (`docs/RESULTS.md`, round 11), off by default: while the ball lies within
+    /// `ball_assist_radius_m` of a foot (xy) and rolls faster than 0.1 m/s, each policy step
+    /// turns its velocity toward the command by up to this rate × the step, its speed kept —
+    /// the turns the robot has to learn to make, made for it near its feet at first. It fades
+    /// linearly to 0 over `ball_assist_fade_env_steps` of training and is never applied outside
+    /// training (evaluation, deploy); each assisted step counts in `counts/ball_assists`, rad/s.
+    pub ball_assist_rad_s: f32,
+    /// See `ball_assist_rad_s`, m. Default 0.4.
+    pub ball_assist_radius_m: f32,
+    /// See `ball_assist_rad_s`: training env steps (the learner's iteration × the config's
+    /// batch) over which the aid fades to 0; 0 keeps it at full strength. Default 0.
+    pub ball_assist_fade_env_steps: u64,
     /// An episode ends as a fall below this base height above the terrain, m. Default 0.45.
     pub fall_height: f32,
     /// ... or beyond this trunk tilt, degrees. Default 60.
@@ -155,6 +167,9 @@ impl Default for DribbleConfig {
             foot_push_offset_m: 0.2,
             foot_push_width_m: 0.15,
             ball_shift_m: 0.0,
+            ball_assist_rad_s: 0.0,
+            ball_assist_radius_m: 0.4,
+            ball_assist_fade_env_steps: 0,
             fall_height: 0.45,
             fall_tilt_deg: 60.0,
             reach_distance: 0.5,
@@ -554,6 +569,8 @@ impl DribbleConfig {
         check_range(out, "env.dribble.ball_front_width_m", f(self.ball_front_width_m), 0.02, 2.0, "0.02 to 2 m");
         check_range(out, "env.dribble.foot_push_offset_m", f(self.foot_push_offset_m), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.ball_shift_m", f(self.ball_shift_m), -0.5, 0.5, "-0.5 to 0.5 m");
+        check_range(out, "env.dribble.ball_assist_rad_s", f(self.ball_assist_rad_s), 0.0, 10.0, "0 (off) to 10 rad/s");
+        check_range(out, "env.dribble.ball_assist_radius_m", f(self.ball_assist_radius_m), 0.05, 2.0, "0.05 to 2 m");
         check_range(out, "env.dribble.foot_push_width_m", f(self.foot_push_width_m), 0.02, 2.0, "0.02 to 2 m");
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
@@ -833,6 +850,7 @@ mod tests {
             ball_front_width_m: 0.0,
             foot_push_offset_m: -0.1,
             ball_shift_m: 0.6,
+            ball_assist_rad_s: -1.0,
             drill: DrillConfig { share: 0.5, episode_s: 6.0, ..DrillConfig::default() },
             ..DribbleConfig::default()
         };
@@ -845,6 +863,7 @@ mod tests {
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_front_width_m") && e.contains("0.02 to 2 m")), "{text:?}");
         assert!(text.iter().any(|e| e.contains("env.dribble.foot_push_offset_m") && e.contains("0 to 1 m")), "{text:?}");
         assert!(text.iter().any(|e| e.contains("env.dribble.ball_shift_m") && e.contains("-0.5 to 0.5 m")), "{text:?}");
+        assert!(text.iter().any(|e| e.contains("env.dribble.ball_assist_rad_s") && e.contains("0 (off) to 10 rad/s")), "{text:?}");
         assert!(
             text.iter().any(|e| e.contains("env.dribble.drill.episode_s") && e.contains("+ 4 s")),
             "too short for the window: {text:?}"

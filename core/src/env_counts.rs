@@ -26,11 +26,13 @@ pub enum EnvCount {
     CommandTurns,
     /// Dribble: episodes begun as turn drills (`drill.share`).
     TurnDrills,
+    /// Dribble: policy steps on which the training aid turned a ball (`ball_assist_rad_s`).
+    BallAssists,
 }
 
 impl EnvCount {
     /// How many counters there are.
-    pub const COUNT: usize = 10;
+    pub const COUNT: usize = 11;
     /// Every counter, in index order.
     pub const ALL: [Self; Self::COUNT] = [
         Self::BrokenResets,
@@ -43,6 +45,7 @@ impl EnvCount {
         Self::EpisodesRestarted,
         Self::CommandTurns,
         Self::TurnDrills,
+        Self::BallAssists,
     ];
 
     /// Its name in `metrics.csv` (after `counts/`).
@@ -59,6 +62,7 @@ impl EnvCount {
             Self::EpisodesRestarted => "episodes_restarted",
             Self::CommandTurns => "command_turns",
             Self::TurnDrills => "turn_drills",
+            Self::BallAssists => "ball_assists",
         }
     }
 }

@@ -225,6 +225,27 @@ pub const TURN_SETTLE_S: f32 = 1.0;
 /// ... to this long after it (the turn test's paper-style window).
 pub const TURN_WINDOW_S: f32 = crate::protocols::TURN_HOLD_S as f32;
 
+/// `v` (xy) turned toward the direction of `c` by at most `max_rad`, its speed kept (the
+/// training aid `ball_assist_rad_s`).
+#[must_use]
+pub fn turned_toward(v: [f32; 2], c: [f32; 2], max_rad: f32) -> [f32; 2] {
+    let angle = (v[0] * c[1] - v[1] * c[0]).atan2(v[0] * c[0] + v[1] * c[1]);
+    let (s, co) = angle.clamp(-max_rad, max_rad).sin_cos();
+    [co * v[0] - s * v[1], s * v[0] + co * v[1]]
+}
+
+/// The training aid's strength at `env_steps` of training, 0 to 1 (`ball_assist_rad_s`).
+#[must_use]
+pub fn assist_strength(cfg: &DribbleConfig, env_steps: u64) -> f32 {
+    if cfg.ball_assist_rad_s <= 0.0 {
+        0.0
+    } else if cfg.ball_assist_fade_env_steps == 0 {
+        1.0
+    } else {
+        (1.0 - env_steps as f64 / cfg.ball_assist_fade_env_steps as f64).max(0.0) as f32
+    }
+}
+
 fn policy_steps(s: f32) -> u32 {
     (s / POLICY_PERIOD_S as f32).round() as u32
 }
@@ -325,6 +346,8 @@ pub struct DribbleCounters {
     pub turns: u64,
     /// Episodes begun as turn drills (`drill.share`).
     pub drills: u64,
+    /// Policy steps on which the training aid turned a ball (`ball_assist_rad_s`).
+    pub assists: u64,
 }
 
 /// M dribbling scenes as a [`VecEnv`].
@@ -347,6 +370,8 @@ pub struct Dribble {
     feedforward: Vec<f32>,
     rng: SplitMix,
     times: StageTimes,
+    /// Training env steps so far, as the worker last told (`None` outside training: no aids).
+    training_steps: Option<u64>,
     /// What happened so far.
     pub counters: DribbleCounters,
 }
@@ -481,6 +506,7 @@ impl Dribble {
             feedforward: feedforward_buffer(cfg, n, nj),
             rng,
             times: StageTimes::default(),
+            training_steps: None,
             counters: DribbleCounters::default(),
         };
         for i in 0..n {
@@ -760,6 +786,31 @@ impl Dribble {
         out
     }
 
+    /// The training aid (`ball_assist_rad_s`): in training only, turns each ball within its
+    /// radius of a foot toward its command, by the aid's strength now.
+    fn assist_balls(&mut self) {
+        let strength = self.training_steps.map_or(0.0, |n| assist_strength(&self.cfg, n));
+        if strength <= 0.0 {
+            return;
+        }
+        let max_rad = self.cfg.ball_assist_rad_s * strength * POLICY_PERIOD_S as f32;
+        for i in 0..self.num_envs() {
+            let (b, v, c) = (self.states[i].ball_position, self.states[i].ball_linvel, self.runs[i].command);
+            let near = self
+                .scenes
+                .scene(i)
+                .foot_positions()
+                .iter()
+                .take(2)
+                .any(|f| (f[0] - b[0]).hypot(f[1] - b[1]) <= self.cfg.ball_assist_radius_m);
+            if near && v[0].hypot(v[1]) > 0.1 && c[0].hypot(c[1]) > 1e-3 {
+                let [x, y] = turned_toward([v[0], v[1]], c, max_rad);
+                self.scenes.set_ball_linvel(i, [x, y, v[2]]);
+                self.counters.assists += 1;
+            }
+        }
+    }
+
     /// What the reward formulas need of scene `i` after a step with `action`.
     fn reward_inputs(&self, i: usize, action: &[f32]) -> RewardInputs {
         let s = &self.states[i];
@@ -863,6 +914,7 @@ impl VecEnv for Dribble {
                 }
             }
         }
+        self.assist_balls();
         self.times.lap(Stage::Actions, &mut t0);
         let broken = self.scenes.step_with_offsets(&self.applied, &self.feedforward);
         self.times.add(&self.scenes.times.take());
@@ -942,6 +994,10 @@ impl VecEnv for Dribble {
         }
     }
 
+    fn set_training_progress(&mut self, env_steps: u64) {
+        self.training_steps = Some(env_steps);
+    }
+
     fn take_stage_times(&mut self) -> StageTimes {
         self.times.take()
     }
@@ -953,6 +1009,7 @@ impl VecEnv for Dribble {
         c.set(EnvCount::EpisodesRestarted, self.counters.restarted);
         c.set(EnvCount::CommandTurns, self.counters.turns);
         c.set(EnvCount::TurnDrills, self.counters.drills);
+        c.set(EnvCount::BallAssists, self.counters.assists);
         c
     }
 
@@ -1702,6 +1759,50 @@ mod tests {
         let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 5, None, &cfg).expect("env");
         env.step(&mut b.slices());
         assert_eq!(b.terminated[0], 0.0);
+    }
+
+    #[test]
+    fn the_ball_assist_turns_a_ball_at_the_feet_toward_the_command_in_training_only_and_fades() {
+        assert_eq!(turned_toward([1.0, 0.0], [0.0, 2.0], 0.1), [0.1f32.cos(), 0.1f32.sin()]);
+        let r = turned_toward([0.0, -0.5], [3.0, -3.0], 1.0);
+        assert!(
+            (r[0] - 0.5 * std::f32::consts::FRAC_1_SQRT_2).abs() < 1e-6 && (r[0] + r[1]).abs() < 1e-6,
+            "45° right of it, reached: {r:?}"
+        );
+        let mut cfg = flat();
+        cfg.ball_distance = [0.5, 0.5];
+        cfg.ball_bearing_deg = [0.0, 0.0];
+        assert_eq!(assist_strength(&cfg, 0), 0.0, "off by default");
+        cfg.ball_assist_rad_s = 10.0;
+        cfg.ball_assist_fade_env_steps = 1000;
+        assert_eq!([assist_strength(&cfg, 0), assist_strength(&cfg, 250), assist_strength(&cfg, 2000)], [1.0, 0.75, 0.0]);
+        // The ball 0.2 m before the right foot rolling +x at 1 m/s under a +y command: one policy
+        // step turns it toward +y by up to 10 rad/s × 20 ms = 0.2 rad (more than the physics'
+        // own turn of a step, which the twin shows).
+        let heading_after = |progress: Option<u64>| {
+            let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 1, 5, None, &cfg).expect("env");
+            let f = env.scenes().scene(0).foot_positions()[1];
+            let z = env.state(0).ball_position[2];
+            env.place_ball(0, [f[0] + 0.2, f[1], z]);
+            env.scenes_mut().set_ball_linvel(0, [1.0, 0.0, 0.0]);
+            env.scenes.state_into(0, &mut env.states[0]);
+            env.set_command(0, [0.0, 0.8]);
+            if let Some(n) = progress {
+                env.set_training_progress(n);
+            }
+            let mut b = StepBuffers::new(&DRIBBLE.layout(1, 1));
+            env.step(&mut b.slices());
+            let v = env.state(0).ball_linvel;
+            (v[1].atan2(v[0]), env.counters.assists)
+        };
+        let (outside, n0) = heading_after(None);
+        let (faded, n1) = heading_after(Some(1000));
+        let (full, n2) = heading_after(Some(0));
+        let (half, n3) = heading_after(Some(500));
+        assert_eq!((n0, n1, n2, n3), (0, 0, 1, 1), "assisted steps counted, none outside training or faded");
+        assert!((outside - faded).abs() < 1e-6, "never told and faded out run alike: {outside} {faded}");
+        assert!((full - outside - 0.2).abs() < 0.02, "turned 0.2 rad more: {full} against {outside}");
+        assert!((half - outside - 0.1).abs() < 0.02, "half-way faded, half the turn: {half} against {outside}");
     }
 
     #[test]

@@ -40,6 +40,12 @@ pub trait VecEnv {
         let _ = cfg;
         anyhow::bail!("env {} has no curriculum stages (stage {stage} asked for)", self.spec().name)
     }
+    /// Tells the envs how far training has come (env steps: the learner's iteration × the
+    /// batch), for training aids that fade (`env.dribble.ball_assist_rad_s`). Only workers
+    /// call it; an env never told runs without them.
+    fn set_training_progress(&mut self, env_steps: u64) {
+        let _ = env_steps;
+    }
 }
 
 /// Per-env episode length and return, and the end-of-episode fields of a step.

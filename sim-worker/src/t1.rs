@@ -335,6 +335,14 @@ impl RobotScenes {
         }
     }
 
+    /// Sets scene `i`'s ball's linear velocity, m/s (a training aid turns it).
+    pub fn set_ball_linvel(&mut self, i: usize, v: [f32; 3]) {
+        let ball = self.balls[i];
+        if let Some(b) = self.scenes[i].world.bodies.get_mut(ball.body) {
+            b.set_linvel(Vector::new(v[0], v[1], v[2]), true);
+        }
+    }
+
     /// Scene `i`'s ball.
     #[must_use]
     pub fn ball(&self, i: usize) -> &Ball {

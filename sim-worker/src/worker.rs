@@ -230,6 +230,7 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
         let mut mark = wait_start;
         pending.lap(Stage::Wait, &mut mark);
         let policy_version = version.map_or(0, |(_, v)| v);
+        env.set_training_progress(policy_version * cfg.batch_steps() as u64);
 
         heartbeat.beat();
         let mut loan = publisher.loan()?;
