@@ -433,6 +433,12 @@ pub struct RewardWeights {
     /// left by 90° — so it pays the way round the ball foot by foot, which `behind_ball` (the
     /// base's bearing) and `ball_touch` (the outcome) do not.
     pub foot_push: f32,
+    /// The base walking at the command (ours, 2026-12-24; legged_gym's tracking_lin_vel, the
+    /// walking stage `configs/t1-walk.toml`): exp(−‖v_cmd − v_base‖² / 0.25), xy, world frame,
+    /// the command read as a base velocity; for a zero command, standing. Ungated, unlike
+    /// `robot_velocity`: it asks the body to walk every way the command points while the active
+    /// sensing terms keep it facing the ball — forward, sideways and backward walking.
+    pub base_velocity: f32,
 }
 
 impl Default for RewardWeights {
@@ -462,6 +468,7 @@ impl Default for RewardWeights {
             ball_touch: 0.0,
             ball_front: 0.0,
             foot_push: 0.0,
+            base_velocity: 0.0,
         }
     }
 }
@@ -469,7 +476,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 24] {
+    pub fn as_array(&self) -> [f32; 25] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -495,6 +502,7 @@ impl RewardWeights {
             self.ball_touch,
             self.ball_front,
             self.foot_push,
+            self.base_velocity,
         ]
     }
 }

@@ -292,6 +292,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "ball_touch",
     "ball_front",
     "foot_push",
+    "base_velocity",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

@@ -46,7 +46,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 24;
+pub const N_TERMS: usize = 25;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -189,6 +189,8 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     } else {
         0.0
     };
+    let dvb = [r.command[0] - r.base_linvel[0], r.command[1] - r.base_linvel[1]];
+    let base_velocity = (-(dvb[0] * dvb[0] + dvb[1] * dvb[1]) / 0.25).exp();
     [
         ref_joint_pos,
         orientation,
@@ -214,6 +216,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         ball_touch,
         ball_front,
         foot_push,
+        base_velocity,
     ]
 }
 
@@ -1311,6 +1314,32 @@ mod tests {
         r.feet_xy = [[0.4, 0.3], [5.0, 5.0]];
         let v = raw_terms(&r, &near)[k];
         assert!((v - 0.5 * ((-1.0f32).exp() + (-1.0f32 / 9.0).exp())).abs() < 1e-6, "{v}");
+    }
+
+    #[test]
+    fn base_velocity_pays_the_base_walking_at_the_command_every_way_it_points() {
+        let cfg = DribbleConfig::default();
+        let k = DRIBBLE.reward_terms.iter().position(|t| *t == "base_velocity").expect("term");
+        // The robot faces +x at (0, 0), the ball 10 m ahead; `v` its base velocity.
+        let walk = |cmd: [f32; 2], v: [f32; 2]| {
+            let mut r = upright_at(0.0, 0.0);
+            r.ball_position = [10.0, 0.0, 0.11];
+            r.command = cmd;
+            r.base_linvel = [v[0], v[1], 0.05];
+            raw_terms(&r, &cfg)[k]
+        };
+        // On the command: 1, whichever way it points from the heading (sideways and backward too).
+        for c in [[0.5, 0.0], [0.0, 0.5], [-0.4, 0.0], [0.3, -0.4], [0.0, 0.0]] {
+            assert!((walk(c, c) - 1.0).abs() < 1e-6, "{c:?}");
+        }
+        // 0.5 m/s off (any way): e^−1; standing still under a sideways 0.5 m/s command: e^−1 too.
+        assert!((walk([0.0, 0.5], [0.5, 0.5]) - (-1.0f32).exp()).abs() < 1e-6);
+        assert!((walk([0.0, 0.5], [0.0, 0.0]) - (-1.0f32).exp()).abs() < 1e-6);
+        // Walking forward at 0.5 under a sideways command earns e^−2, less than standing: unlike
+        // `robot_velocity`'s projection, the wrong way is not the same as no way.
+        assert!((walk([0.0, 0.5], [0.5, 0.0]) - (-2.0f32).exp()).abs() < 1e-6);
+        // A zero command pays standing still.
+        assert!((walk([0.0, 0.0], [0.0, 0.5]) - (-1.0f32).exp()).abs() < 1e-6);
     }
 
     #[test]

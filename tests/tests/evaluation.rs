@@ -49,6 +49,59 @@ fn every_protocol_runs_on_a_committed_policy_and_writes_its_tables_and_plots() {
     }
 }
 
+/// The walking stage's policy (`configs/t1-walk.toml`, `models/t1-walk`): `--protocol walk`
+/// writes its table, CSV and plot, and the walker goes the commanded way sideways, which the
+/// stage-1 policy it started from does not (it walks toward the ball whatever it is told);
+/// `--walker-script` plays the turn test through the scripted dribbler.
+#[test]
+fn the_walk_test_judges_the_walker_and_the_walker_script_drives_it_through_the_turn_test() {
+    let walker = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/t1-walk");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let walk = |checkpoint: &PathBuf, out: &std::path::Path| {
+        let r = Command::new(bin("dribble-eval"))
+            .arg("--checkpoint")
+            .arg(checkpoint)
+            .args(["--protocol", "walk", "--trials", "1", "--out"])
+            .arg(out)
+            .output()
+            .expect("dribble-eval");
+        assert!(r.status.success(), "{}{}", String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
+        let csv = std::fs::read_to_string(out.join("walk.csv")).expect("walk.csv");
+        assert_eq!(csv.lines().count(), 9, "a trial per direction:\n{csv}");
+        assert!(out.join("walk-tracks.png").metadata().expect("png").len() > 5000);
+        let md = std::fs::read_to_string(out.join("protocols.md")).expect("protocols.md");
+        assert!(md.contains("## Walk test") && md.contains("| left 90° at 0.5 m/s | 1 |") && md.contains("| all | 8 |"), "{md}");
+        // (direction, vy) of the ±90° trials (vy NaN for a fall).
+        csv.lines()
+            .skip(1)
+            .filter_map(|l| {
+                let v: Vec<&str> = l.split(',').collect();
+                let d: f64 = v[1].parse().ok()?;
+                (d.abs() == 90.0).then(|| (d, v[3].parse::<f64>().unwrap_or(f64::NAN)))
+            })
+            .collect::<Vec<_>>()
+    };
+    for (d, vy) in walk(&walker, &dir.path().join("walker")) {
+        assert!(vy * d.signum() > 0.08, "the walker goes {d}° sideways: vy {vy} m/s");
+    }
+    for (d, vy) in walk(&stage1(), &dir.path().join("stage1")) {
+        assert!(vy * d.signum() < 0.08, "stage 1 does not: {d}°, vy {vy} m/s");
+    }
+    let out = dir.path().join("scripted");
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(&walker)
+        .args(["--protocol", "turn", "--trials", "1", "--walker-script", "--out"])
+        .arg(&out)
+        .output()
+        .expect("dribble-eval");
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+    assert!(text.contains("scripted dribbler (`--walker-script`)"), "{text}");
+    let csv = std::fs::read_to_string(out.join("turn.csv")).expect("turn.csv");
+    assert_eq!(csv.lines().count(), 5, "{csv}");
+}
+
 /// The policy the README ships (`README.md` and `docs/RESULTS.md` name it).
 fn shipped() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-close")

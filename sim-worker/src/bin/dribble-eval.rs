@@ -11,6 +11,8 @@
 //! (`dribble_sim_worker::protocols`): the turn test (20 roll-outs), dribble to three targets and
 //! obstacle avoidance (15 trials each), the ball-velocity tracking error on straight commands;
 //! a Markdown table, a CSV and a PNG of the ball tracks each, and `protocols.md` with all tables.
+//! `--protocol walk`: the walking stage's test (`configs/t1-walk.toml`), base-velocity tracking
+//! in eight directions (`walk.csv`, `walk-tracks.png` of the base's paths).
 //!
 //! `target/release/dribble-eval --checkpoint models/dribble-stage1 --episodes 50 --out runs/eval-s1`
 //! `target/release/dribble-eval --checkpoint models/dribble-stage2 --protocol all --out runs/eval-s2`
@@ -53,9 +55,15 @@ struct Args {
     #[arg(long, value_enum, default_value_t = Protocol::Episodes)]
     protocol: Protocol,
     /// Protocols: trials per case / target (default the paper's: 5 per turn, 15 per target, 15
-    /// obstacle trials, 5 per ATE speed).
+    /// obstacle trials, 5 per ATE speed, 5 per walk direction).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=200))]
     trials: Option<u32>,
+    /// Protocols: drive a walking policy (`configs/t1-walk.toml`) through a scripted dribbler
+    /// (`protocols::WalkerScript`): the operator's ball-velocity command becomes the base
+    /// velocity that walks the robot round the ball and through it — the paper's
+    /// tele-operation baseline with a script for the operator.
+    #[arg(long)]
+    walker_script: bool,
     /// Protocols: draw the run's domain randomization per trial (default: the nominal robot).
     #[arg(long)]
     randomize: bool,
@@ -105,6 +113,9 @@ enum Protocol {
     Ate,
     /// Turn, target, obstacle and ATE.
     All,
+    /// Base-velocity tracking in eight directions with the ball far ahead: the walking stage's
+    /// test (`configs/t1-walk.toml`), not part of `all`.
+    Walk,
 }
 
 /// One episode's outcome.
@@ -339,18 +350,26 @@ fn run_protocols(
     use std::fmt::Write as _;
     let task = &dribble_policy::checkpoint_task(cfg, weights);
     let step = policy_step(a.physics_dt, &cfg.env)?;
-    let bench =
-        Bench { robot: &cfg.env.robot, step, task, randomization: a.randomize.then_some(&cfg.env.randomization), actor, seed: a.seed };
+    let bench = Bench {
+        robot: &cfg.env.robot,
+        step,
+        task,
+        randomization: a.randomize.then_some(&cfg.env.randomization),
+        actor,
+        seed: a.seed,
+        script: a.walker_script.then(protocols::WalkerScript::default),
+    };
     std::fs::create_dir_all(&a.out)?;
     let all = a.protocol == Protocol::All;
     let mut report = format!(
-        "# dribble-eval protocols: {}\n\nrapier, dt {} s × {}, flat ground, {}, field of view × {}, seed {}; the policy's mean action; a scripted operator (`sim-worker/src/protocols.rs`).\n",
+        "# dribble-eval protocols: {}\n\nrapier, dt {} s × {}, flat ground, {}, field of view × {}, seed {}; the policy's mean action; a scripted operator (`sim-worker/src/protocols.rs`){}.\n",
         weights.display(),
         step.dt,
         step.decimation,
         if a.randomize { "domain randomization on" } else { "the nominal robot" },
         task.fov_scale,
-        a.seed
+        a.seed,
+        if a.walker_script { "; the policy walks at the base velocity of a scripted dribbler (`--walker-script`)" } else { "" }
     );
     let started = std::time::Instant::now();
     if all || a.protocol == Protocol::Turn {
@@ -386,6 +405,27 @@ fn run_protocols(
         }
         std::fs::write(a.out.join("ate.csv"), csv)?;
         let _ = write!(report, "\n## Ball-velocity tracking error (DexDribbler's ATE)\n\nBall 0.5 m ahead, a straight +x command for 10 s; per trial the mean of ‖v_cmd − v_ball‖. DexDribbler (Go1): 0.37–1.51 m/s median by scenario.\n\n{md}");
+    }
+    if a.protocol == Protocol::Walk {
+        let per = a.trials.unwrap_or(5) as usize;
+        println!("walk test: {} trials", protocols::WALK_DIRECTIONS_DEG.len() * per);
+        let trials = protocols::walk_test(&bench, per)?;
+        let mut csv = String::from("trial,direction_deg,vx_m_s,vy_m_s,heading_change_deg,fell\n");
+        for (i, t) in trials.iter().enumerate() {
+            let v = t.velocity.map_or(String::from(","), |v| format!("{:.4},{:.4}", v[0], v[1]));
+            let _ = writeln!(csv, "{i},{},{v},{:.1},{}", protocols::WALK_DIRECTIONS_DEG[t.case], t.heading_change_deg, u8::from(t.fell));
+        }
+        std::fs::write(a.out.join("walk.csv"), csv)?;
+        protocols::walk_tracks_png(&a.out.join("walk-tracks.png"), &trials)?;
+        let _ = write!(
+            report,
+            "\n## Walk test (base-velocity tracking)\n\nThe robot facing +x, the ball {} m ahead, a base velocity of {} m/s commanded at each angle from the heading for {} s; the mean velocity from {} s on (along the command, and across it, left positive), and the heading change over the trial.\n\n{}",
+            protocols::WALK_BALL_M,
+            protocols::WALK_SPEED,
+            protocols::WALK_S,
+            protocols::WALK_SETTLE_S,
+            protocols::walk_report(&trials)
+        );
     }
     let _ = writeln!(report, "\n({:.0} s wall time on this machine)", started.elapsed().as_secs_f64());
     std::fs::write(a.out.join("protocols.md"), &report)?;
