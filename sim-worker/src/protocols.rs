@@ -1,8 +1,10 @@
 //! The paper's evaluations in simulation (§IV-A, §IV-B) on a `dribble` policy, in rapier: the
 //! turn test, dribble to a target, obstacle avoidance, and DexDribbler's ball-velocity tracking
 //! error (ATE) on straight commands; and, for the walking stage (`configs/t1-walk.toml`), the
-//! walk test of base-velocity tracking in eight directions. `dribble-eval --protocol …` runs them; the arithmetic
-//! (line fits, outcome rules) is `dribble_core::evaluation`, tested on constructed tracks.
+//! walk test of base-velocity tracking in eight directions and a scripted dribbler that drives
+//! a walker through the others ([`WalkerScript`]). `dribble-eval --protocol …` runs them; the
+//! arithmetic (line fits, outcome rules) is `dribble_core::evaluation`, tested on constructed
+//! tracks.
 //!
 //! Every trial is one env of a [`Dribble`] built for the protocol: flat ground, the robot at the
 //! origin facing +x, the ball 0.5 m ahead, no command resampling (a scripted operator sets the

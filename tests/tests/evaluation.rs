@@ -197,6 +197,7 @@ fn bad_evaluation_flags_are_refused_by_name() {
         (&["--protocol", "turn", "--trials", "0"], &["--trials"]),
         (&["--protocol", "turn", "--turn-hold-s", "2"], &["--turn-hold-s", "4 to 60 s"]),
         (&["--protocol", "turn", "--turn-speed", "3"], &["--turn-speed", "0.3 to 1.5 m/s"]),
+        (&["--protocol", "walk", "--walker-script"], &["--walker-script", "turn, target, obstacle, ate, all", "not --protocol walk"]),
     ] {
         let r = Command::new(bin("dribble-eval")).arg("--checkpoint").arg(stage1()).args(args).output().expect("run");
         let err = String::from_utf8_lossy(&r.stderr);

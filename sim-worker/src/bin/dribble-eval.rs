@@ -148,6 +148,10 @@ fn main() -> Result<()> {
     if !a.target_tracks.is_empty() {
         return targets_from_tracks(&a);
     }
+    if a.walker_script && matches!(a.protocol, Protocol::Episodes | Protocol::Walk) {
+        let p = format!("{:?}", a.protocol).to_lowercase();
+        bail!("--walker-script: drives the protocols that command a ball velocity (turn, target, obstacle, ate, all), not --protocol {p}");
+    }
     let cfg = load_config(&a.checkpoint.join("config.toml"))?;
     if cfg.env.kind == TaskKind::Pendulum {
         if let Some(it) = a.iteration {
