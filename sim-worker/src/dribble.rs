@@ -140,8 +140,13 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let ball_heading = (-bearing * bearing / 0.5).exp();
     let ball_in_view = if r.in_view_offset.is_some() { 1.0 } else { 0.0 };
     let ball_centered = r.in_view_offset.map_or(0.0, |o| (-4.0 * o * o).exp());
+    // A velocity (xy) against the command: exp(−‖v_cmd − v‖² / 0.25).
+    let tracking = |v: [f32; 3]| {
+        let d = [r.command[0] - v[0], r.command[1] - v[1]];
+        (-(d[0] * d[0] + d[1] * d[1]) / 0.25).exp()
+    };
     let dv = [r.command[0] - r.ball_linvel[0], r.command[1] - r.ball_linvel[1]];
-    let ball_velocity = (-(dv[0] * dv[0] + dv[1] * dv[1]) / 0.25).exp();
+    let ball_velocity = tracking(r.ball_linvel);
     let c_speed = r.command[0].hypot(r.command[1]);
     let ball_speed_now = r.ball_linvel[0].hypot(r.ball_linvel[1]);
     let heading = [yaw.cos(), yaw.sin()];
@@ -189,8 +194,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     } else {
         0.0
     };
-    let dvb = [r.command[0] - r.base_linvel[0], r.command[1] - r.base_linvel[1]];
-    let base_velocity = (-(dvb[0] * dvb[0] + dvb[1] * dvb[1]) / 0.25).exp();
+    let base_velocity = tracking(r.base_linvel);
     [
         ref_joint_pos,
         orientation,

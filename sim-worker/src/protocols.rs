@@ -16,7 +16,9 @@ use std::fmt::Write as _;
 
 use anyhow::Result;
 use dribble_core::dribble::{dir_to_heading, yaw_roll_pitch, DribbleConfig};
-use dribble_core::evaluation::{first_inside, target_outcome, turn_result, velocity_tracking_error, TargetOutcome, TrackPoint, TurnResult};
+use dribble_core::evaluation::{
+    angle_diff, first_inside, target_outcome, turn_result, velocity_tracking_error, TargetOutcome, TrackPoint, TurnResult,
+};
 use dribble_core::randomization::Randomization;
 use dribble_core::task::DRIBBLE;
 use dribble_policy::Actor;
@@ -754,7 +756,7 @@ pub fn judge_walk(rec: Recording, case: usize) -> WalkTrial {
         (span >= 2.0 - 1e-9).then(|| [(rec.robot[k1][0] - rec.robot[k0][0]) / span, (rec.robot[k1][1] - rec.robot[k0][1]) / span])
     });
     let heading_change_deg = match (rec.robot_yaw.first(), rec.robot_yaw.last()) {
-        (Some(a), Some(b)) => (b - a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU).to_degrees() - 180.0,
+        (Some(a), Some(b)) => angle_diff(*b, *a).to_degrees(),
         _ => 0.0,
     };
     WalkTrial { case, velocity, heading_change_deg, fell: rec.fell, recording: rec }
