@@ -102,6 +102,10 @@ pub struct DribbleConfig {
     /// ... and `foot_push` is ½[exp(−(d / w)²) + exp(−(d / 3w)²)] with the nearer foot d from
     /// it, w this, m. Default 0.15 (0.68 at 10 cm, 0.44 at 20 cm, 0.15 at 50 cm).
     pub foot_push_width_m: f32,
+    /// `script_velocity`'s scripted dribbler (`protocols::WalkerScript`) commands at most this
+    /// base speed, m/s. Default 1.2: the top of stage 2's command speeds, so that at the push
+    /// point it asks for the command's own speed through the ball.
+    pub script_max_speed_m_s: f32,
     /// A teacher probe on the actor's input (`docs/RESULTS.md`, round 11): the actor sees the
     /// ball's position and history shifted sideways in the heading frame by −this × ĉ_y, ĉ the
     /// command's unit direction in the heading frame — for a command turned left, the ball seen
@@ -166,6 +170,7 @@ impl Default for DribbleConfig {
             ball_front_width_m: 0.15,
             foot_push_offset_m: 0.2,
             foot_push_width_m: 0.15,
+            script_max_speed_m_s: 1.2,
             ball_shift_m: 0.0,
             ball_assist_rad_s: 0.0,
             ball_assist_radius_m: 0.4,
@@ -439,6 +444,14 @@ pub struct RewardWeights {
     /// `robot_velocity`: it asks the body to walk every way the command points while the active
     /// sensing terms keep it facing the ball — forward, sideways and backward walking.
     pub base_velocity: f32,
+    /// The base walking where a scripted dribbler would (ours, 2026-12-24, turn A/B round 13):
+    /// exp(−‖v_s − v_base‖² / 0.25), xy, v_s the base velocity `protocols::WalkerScript` (the
+    /// `dribble-eval --walker-script` controller, at most `DribbleConfig::script_max_speed_m_s`)
+    /// commands from the ball's true position and velocity and the command: to the push point
+    /// behind the ball along the command, round the ball when on its wrong side, through it at
+    /// the command's speed. A teacher's velocity for the body, where `foot_push` pays a foot's
+    /// position and `robot_velocity` the speed along the command behind the ball.
+    pub script_velocity: f32,
 }
 
 impl Default for RewardWeights {
@@ -469,6 +482,7 @@ impl Default for RewardWeights {
             ball_front: 0.0,
             foot_push: 0.0,
             base_velocity: 0.0,
+            script_velocity: 0.0,
         }
     }
 }
@@ -476,7 +490,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 25] {
+    pub fn as_array(&self) -> [f32; 26] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -503,6 +517,7 @@ impl RewardWeights {
             self.ball_front,
             self.foot_push,
             self.base_velocity,
+            self.script_velocity,
         ]
     }
 }
@@ -580,6 +595,7 @@ impl DribbleConfig {
         check_range(out, "env.dribble.ball_assist_rad_s", f(self.ball_assist_rad_s), 0.0, 10.0, "0 (off) to 10 rad/s");
         check_range(out, "env.dribble.ball_assist_radius_m", f(self.ball_assist_radius_m), 0.05, 2.0, "0.05 to 2 m");
         check_range(out, "env.dribble.foot_push_width_m", f(self.foot_push_width_m), 0.02, 2.0, "0.02 to 2 m");
+        check_range(out, "env.dribble.script_max_speed_m_s", f(self.script_max_speed_m_s), 0.1, 3.0, "0.1 to 3 m/s");
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
         check_range(out, "env.dribble.reach_distance", f(self.reach_distance), 0.0, 10.0, "0 to 10 m");

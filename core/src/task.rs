@@ -293,6 +293,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "ball_front",
     "foot_push",
     "base_velocity",
+    "script_velocity",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

@@ -46,7 +46,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 25;
+pub const N_TERMS: usize = 26;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -195,6 +195,14 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         0.0
     };
     let base_velocity = tracking(r.base_linvel);
+    let script = crate::protocols::WalkerScript { max_speed: cfg.script_max_speed_m_s, ..crate::protocols::WalkerScript::default() };
+    let v_s = script.base_command(
+        [r.base_position[0], r.base_position[1]],
+        [r.ball_position[0], r.ball_position[1]],
+        [r.ball_linvel[0], r.ball_linvel[1]],
+        r.command,
+    );
+    let script_velocity = (-((v_s[0] - r.base_linvel[0]).powi(2) + (v_s[1] - r.base_linvel[1]).powi(2)) / 0.25).exp();
     [
         ref_joint_pos,
         orientation,
@@ -221,6 +229,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         ball_front,
         foot_push,
         base_velocity,
+        script_velocity,
     ]
 }
 
@@ -1344,6 +1353,36 @@ mod tests {
         assert!((walk([0.0, 0.5], [0.5, 0.0]) - (-2.0f32).exp()).abs() < 1e-6);
         // A zero command pays standing still.
         assert!((walk([0.0, 0.0], [0.0, 0.5]) - (-1.0f32).exp()).abs() < 1e-6);
+    }
+
+    #[test]
+    fn script_velocity_pays_the_base_walking_where_the_scripted_dribbler_would() {
+        let cfg = DribbleConfig::default();
+        let k = DRIBBLE.reward_terms.iter().position(|t| *t == "script_velocity").expect("term");
+        // The robot faces +x at (0, 0), the ball at rest 0.3 m ahead; `v` its base velocity.
+        let at = |cfg: &DribbleConfig, cmd: [f32; 2], v: [f32; 2]| {
+            let mut r = upright_at(0.0, 0.0);
+            r.ball_position = [0.3, 0.0, 0.11];
+            r.command = cmd;
+            r.base_linvel = [v[0], v[1], 0.05];
+            raw_terms(&r, cfg)[k]
+        };
+        // Straight on: the base stands at the push point (0.3 m behind the ball), so the script
+        // walks through the ball at the command's speed: 1 there, e^−4 standing.
+        assert!((at(&cfg, [1.0, 0.0], [1.0, 0.0]) - 1.0).abs() < 1e-6);
+        assert!((at(&cfg, [1.0, 0.0], [0.0, 0.0]) - (-4.0f32).exp()).abs() < 1e-6);
+        // ... at most `script_max_speed_m_s`: capped at 0.6, the same walk is 0.4 m/s too fast.
+        let slow = DribbleConfig { script_max_speed_m_s: 0.6, ..DribbleConfig::default() };
+        assert!((at(&slow, [1.0, 0.0], [1.0, 0.0]) - (-0.64f32).exp()).abs() < 1e-6);
+        // A left 90° command: the push point is at the ball's right, and the base, beside the
+        // ball's wrong side, is sent back and right round it (the script's own arithmetic).
+        let s = crate::protocols::WalkerScript { max_speed: 1.2, ..crate::protocols::WalkerScript::default() };
+        let v_s = s.base_command([0.0, 0.0], [0.3, 0.0], [0.0, 0.0], [0.0, 1.0]);
+        assert!(v_s[0] < 0.0 && v_s[1] < 0.0, "{v_s:?}");
+        assert!((at(&cfg, [0.0, 1.0], v_s) - 1.0).abs() < 1e-6);
+        // Walking on through the ball, or straight the new way, pays less than going round.
+        assert!(at(&cfg, [0.0, 1.0], [1.0, 0.0]) < 0.05);
+        assert!(at(&cfg, [0.0, 1.0], [0.0, 1.0]) < 0.05);
     }
 
     #[test]
