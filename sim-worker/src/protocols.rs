@@ -848,7 +848,9 @@ pub fn walk_tracks_png(path: &std::path::Path, trials: &[WalkTrial]) -> Result<(
 /// exp(−(‖p − base‖ / 0.25 m)²)), so that at p it walks through the ball; on the ball's wrong
 /// side (not behind it along d̂, and within `behind_m` + 0.25 m) it is pushed away from the
 /// ball across d̂, round it rather than through it. A zero command stands. At most `max_speed`.
-/// It reads the ball's true position and velocity, not the camera's.
+/// It reads the ball's true position and velocity, not the camera's. The `script_velocity`
+/// reward term (`dribble::raw_terms`) pays a policy for walking at this command: the script as
+/// a teacher.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WalkerScript {
     /// How far behind the ball the base stands to push it, m.
