@@ -30,6 +30,7 @@ use dribble_core::TaskSpec;
 
 use crate::env::{Episodes, StepSlices, VecEnv};
 use crate::pendulum::SplitMix;
+use crate::protocols::{xy, WalkerScript};
 use crate::randomization::Randomization;
 use crate::robot::{Fidelity, Terrain};
 use crate::t1::{RobotScenes, SceneState, ScenesOptions};
@@ -140,13 +141,13 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let ball_heading = (-bearing * bearing / 0.5).exp();
     let ball_in_view = if r.in_view_offset.is_some() { 1.0 } else { 0.0 };
     let ball_centered = r.in_view_offset.map_or(0.0, |o| (-4.0 * o * o).exp());
-    // A velocity (xy) against the command: exp(−‖v_cmd − v‖² / 0.25).
-    let tracking = |v: [f32; 3]| {
-        let d = [r.command[0] - v[0], r.command[1] - v[1]];
+    // A velocity (xy) against a target velocity: exp(−‖target − v‖² / 0.25).
+    let tracking = |target: [f32; 2], v: [f32; 3]| {
+        let d = [target[0] - v[0], target[1] - v[1]];
         (-(d[0] * d[0] + d[1] * d[1]) / 0.25).exp()
     };
     let dv = [r.command[0] - r.ball_linvel[0], r.command[1] - r.ball_linvel[1]];
-    let ball_velocity = tracking(r.ball_linvel);
+    let ball_velocity = tracking(r.command, r.ball_linvel);
     let c_speed = r.command[0].hypot(r.command[1]);
     let ball_speed_now = r.ball_linvel[0].hypot(r.ball_linvel[1]);
     let heading = [yaw.cos(), yaw.sin()];
@@ -194,15 +195,10 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     } else {
         0.0
     };
-    let base_velocity = tracking(r.base_linvel);
-    let script = crate::protocols::WalkerScript { max_speed: cfg.script_max_speed_m_s, ..crate::protocols::WalkerScript::default() };
-    let v_s = script.base_command(
-        [r.base_position[0], r.base_position[1]],
-        [r.ball_position[0], r.ball_position[1]],
-        [r.ball_linvel[0], r.ball_linvel[1]],
-        r.command,
-    );
-    let script_velocity = (-((v_s[0] - r.base_linvel[0]).powi(2) + (v_s[1] - r.base_linvel[1]).powi(2)) / 0.25).exp();
+    let base_velocity = tracking(r.command, r.base_linvel);
+    let script = WalkerScript { max_speed: cfg.script_max_speed_m_s, ..WalkerScript::default() };
+    let v_s = script.base_command(xy(r.base_position), xy(r.ball_position), xy(r.ball_linvel), r.command);
+    let script_velocity = tracking(v_s, r.base_linvel);
     [
         ref_joint_pos,
         orientation,

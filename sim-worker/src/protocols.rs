@@ -165,7 +165,7 @@ fn toward(from: [f32; 2], to: [f32; 2], speed: f32) -> [f32; 2] {
     [speed * d[0] / n, speed * d[1] / n]
 }
 
-fn xy(p: [f32; 3]) -> [f32; 2] {
+pub(crate) fn xy(p: [f32; 3]) -> [f32; 2] {
     [p[0], p[1]]
 }
 
