@@ -153,18 +153,20 @@ OBSTACLE_POST, OBSTACLE_R, OBSTACLE_TARGET = (2.75, 0.0), 0.25, (5.0, 0.0)
 
 class Steer:
     """protocols.rs `steer`: every 0.2 s a command from the ball toward the goal, 0.3 to 0.8 m/s
-    (0.4 m/s per metre of distance), zero within 0.6 m of it."""
+    (0.4 m/s per metre of distance); zero within 0.6 m of a goal to stop at (`through` false),
+    at least 0.3 m/s toward a waypoint to pass through (`through` true)."""
 
     def __init__(self):
         self.held, self.next_t = (0.0, 0.0), 0.0
 
-    def __call__(self, ball, goal, t):
+    def __call__(self, ball, goal, t, through=False):
         if t >= self.next_t - 1e-9:
             self.next_t += 0.2
             dx, dy = goal[0] - ball[0], goal[1] - ball[1]
             d = math.hypot(dx, dy)
             v = min(max(0.4 * d, 0.3), 0.8)
-            self.held = (0.0, 0.0) if d < 0.6 else (v * dx / max(d, 1e-6), v * dy / max(d, 1e-6))
+            stop = d < 0.6 and not through
+            self.held = (0.0, 0.0) if stop else (v * dx / max(d, 1e-6), v * dy / max(d, 1e-6))
         return self.held
 
 
@@ -207,8 +209,9 @@ class ObstacleTask:
             return None, f"the ball reached the target at {t:.2f} s"
         if off_field(ball):
             return None, "the ball left the field"
-        goal = self.waypoint if ball[0] < OBSTACLE_POST[0] else OBSTACLE_TARGET
-        return self.steer(ball, goal, t), ""
+        through = ball[0] < OBSTACLE_POST[0]
+        goal = self.waypoint if through else OBSTACLE_TARGET
+        return self.steer(ball, goal, t, through), ""
 
 
 STOP = []

@@ -502,12 +502,22 @@ pub const SUCCESS_M: f64 = 1.0;
 /// The approach circle of the failure rule, m (the paper's 3 m).
 pub const APPROACH_M: f64 = 3.0;
 
+/// How the operator treats its goal point: stop the ball near it (a target), or keep it rolling
+/// through it (the obstacle task's waypoint beside the post).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Goal {
+    Stop,
+    Through,
+}
+
 /// The scripted operator of the target tasks: every 0.2 s a command from the ball toward the
-/// goal point, 0.3 to 0.8 m/s (0.4 m/s per metre of distance), zero within 0.6 m of it.
-fn steer(ball: [f32; 2], goal: [f32; 2], held: &mut [f32; 2], t: f64) -> [f32; 2] {
+/// goal point, 0.3 to 0.8 m/s (0.4 m/s per metre of distance); zero within 0.6 m of a goal to
+/// stop at, at least 0.3 m/s toward a waypoint to pass through (a ball stopped short of the
+/// waypoint beside the post stands before the post: `docs/RESULTS.md`, round 14).
+fn steer(ball: [f32; 2], goal: [f32; 2], kind: Goal, held: &mut [f32; 2], t: f64) -> [f32; 2] {
     if ((t / 0.2).round() * 0.2 - t).abs() < 1e-6 {
         let d = (goal[0] - ball[0]).hypot(goal[1] - ball[1]);
-        *held = if d < 0.6 { [0.0, 0.0] } else { toward(ball, goal, (0.4 * d).clamp(0.3, 0.8)) };
+        *held = if kind == Goal::Stop && d < 0.6 { [0.0, 0.0] } else { toward(ball, goal, (0.4 * d).clamp(0.3, 0.8)) };
     }
     *held
 }
@@ -557,7 +567,7 @@ pub fn dribble_to_target(bench: &Bench<'_>, per_target: usize) -> Result<Vec<Tar
         match reached[i] {
             Some(t0) if t - t0 > 2.0 => None,
             _ if out => None,
-            _ => Some(steer(ball, goal, &mut held[i], t)),
+            _ => Some(steer(ball, goal, Goal::Stop, &mut held[i], t)),
         }
     })?;
     Ok(recs.into_iter().enumerate().map(|(i, rec)| judge_target(rec, i / per_target)).collect())
@@ -603,7 +613,7 @@ pub fn obstacle_avoidance(bench: &Bench<'_>, trials: usize) -> Result<Vec<Target
         }
         let side = if i % 2 == 0 { 1.0 } else { -1.0 };
         let waypoint = [OBSTACLE.0[0], OBSTACLE.0[1] + side * 1.0];
-        let goal = if ball[0] < OBSTACLE.0[0] { waypoint } else { OBSTACLE_TARGET };
+        let (goal, kind) = if ball[0] < OBSTACLE.0[0] { (waypoint, Goal::Through) } else { (OBSTACLE_TARGET, Goal::Stop) };
         if reached[i].is_none() && f64::from((ball[0] - OBSTACLE_TARGET[0]).hypot(ball[1] - OBSTACLE_TARGET[1])) < SUCCESS_M {
             reached[i] = Some(t);
         }
@@ -611,7 +621,7 @@ pub fn obstacle_avoidance(bench: &Bench<'_>, trials: usize) -> Result<Vec<Target
         if collided[i] || reached[i].is_some() || out {
             None
         } else {
-            Some(steer(ball, goal, &mut held[i], t))
+            Some(steer(ball, goal, kind, &mut held[i], t))
         }
     })?;
     Ok(recs.into_iter().enumerate().map(|(i, rec)| judge_obstacle(rec, collided[i], reached[i])).collect())
@@ -1266,15 +1276,18 @@ mod tests {
     }
 
     #[test]
-    fn the_target_operator_steers_the_ball_to_its_goal_and_stops_near_it() {
+    fn the_target_operator_steers_the_ball_to_its_goal_stops_near_a_target_and_passes_a_waypoint() {
         let mut held = [0.0; 2];
-        let c = steer([0.0, 0.0], [3.0, 4.0], &mut held, 0.0);
+        let c = steer([0.0, 0.0], [3.0, 4.0], Goal::Stop, &mut held, 0.0);
         assert!((c[0] - 0.48).abs() < 1e-6 && (c[1] - 0.64).abs() < 1e-6, "0.8 m/s toward the goal 5 m away: {c:?}");
         // Held between its 0.2 s updates.
-        assert_eq!(steer([1.0, 0.0], [3.0, 4.0], &mut held, 0.1), c);
-        let near = steer([1.0, 0.0], [1.5, 0.0], &mut held, 0.2);
+        assert_eq!(steer([1.0, 0.0], [3.0, 4.0], Goal::Stop, &mut held, 0.1), c);
+        let near = steer([1.0, 0.0], [1.5, 0.0], Goal::Stop, &mut held, 0.2);
         assert_eq!(near, [0.0, 0.0], "within 0.6 m: stop");
-        let slow = steer([0.0, 0.0], [1.0, 0.0], &mut held, 0.4);
+        let slow = steer([0.0, 0.0], [1.0, 0.0], Goal::Stop, &mut held, 0.4);
         assert!((slow[0] - 0.4).abs() < 1e-6, "0.4 m/s per metre: {slow:?}");
+        // A waypoint is passed through: 0.3 m/s toward it however near.
+        let through = steer([2.4, -0.7], [2.75, -1.0], Goal::Through, &mut held, 0.6);
+        assert!((through[0].hypot(through[1]) - 0.3).abs() < 1e-6 && through[0] > 0.0 && through[1] < 0.0, "{through:?}");
     }
 }
