@@ -4,7 +4,7 @@
 # then the plots.
 #
 #   scripts/deploy_sim.sh [--robot mujoco|rapier] [--checkpoint DIR] [--seconds S] [--ball X,Y]
-#                         [--script COMMANDS.csv|none] [--out DIR] [-- extra robot-side flags]
+#                         [--script COMMANDS.csv|none] [--symmetric] [--out DIR] [-- extra robot-side flags]
 #
 # Defaults: the shipped dribbling policy (models/dribble-stage2-close), 18 s, the ball 0.5 m
 # ahead, the camera's field of view as the policy was trained (the checkpoint's
@@ -13,7 +13,8 @@
 # --script plays another command file (t_s,vx,vy[,buttons]); `--script none` sends no command
 # (a stage-1 policy walks to the ball: `--checkpoint models/dribble-stage1 --ball 4,1 --script
 # none`). Output: runs/deploy-sim-<time>/{robot,deploy}/ with deploy's cycles.csv,
-# summary.toml and targets.png, ball.png, in_view.png, track.png.
+# summary.toml and targets.png, ball.png, in_view.png, track.png. --symmetric plays the policy
+# symmetrized (`deploy --symmetric`).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
@@ -24,6 +25,7 @@ seconds=18
 ball=0.5,0
 script=assets/commands/turns.csv
 out=""
+sym=()
 extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -33,8 +35,9 @@ while [ $# -gt 0 ]; do
     --ball) ball="$2"; shift 2 ;;
     --script) script="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
+    --symmetric) sym=(--symmetric); shift ;;
     --) shift; extra+=("$@"); break ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) echo "deploy_sim.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -64,7 +67,7 @@ if [ -n "$script" ]; then
   target/release/operator --domain "$domain" --script "$script" > "$out/operator.log" 2>&1 &
   pids+=($!)
 fi
-target/release/deploy --checkpoint "$checkpoint" --domain "$domain" --seconds "$seconds" --out "$out/deploy" --no-plots
+target/release/deploy --checkpoint "$checkpoint" --domain "$domain" --seconds "$seconds" --out "$out/deploy" --no-plots "${sym[@]}"
 wait "${pids[0]}" || true
 tail -n 1 "$out/robot.log"
 target/release/deploy --plot-dir "$out/deploy"

@@ -5,7 +5,9 @@
 # this task swing between checkpoints, and one trained at 10 ms can turn there and not at 2 ms
 # (docs/RESULTS.md, round 6): pick a checkpoint from these lines, not from the last one.
 #
-#   scripts/judge_turns.sh --run DIR [--trials N] [--seed S] [--physics-dt S] [--out DIR] ITER...
+#   scripts/judge_turns.sh --run DIR [--trials N] [--seed S] [--physics-dt S] [--symmetric] [--out DIR] ITER...
+#
+# --symmetric plays each checkpoint symmetrized (`dribble-eval --symmetric`).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
@@ -14,6 +16,7 @@ trials=10
 seed=2000
 dt=0.002
 out=""
+sym=()
 iters=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -22,7 +25,8 @@ while [ $# -gt 0 ]; do
     --seed) seed="$2"; shift 2 ;;
     --physics-dt) dt="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
-    -h|--help) sed -n '2,8p' "$0"; exit 0 ;;
+    --symmetric) sym=(--symmetric); shift ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
     -*) echo "judge_turns.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
     *) [[ "$1" =~ ^[0-9]+$ ]] || { echo "judge_turns.sh: iteration '$1': a whole number" >&2; exit 2; }
        iters+=("$1"); shift ;;
@@ -33,12 +37,13 @@ done
 [ ${#iters[@]} -gt 0 ] || { echo "judge_turns.sh: no iterations given (e.g. 200 300 400)" >&2; exit 2; }
 out="${out:-$run/judge-turns}"
 mkdir -p "$out"
-summary="$out/summary-seed$seed-dt$dt.txt"
+tag="seed$seed-dt$dt${sym:+-sym}"
+summary="$out/summary-$tag.txt"
 : > "$summary"
 for it in "${iters[@]}"; do
-  d="$out/it-$(printf '%08d' "$it")-seed$seed-dt$dt"
+  d="$out/it-$(printf '%08d' "$it")-$tag"
   target/release/dribble-eval --checkpoint "$run" --iteration "$it" --protocol turn --trials "$trials" \
-    --seed "$seed" --turn-hold-s 10 --physics-dt "$dt" --out "$d" > "$d.log" 2>&1 \
+    --seed "$seed" --turn-hold-s 10 --physics-dt "$dt" "${sym[@]}" --out "$d" > "$d.log" 2>&1 \
     || { echo "judge_turns.sh: iteration $it failed:" >&2; tail -n 5 "$d.log" >&2; exit 1; }
   .venv/bin/python scripts/turn_summary.py "$d" | tee -a "$summary"
 done

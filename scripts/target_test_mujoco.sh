@@ -6,7 +6,7 @@
 # then `dribble-eval --target-tracks` judges the tracks by the rapier protocols' rules and writes
 # the tables and the tracks.
 #
-#   scripts/target_test_mujoco.sh [--checkpoint DIR] [--per-target N] [--obstacle-trials N] [--out DIR]
+#   scripts/target_test_mujoco.sh [--checkpoint DIR] [--per-target N] [--obstacle-trials N] [--symmetric] [--out DIR]
 #
 # Defaults: the shipped policy, 15 trials per target and 15 obstacle trials (the paper's), out
 # runs/target-test-mujoco. Each trial runs in wall-clock time (up to 40 s after the takeover).
@@ -17,12 +17,14 @@ checkpoint=models/dribble-stage2-close
 per_target=15
 obstacle_trials=15
 out=runs/target-test-mujoco
+sym=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --checkpoint) checkpoint="$2"; shift 2 ;;
     --per-target) per_target="$2"; shift 2 ;;
     --obstacle-trials) obstacle_trials="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
+    --symmetric) sym=(--symmetric); shift ;;
     -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
     *) echo "target_test_mujoco.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -40,7 +42,7 @@ run() { # name, case.toml text, robot-side flags...
   k=$((k + 1))
   echo "target_test_mujoco: $(basename "$dir")" >&2
   # deploy's 45 s cover the 40 s trial after the ramp; the robot side E-stops it sooner.
-  bash scripts/deploy_sim.sh --robot mujoco --checkpoint "$checkpoint" --seconds 45 --ball 0.5,0 --script none --out "$dir" \
+  bash scripts/deploy_sim.sh --robot mujoco --checkpoint "$checkpoint" --seconds 45 --ball 0.5,0 --script none "${sym[@]}" --out "$dir" \
     -- --seed "$k" "$@" > "$dir.log" 2>&1 || { echo "failed: see $dir.log" >&2; exit 1; }
   printf '%s\n' "$case" > "$dir/case.toml"
   dirs+=("$dir")

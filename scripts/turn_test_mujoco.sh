@@ -4,18 +4,20 @@
 # scripts/robot_mujoco.py, which plays the operator from the ball's truth (--turn); then
 # `dribble-eval --turn-tracks` fits the lines and writes the table and the tracks.
 #
-#   scripts/turn_test_mujoco.sh [--checkpoint DIR] [--per-case N] [--out DIR]
+#   scripts/turn_test_mujoco.sh [--checkpoint DIR] [--per-case N] [--symmetric] [--out DIR]
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
 checkpoint=models/dribble-stage2
 per_case=5
 out=runs/turn-test-mujoco
+sym=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --checkpoint) checkpoint="$2"; shift 2 ;;
     --per-case) per_case="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
+    --symmetric) sym=(--symmetric); shift ;;
     -h|--help) sed -n '2,7p' "$0"; exit 0 ;;
     *) echo "turn_test_mujoco.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
@@ -32,7 +34,7 @@ for turn in 45 90 -45 -90; do
     read -r vx vy < <(python3 -c "import random; r = random.Random($k); print(1 + r.uniform(-0.1, 0.1), r.uniform(-0.1, 0.1))")
     dir="$out/turn${turn}-$r"
     echo "turn_test_mujoco: turn $turn°, roll-out $r, command ($vx, $vy)" >&2
-    bash scripts/deploy_sim.sh --robot mujoco --checkpoint "$checkpoint" --seconds 20 --ball 0.5,0 --script none --out "$dir" \
+    bash scripts/deploy_sim.sh --robot mujoco --checkpoint "$checkpoint" --seconds 20 --ball 0.5,0 --script none "${sym[@]}" --out "$dir" \
       -- --turn "$turn" --turn-command "$vx,$vy" --seed "$k" > "$dir.log" 2>&1 || { echo "failed: see $dir.log" >&2; exit 1; }
     speed=$(python3 -c "import math; print(math.hypot($vx, $vy))")
     printf 'turn_deg = %s.0\nspeed = %s\n' "$turn" "$speed" > "$dir/case.toml"

@@ -68,6 +68,11 @@ pub struct DeployArgs {
     /// Seconds without an operator command before the command falls back to zero.
     #[arg(long, default_value_t = 0.5)]
     pub command_timeout_s: f64,
+    /// Play the dribbling policy symmetrized: the mean of its action and its mirrored action in
+    /// the mirrored state (`core/src/mirror.rs`), exactly left–right symmetric, as `dribble-eval
+    /// --symmetric` (twice the inference per cycle).
+    #[arg(long)]
+    pub symmetric: bool,
 }
 
 impl DeployArgs {
@@ -184,7 +189,11 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     let train_cfg = files.read_config()?;
     let robot_config = args.robot_config.clone().unwrap_or_else(|| train_cfg.env.robot.clone());
     let model = RobotModel::load(&robot_config).map_err(anyhow::Error::msg)?;
-    let policy = Policy::load(&files, train_cfg, &model)?;
+    let mut policy = Policy::load(&files, train_cfg, &model)?;
+    if args.symmetric {
+        let (obs, act) = dribble_core::mirror::dribble_mirrors(&model.path).map_err(|e| anyhow::anyhow!("--symmetric: {e}"))?;
+        policy.actor.actor.symmetrize(&obs, &act).context("--symmetric")?;
+    }
     let period = Duration::from_secs_f64(policy.period_s);
     let damping_kd = model.kd.iter().map(|k| k * args.damping_kd_scale).collect();
     let mut ctl =
@@ -198,7 +207,7 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     let mut p = Ports { state: link.subscriber()?, ball: link.subscriber()?, command: link.subscriber()?, targets: link.publisher()? };
     tracing::info!(
         checkpoint = %files.weights.display(), task = %ctl.policy().task, robot = %args.robot, domain = %args.domain,
-        period_ms = period.as_secs_f64() * 1e3, "deploy: waiting for robot state"
+        symmetric = args.symmetric, period_ms = period.as_secs_f64() * 1e3, "deploy: waiting for robot state"
     );
 
     // The first state.

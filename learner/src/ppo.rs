@@ -147,32 +147,8 @@ pub fn value_loss(values: &Tensor, old_values: &Tensor, returns: &Tensor, eps: f
     }
 }
 
-/// A signed permutation of the last dimension as tensors (`dribble_core::mirror::Mirror`).
-#[derive(Debug)]
-pub struct MirrorMap {
-    index: Tensor,
-    sign: Tensor,
-}
-
-impl MirrorMap {
-    /// The tensors of `m`.
-    #[must_use]
-    pub fn new(m: &dribble_core::mirror::Mirror) -> Self {
-        let index: Vec<i64> = m.source.iter().map(|&j| j as i64).collect();
-        Self { index: Tensor::from_slice(&index), sign: Tensor::from_slice(&m.sign) }
-    }
-
-    /// The map on `device`.
-    #[must_use]
-    pub fn to(self, device: tch::Device) -> Self {
-        Self { index: self.index.to_device(device), sign: self.sign.to_device(device) }
-    }
-
-    /// `x[..., source] · sign`.
-    pub fn apply(&self, x: &Tensor) -> Tensor {
-        x.index_select(-1, &self.index) * &self.sign
-    }
-}
+/// The symmetry loss's maps (the policy crate's, which also plays a policy symmetrized).
+pub use dribble_policy::MirrorMap;
 
 /// The left–right symmetry loss: mean over samples of ‖μ(o) − M_a·μ(M_o·o)‖² (squares summed
 /// over the actions): 0 when the policy's mirrored action in the mirrored state is its action.

@@ -103,6 +103,33 @@ pub fn gaussian_entropy(log_std: &Tensor) -> Tensor {
     (log_std + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln())).sum(Kind::Float)
 }
 
+/// A signed permutation of the last dimension as tensors (`dribble_core::mirror::Mirror`).
+#[derive(Debug)]
+pub struct MirrorMap {
+    index: Tensor,
+    sign: Tensor,
+}
+
+impl MirrorMap {
+    /// The tensors of `m`.
+    #[must_use]
+    pub fn new(m: &dribble_core::mirror::Mirror) -> Self {
+        let index: Vec<i64> = m.source.iter().map(|&j| j as i64).collect();
+        Self { index: Tensor::from_slice(&index), sign: Tensor::from_slice(&m.sign) }
+    }
+
+    /// The map on `device`.
+    #[must_use]
+    pub fn to(self, device: Device) -> Self {
+        Self { index: self.index.to_device(device), sign: self.sign.to_device(device) }
+    }
+
+    /// `x[..., source] · sign`.
+    pub fn apply(&self, x: &Tensor) -> Tensor {
+        x.index_select(-1, &self.index) * &self.sign
+    }
+}
+
 /// The actor: normaliser → MLP → action mean, with a learned state-independent log-std.
 #[derive(Debug)]
 pub struct Actor {
@@ -111,6 +138,9 @@ pub struct Actor {
     net: nn::Sequential,
     /// Log standard deviation, one per action.
     pub log_std: Tensor,
+    /// With [`Actor::symmetrize`]: the observation and action mirrors the mean action is
+    /// averaged over.
+    symmetric: Option<(MirrorMap, MirrorMap)>,
 }
 
 impl Actor {
@@ -119,12 +149,41 @@ impl Actor {
         let obs_norm = Normalizer::new(&p / "obs_norm", spec.obs_dim);
         let net = mlp(&p / "net", spec.obs_dim, &spec.hidden, spec.act_dim, 0.01);
         let log_std = p.var("log_std", &[spec.act_dim], nn::Init::Const(spec.init_log_std));
-        Self { obs_norm, net, log_std }
+        Self { obs_norm, net, log_std, symmetric: None }
     }
 
     /// The mean action for raw (unnormalised) observations `[n, obs_dim]`: what deploy runs.
+    /// Symmetrized ([`Actor::symmetrize`]): ½ (μ(o) + M_a·μ(M_o·o)), exactly left–right
+    /// symmetric.
     pub fn mean_action(&self, obs: &Tensor) -> Tensor {
-        self.net.forward(&self.obs_norm.apply(obs))
+        let mean = self.net.forward(&self.obs_norm.apply(obs));
+        match &self.symmetric {
+            None => mean,
+            Some((mo, ma)) => (mean + ma.apply(&self.net.forward(&self.obs_norm.apply(&mo.apply(obs))))) * 0.5,
+        }
+    }
+
+    /// Makes the mean action the average of the policy's action and its mirrored action in the
+    /// mirrored state (`obs` and `act` map an observation and an action to their mirror
+    /// images: `dribble_core::mirror::dribble_mirrors`): a policy trained with the symmetry loss
+    /// is nearly symmetric, and this makes it exactly so, so that what it does turning left it
+    /// does turning right. For playing a policy (evaluation, deploy), not for training: the
+    /// learner's log-probabilities and symmetry loss are of the plain policy.
+    ///
+    /// # Errors
+    ///
+    /// When a map's width is not the actor's observation or action width.
+    pub fn symmetrize(&mut self, obs: &dribble_core::mirror::Mirror, act: &dribble_core::mirror::Mirror) -> Result<()> {
+        let (obs_dim, act_dim) = (self.obs_norm.mean.size()[0], self.log_std.size()[0]);
+        if obs.source.len() as i64 != obs_dim || act.source.len() as i64 != act_dim {
+            bail!(
+                "symmetrize: the mirrors map {} observations and {} actions; the actor has {obs_dim} and {act_dim}",
+                obs.source.len(),
+                act.source.len()
+            );
+        }
+        self.symmetric = Some((MirrorMap::new(obs), MirrorMap::new(act)));
+        Ok(())
     }
 
     /// A sampled action and its log-probability, `([n, act_dim], [n])`, without gradients.
@@ -338,6 +397,41 @@ mod tests {
 
     fn spec() -> ActorSpec {
         ActorSpec { obs_dim: 3, act_dim: 2, hidden: vec![8, 4], init_log_std: -0.5 }
+    }
+
+    #[test]
+    fn a_symmetrized_actor_acts_mirrored_in_the_mirrored_state() {
+        use dribble_core::mirror::Mirror;
+        tch::manual_seed(5);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let mut actor = Actor::new(vs.root() / "actor", &spec());
+        // Bigger weights than the init's 0.01 output gain, so that asymmetry shows (the
+        // normaliser's statistics stay as they are).
+        tch::no_grad(|| {
+            for (name, mut v) in vs.variables() {
+                if name.contains(".net.") {
+                    v.copy_(&(Tensor::randn_like(&v) * 0.5));
+                }
+            }
+        });
+        // Observations: x0 ↔ x1 swapped, x2 negated; actions: a0 negated, a1 kept.
+        let mo = Mirror { source: vec![1, 0, 2], sign: vec![1.0, 1.0, -1.0] };
+        let ma = Mirror { source: vec![0, 1], sign: vec![-1.0, 1.0] };
+        let obs = Tensor::randn([6, 3], (Kind::Float, Device::Cpu));
+        let mirrored = MirrorMap::new(&mo).apply(&obs);
+        let gap = |a: &Actor| {
+            let want = MirrorMap::new(&ma).apply(&a.mean_action(&obs));
+            f64::try_from((a.mean_action(&mirrored) - want).abs().max()).expect("scalar")
+        };
+        let plain = actor.mean_action(&obs);
+        assert!(gap(&actor) > 1e-2, "the random actor is asymmetric: {}", gap(&actor));
+        actor.symmetrize(&mo, &ma).expect("widths fit");
+        assert!(gap(&actor) < 1e-6, "symmetrized: {}", gap(&actor));
+        // The average of the two: ½ (μ(o) + M_a μ(M_o o)), by hand from the plain actor's values.
+        let by_hand = (&plain + MirrorMap::new(&ma).apply(&actor.net.forward(&actor.obs_norm.apply(&mirrored)))) * 0.5;
+        assert!(f64::try_from((actor.mean_action(&obs) - by_hand).abs().max()).expect("scalar") < 1e-6);
+        let e = actor.symmetrize(&Mirror { source: vec![0, 1], sign: vec![1.0, 1.0] }, &ma).expect_err("2 of 3 observations");
+        assert!(e.to_string().contains("2 observations") && e.to_string().contains("the actor has 3"), "{e}");
     }
 
     #[test]

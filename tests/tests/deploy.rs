@@ -283,6 +283,11 @@ fn bad_flags_are_refused_naming_the_flag_the_value_and_the_range() {
     assert!(!dep.wait_exit(T).success());
     let err = dep.stderr_text();
     assert!(err.contains("--ramp-s = -1") && err.contains("0 to 60"), "{err}");
+    // --symmetric plays a dribbling policy mirrored: the stand policy's actor is refused by width.
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy-sym"), &["--symmetric"]);
+    assert!(!dep.wait_exit(T).success());
+    let err = dep.stderr_text();
+    assert!(err.contains("--symmetric") && err.contains("the actor has 48"), "{err}");
     let mut robot = robot_side(Side::Rapier, &domain, &dir.path().join("robot"), &["--dropout", "2"]);
     assert!(!robot.wait_exit(T).success());
     let err = robot.stderr_text();

@@ -49,6 +49,32 @@ fn every_protocol_runs_on_a_committed_policy_and_writes_its_tables_and_plots() {
     }
 }
 
+/// `--symmetric` plays the policy averaged with its mirror image (`Actor::symmetrize`): the
+/// report says so, and the trials differ from the plain policy's.
+#[test]
+fn the_symmetrized_policy_plays_the_protocols_and_the_report_says_so() {
+    let close = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-close");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = |extra: &[&str], out: &std::path::Path| {
+        let r = Command::new(bin("dribble-eval"))
+            .arg("--checkpoint")
+            .arg(&close)
+            .args(["--protocol", "obstacle", "--trials", "2", "--out"])
+            .arg(out)
+            .args(extra)
+            .output()
+            .expect("dribble-eval");
+        assert!(r.status.success(), "{}{}", String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
+        let md = std::fs::read_to_string(out.join("protocols.md")).expect("protocols.md");
+        (md, std::fs::read_to_string(out.join("obstacle.csv")).expect("obstacle.csv"))
+    };
+    let (plain_md, plain) = run(&[], &dir.path().join("plain"));
+    let (sym_md, sym) = run(&["--symmetric"], &dir.path().join("sym"));
+    assert!(sym_md.contains("symmetrized (`--symmetric`)") && !plain_md.contains("symmetrized"), "{sym_md}");
+    assert_eq!(sym.lines().count(), 3, "{sym}");
+    assert_ne!(plain, sym, "the symmetrized policy played the same trials as the plain one");
+}
+
 /// The walking stage's policy (`configs/t1-walk.toml`, `models/t1-walk`): `--protocol walk`
 /// writes its table, CSV and plot, and the walker goes the commanded way sideways, which the
 /// stage-1 policy it started from does not (it walks toward the ball whatever it is told);

@@ -64,6 +64,11 @@ struct Args {
     /// tele-operation baseline with a script for the operator.
     #[arg(long)]
     walker_script: bool,
+    /// Play the policy symmetrized: the mean of its action and its mirrored action in the
+    /// mirrored state (`core/src/mirror.rs`), exactly left–right symmetric (`docs/RESULTS.md`,
+    /// round 14).
+    #[arg(long)]
+    symmetric: bool,
     /// Protocols: draw the run's domain randomization per trial (default: the nominal robot).
     #[arg(long)]
     randomize: bool,
@@ -166,9 +171,13 @@ fn main() -> Result<()> {
         Some(it) => checkpoint_at(&a.checkpoint, it)?,
         None => find_checkpoint(&a.checkpoint)?,
     };
-    let policy = load_actor(&weights)?;
+    let mut policy = load_actor(&weights)?;
     if policy.spec.obs_dim != OBS_DIM as i64 {
         bail!("{}: the actor takes {} observations; dribble has {OBS_DIM}", weights.display(), policy.spec.obs_dim);
+    }
+    if a.symmetric {
+        let (obs, act) = dribble_core::mirror::dribble_mirrors(&cfg.env.robot).map_err(|e| anyhow::anyhow!("--symmetric: {e}"))?;
+        policy.actor.symmetrize(&obs, &act)?;
     }
     if a.protocol != Protocol::Episodes {
         return run_protocols(&a, &cfg, &weights, &policy.actor);
@@ -366,13 +375,14 @@ fn run_protocols(
     std::fs::create_dir_all(&a.out)?;
     let all = a.protocol == Protocol::All;
     let mut report = format!(
-        "# dribble-eval protocols: {}\n\nrapier, dt {} s × {}, flat ground, {}, field of view × {}, seed {}; the policy's mean action; a scripted operator (`sim-worker/src/protocols.rs`){}.\n",
+        "# dribble-eval protocols: {}\n\nrapier, dt {} s × {}, flat ground, {}, field of view × {}, seed {}; the policy's mean action{}; a scripted operator (`sim-worker/src/protocols.rs`){}.\n",
         weights.display(),
         step.dt,
         step.decimation,
         if a.randomize { "domain randomization on" } else { "the nominal robot" },
         task.fov_scale,
         a.seed,
+        if a.symmetric { ", symmetrized (`--symmetric`)" } else { "" },
         if a.walker_script { "; the policy walks at the base velocity of a scripted dribbler (`--walker-script`)" } else { "" }
     );
     let started = std::time::Instant::now();
