@@ -191,8 +191,7 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     let model = RobotModel::load(&robot_config).map_err(anyhow::Error::msg)?;
     let mut policy = Policy::load(&files, train_cfg, &model)?;
     if args.symmetric {
-        let (obs, act) = dribble_core::mirror::dribble_mirrors(&model.path).map_err(|e| anyhow::anyhow!("--symmetric: {e}"))?;
-        policy.actor.actor.symmetrize(&obs, &act).context("--symmetric")?;
+        policy.actor.actor.symmetrize_dribble(&model.path).context("--symmetric")?;
     }
     let period = Duration::from_secs_f64(policy.period_s);
     let damping_kd = model.kd.iter().map(|k| k * args.damping_kd_scale).collect();

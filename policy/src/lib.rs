@@ -186,6 +186,17 @@ impl Actor {
         Ok(())
     }
 
+    /// [`Actor::symmetrize`] with the dribbling task's mirrors for the robot config at `robot`
+    /// (`dribble_core::mirror::dribble_mirrors`): what `dribble-eval` and `deploy --symmetric` play.
+    ///
+    /// # Errors
+    ///
+    /// When the robot config has no mirror, or the mirrors do not fit the actor.
+    pub fn symmetrize_dribble(&mut self, robot: &Path) -> Result<()> {
+        let (obs, act) = dribble_core::mirror::dribble_mirrors(robot).map_err(anyhow::Error::msg)?;
+        self.symmetrize(&obs, &act)
+    }
+
     /// A sampled action and its log-probability, `([n, act_dim], [n])`, without gradients.
     pub fn act(&self, obs: &Tensor) -> (Tensor, Tensor) {
         tch::no_grad(|| {

@@ -20,7 +20,7 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
 use dribble_core::task::DRIBBLE;
 use dribble_core::TaskKind;
@@ -176,8 +176,7 @@ fn main() -> Result<()> {
         bail!("{}: the actor takes {} observations; dribble has {OBS_DIM}", weights.display(), policy.spec.obs_dim);
     }
     if a.symmetric {
-        let (obs, act) = dribble_core::mirror::dribble_mirrors(&cfg.env.robot).map_err(|e| anyhow::anyhow!("--symmetric: {e}"))?;
-        policy.actor.symmetrize(&obs, &act)?;
+        policy.actor.symmetrize_dribble(&cfg.env.robot).context("--symmetric")?;
     }
     if a.protocol != Protocol::Episodes {
         return run_protocols(&a, &cfg, &weights, &policy.actor);
