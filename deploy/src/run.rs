@@ -100,6 +100,10 @@ impl DeployArgs {
 /// What a deploy run did, written to `summary.toml`.
 #[derive(Debug, Default, Clone, Serialize)]
 pub struct Summary {
+    /// The checkpoint's weights file played.
+    pub checkpoint: Option<PathBuf>,
+    /// The policy was played symmetrized (`--symmetric`).
+    pub symmetric: bool,
     /// Policy cycles run (ramp and policy).
     pub cycles: u64,
     /// Cycles in policy mode.
@@ -373,6 +377,8 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     log.flush()?;
     sum.exit = exit;
     sum.out = Some(out.clone());
+    sum.checkpoint = Some(files.weights.clone());
+    sum.symmetric = args.symmetric;
     sum.state_transport_us = percentiles(&transport);
     sum.compute_us = percentiles(&compute);
     sum.state_to_targets_us = percentiles(&to_targets);

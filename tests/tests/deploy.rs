@@ -165,6 +165,9 @@ fn stale_state(side: Side) {
     );
     let s = summary(&dir.path().join("deploy/summary.toml"));
     assert!(num(&s, "stale_damping") >= 1.0 && num(&s, "recoveries") >= 1.0, "{s:?}");
+    // The summary names what was played.
+    assert_eq!(s.get("symmetric").map(String::as_str), Some("false"), "{s:?}");
+    assert!(s.get("checkpoint").is_some_and(|c| c.ends_with(".safetensors")), "{s:?}");
     drop((dep, robot));
     assert_clean(&domain);
 }
