@@ -5,9 +5,11 @@
 # this task swing between checkpoints, and one trained at 10 ms can turn there and not at 2 ms
 # (docs/RESULTS.md, round 6): pick a checkpoint from these lines, not from the last one.
 #
-#   scripts/judge_turns.sh --run DIR [--trials N] [--seed S] [--physics-dt S] [--symmetric] [--out DIR] ITER...
+#   scripts/judge_turns.sh --run DIR [--trials N] [--seed S] [--physics-dt S] [--symmetric] [--start-wait S] [--out DIR] ITER...
 #
-# --symmetric plays each checkpoint symmetrized (`dribble-eval --symmetric`).
+# --symmetric plays each checkpoint symmetrized (`dribble-eval --symmetric`); --start-wait S
+# starts each roll-out after a random 0–S s at zero command (`dribble-eval --turn-start-wait-s`:
+# the roll-outs reach the turn at different points of the gait cycle; 0.8 is one cycle).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
@@ -17,6 +19,7 @@ seed=2000
 dt=0.002
 out=""
 sym=()
+wait=0
 iters=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -26,7 +29,8 @@ while [ $# -gt 0 ]; do
     --physics-dt) dt="$2"; shift 2 ;;
     --out) out="$2"; shift 2 ;;
     --symmetric) sym=(--symmetric); shift ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    --start-wait) wait="$2"; shift 2 ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     -*) echo "judge_turns.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
     *) [[ "$1" =~ ^[0-9]+$ ]] || { echo "judge_turns.sh: iteration '$1': a whole number" >&2; exit 2; }
        iters+=("$1"); shift ;;
@@ -38,12 +42,13 @@ done
 out="${out:-$run/judge-turns}"
 mkdir -p "$out"
 tag="seed$seed-dt$dt${sym:+-sym}"
+[ "$wait" = 0 ] || tag="$tag-wait$wait"
 summary="$out/summary-$tag.txt"
 : > "$summary"
 for it in "${iters[@]}"; do
   d="$out/it-$(printf '%08d' "$it")-$tag"
   target/release/dribble-eval --checkpoint "$run" --iteration "$it" --protocol turn --trials "$trials" \
-    --seed "$seed" --turn-hold-s 10 --physics-dt "$dt" "${sym[@]}" --out "$d" > "$d.log" 2>&1 \
+    --seed "$seed" --turn-hold-s 10 --physics-dt "$dt" "${sym[@]}" --turn-start-wait-s "$wait" --out "$d" > "$d.log" 2>&1 \
     || { echo "judge_turns.sh: iteration $it failed:" >&2; tail -n 5 "$d.log" >&2; exit 1; }
   .venv/bin/python scripts/turn_summary.py "$d" | tee -a "$summary"
 done

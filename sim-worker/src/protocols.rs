@@ -263,14 +263,21 @@ pub fn turn_results(
 /// 0.4 m circle 1.5 m past its start the command turns by the case's angle ([`TurnOperator`]);
 /// `hold_s` after the turn (the paper-style 4 s, or longer) or at 11 s + `hold_s` the roll-out
 /// ends. `per_case` roll-outs per case (the paper: 5). The line after the turn is fitted from
-/// `settle_s` after the turn on ([`turn_results`]).
-pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64, speed: f32) -> Result<Vec<TurnTrial>> {
+/// `settle_s` after the turn on ([`turn_results`]). `start_wait_s` > 0: each roll-out first
+/// commands zero for a uniform draw in [0, `start_wait_s`) (the robot steps in place with its
+/// gait clock running), so that the roll-outs reach the turn at different points of the gait
+/// cycle instead of all at about the same one ([`start_waits`]); 0: every roll-out starts at once.
+pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64, speed: f32, start_wait_s: f64) -> Result<Vec<TurnTrial>> {
     let n = TURNS.len() * per_case;
     let mut rng = SplitMix::new(bench.seed ^ 0x7475_726e);
     let noise: Vec<[f32; 2]> = (0..n).map(|_| [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1)]).collect();
+    let waits = start_waits(bench.seed, n, start_wait_s);
     let mut ops: Vec<TurnOperator> =
         (0..n).map(|i| TurnOperator::new([speed + noise[i][0], noise[i][1]], TURNS[i / per_case].1, hold_s)).collect();
-    let recs = bench.run(n, 11.0 + hold_s, |i, t, env| {
+    let recs = bench.run(n, 11.0 + hold_s + start_wait_s, |i, t, env| {
+        if t < waits[i] {
+            return Some([0.0, 0.0]);
+        }
         let ball = env.state(i).ball_position;
         ops[i].command(t, [f64::from(ball[0]), f64::from(ball[1])])
     })?;
@@ -284,6 +291,17 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64,
             TurnTrial { case, speed, result, long_result, fell: rec.fell, recording: rec }
         })
         .collect())
+}
+
+/// Each of `n` roll-outs' wait before its first command, s: uniform in [0, `max_s`) from its own
+/// stream of `seed` (the other draws of the trials unchanged), or all 0 for `max_s` 0.
+#[must_use]
+pub fn start_waits(seed: u64, n: usize, max_s: f64) -> Vec<f64> {
+    if max_s <= 0.0 {
+        return vec![0.0; n];
+    }
+    let mut rng = SplitMix::new(seed ^ 0x7761_6974);
+    (0..n).map(|_| f64::from(rng.uniform(0.0, 1.0)) * max_s).collect()
 }
 
 /// The ball's heading against time since the turn, per roll-out that turned: the direction of
@@ -1146,6 +1164,21 @@ mod tests {
         assert!(md.contains("| left 45° | 2 of 2 | 43.58° | 3.16 % | 0.898 m/s | 10.2 % | 0 |"), "{md}");
         assert!(md.contains("| right 45° | 0 of 1 |") && md.contains("| 1 |"), "{md}");
         assert_eq!(csv.lines().count(), 4);
+    }
+
+    #[test]
+    fn the_start_waits_spread_over_the_gait_cycle_or_are_all_zero() {
+        assert_eq!(start_waits(7, 3, 0.0), vec![0.0; 3]);
+        let w = start_waits(7, 400, 0.8);
+        assert!(w.iter().all(|x| (0.0..0.8).contains(x)), "{w:?}");
+        // Spread over the cycle: every tenth of it drawn, none much more than its share.
+        let mut bins = [0usize; 10];
+        for x in &w {
+            bins[(x / 0.08) as usize] += 1;
+        }
+        assert!(bins.iter().all(|&b| (15..=70).contains(&b)), "{bins:?}");
+        assert_eq!(w, start_waits(7, 400, 0.8), "the same seed, the same waits");
+        assert_ne!(w, start_waits(8, 400, 0.8));
     }
 
     #[test]

@@ -84,6 +84,11 @@ struct Args {
     /// slower tells a speed limit from a steering one).
     #[arg(long, default_value_t = 1.0, value_parser = turn_speed)]
     turn_speed: f32,
+    /// Protocols: each turn-test roll-out first commands zero for a uniform draw in [0, this)
+    /// s, so that the roll-outs reach the turn at different points of the gait cycle (0.8 s);
+    /// 0 (the default): every roll-out starts at once, from the same pose at the same phase.
+    #[arg(long, default_value_t = 0.0, value_parser = start_wait_seconds)]
+    turn_start_wait_s: f64,
     /// The turn test's table from roll-outs run elsewhere (`scripts/turn_test_mujoco.sh`: MuJoCo
     /// through deploy): directories each with `case.toml` (turn_deg, speed) and
     /// `robot/robot.csv`; writes `turn.md`, `turn.csv` and `turn-tracks.png` into `--out`.
@@ -388,10 +393,10 @@ fn run_protocols(
     if all || a.protocol == Protocol::Turn {
         let per = a.trials.unwrap_or(5) as usize;
         println!("turn test: {} roll-outs", 4 * per);
-        let trials = protocols::turn_test(&bench, per, a.settle_s, a.turn_hold_s, a.turn_speed)?;
+        let trials = protocols::turn_test(&bench, per, a.settle_s, a.turn_hold_s, a.turn_speed, a.turn_start_wait_s)?;
         let (md, csv) = protocols::turn_report(&trials);
         std::fs::write(a.out.join("turn.csv"), csv)?;
-        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at {} m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on and is held {} s; lines fitted before the turn and from {} s after it to 4 s after it. Paper (MuJoCo, 1 m/s): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.turn_speed, a.turn_hold_s, a.settle_s);
+        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at {} m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on and is held {} s; lines fitted before the turn and from {} s after it to 4 s after it.{} Paper (MuJoCo, 1 m/s): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.turn_speed, a.turn_hold_s, a.settle_s, if a.turn_start_wait_s > 0.0 { format!(" Each roll-out first commands zero for a random 0–{} s (the gait phase at the turn varies).", a.turn_start_wait_s) } else { String::new() });
         protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
         protocols::turn_heading(&a.out.join("turn-heading.csv"), &a.out.join("turn-heading.png"), &trials)?;
     }
@@ -478,6 +483,16 @@ fn turn_speed(s: &str) -> Result<f32, String> {
         Ok(v)
     } else {
         Err(format!("{v} m/s; allowed: 0.3 to 1.5 m/s"))
+    }
+}
+
+/// `--turn-start-wait-s`: 0 to 5 s.
+fn start_wait_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    if (0.0..=5.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} s; allowed: 0 to 5 s"))
     }
 }
 
