@@ -233,6 +233,8 @@ pub struct TurnTrial {
     pub long_result: Option<TurnResult>,
     /// The robot fell.
     pub fell: bool,
+    /// The wait at zero command before the roll-out's first command, s ([`start_waits`]).
+    pub start_wait_s: f64,
     /// The recording.
     pub recording: Recording,
 }
@@ -288,7 +290,7 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64,
             let case = i / per_case;
             let speed = f64::from((speed + noise[i][0]).hypot(noise[i][1]));
             let (result, long_result) = turn_results(&rec.ball, settle_s, hold_s, TURNS[case].1, speed);
-            TurnTrial { case, speed, result, long_result, fell: rec.fell, recording: rec }
+            TurnTrial { case, speed, result, long_result, fell: rec.fell, start_wait_s: waits[i], recording: rec }
         })
         .collect())
 }
@@ -394,14 +396,14 @@ pub fn turn_report(trials: &[TurnTrial]) -> (String, String) {
         md.push_str(&turn_table(trials, |t| t.long_result));
     }
     let mut csv = String::from(
-        "rollout,turn,commanded_speed_m_s,completed,change_deg,direction_rel_error,mean_speed_m_s,speed_rel_error,fell,long_change_deg,long_direction_rel_error\n",
+        "rollout,turn,commanded_speed_m_s,completed,change_deg,direction_rel_error,mean_speed_m_s,speed_rel_error,fell,long_change_deg,long_direction_rel_error,start_wait_s\n",
     );
     for (i, t) in trials.iter().enumerate() {
         let r = t.result;
         let f = |v: Option<f64>| v.map_or(String::new(), |x| format!("{x:.4}"));
         let _ = writeln!(
             csv,
-            "{i},{},{:.3},{},{},{},{},{},{},{},{}",
+            "{i},{},{:.3},{},{},{},{},{},{},{},{},{:.2}",
             TURNS[t.case].0,
             t.speed,
             u8::from(r.is_some()),
@@ -412,6 +414,7 @@ pub fn turn_report(trials: &[TurnTrial]) -> (String, String) {
             u8::from(t.fell),
             f(t.long_result.map(|r| r.change_deg)),
             f(t.long_result.map(|r| r.direction_rel_error)),
+            t.start_wait_s,
         );
     }
     (md, csv)
@@ -1151,6 +1154,7 @@ mod tests {
             result: Some(TurnResult { change_deg, direction_rel_error: 0.0, mean_speed, speed_rel_error: 0.0 }),
             long_result: None,
             fell: false,
+            start_wait_s: 0.0,
             recording: Recording::default(),
         };
         // Left 45°: changes of 42.58° and 44.58° (mean 43.58°, the paper's 3.16 %), speeds 0.85
@@ -1158,7 +1162,15 @@ mod tests {
         let trials = [
             trial(0, 42.58, 0.85),
             trial(0, 44.58, 0.946),
-            TurnTrial { case: 2, speed: 1.0, result: None, long_result: None, fell: true, recording: Recording::default() },
+            TurnTrial {
+                case: 2,
+                speed: 1.0,
+                result: None,
+                long_result: None,
+                fell: true,
+                start_wait_s: 0.0,
+                recording: Recording::default(),
+            },
         ];
         let (md, csv) = turn_report(&trials);
         assert!(md.contains("| left 45° | 2 of 2 | 43.58° | 3.16 % | 0.898 m/s | 10.2 % | 0 |"), "{md}");

@@ -659,7 +659,7 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
         };
         let rec = robot_recording(dir)?;
         let (result, long_result) = protocols::turn_results(&rec.ball, a.settle_s, a.turn_hold_s, turn_deg, speed);
-        trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, recording: rec });
+        trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, start_wait_s: 0.0, recording: rec });
     }
     std::fs::create_dir_all(&a.out)?;
     let (md, csv) = protocols::turn_report(&trials);
