@@ -75,6 +75,49 @@ fn the_symmetrized_policy_plays_the_protocols_and_the_report_says_so() {
     assert_ne!(plain, sym, "the symmetrized policy played the same trials as the plain one");
 }
 
+/// `--turn-start-wait-s`: each turn-test roll-out waits its own random time at zero command
+/// before its first command (within the bound), turn.csv records it, the report says so; without
+/// it every roll-out starts at once.
+#[test]
+fn the_turn_test_s_start_wait_spreads_the_roll_outs_and_turn_csv_records_it() {
+    let close = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-close");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let run = |extra: &[&str], out: &std::path::Path| {
+        let r = Command::new(bin("dribble-eval"))
+            .arg("--checkpoint")
+            .arg(&close)
+            .args(["--protocol", "turn", "--trials", "1", "--out"])
+            .arg(out)
+            .args(extra)
+            .output()
+            .expect("dribble-eval");
+        assert!(r.status.success(), "{}{}", String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
+        let md = std::fs::read_to_string(out.join("protocols.md")).expect("protocols.md");
+        let csv = std::fs::read_to_string(out.join("turn.csv")).expect("turn.csv");
+        let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+        let col = header.iter().position(|h| *h == "start_wait_s").expect("a start_wait_s column");
+        let waits: Vec<f64> = csv.lines().skip(1).map(|l| l.split(',').nth(col).expect("a wait").parse().expect("a number")).collect();
+        (md, waits)
+    };
+    let (md, waits) = run(&["--turn-start-wait-s", "0.8"], &dir.path().join("wait"));
+    assert!(md.contains("commands zero for a random 0–0.8 s"), "{md}");
+    assert_eq!(waits.len(), 4, "{waits:?}");
+    assert!(waits.iter().all(|w| (0.0..0.8).contains(w)), "{waits:?}");
+    assert!(waits.iter().any(|w| (w - waits[0]).abs() > 0.01), "every roll-out waited alike: {waits:?}");
+    let (md, waits) = run(&[], &dir.path().join("at-once"));
+    assert!(!md.contains("commands zero"), "{md}");
+    assert_eq!(waits, vec![0.0; 4]);
+    // Out of range: refused, naming the allowed span.
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(&close)
+        .args(["--protocol", "turn", "--turn-start-wait-s", "9"])
+        .output()
+        .expect("dribble-eval");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("--turn-start-wait-s") && err.contains("0 to 5 s"), "{err}");
+}
+
 /// The walking stage's policy (`configs/t1-walk.toml`, `models/t1-walk`): `--protocol walk`
 /// writes its table, CSV and plot, and the walker goes the commanded way sideways, which the
 /// stage-1 policy it started from does not (it walks toward the ball whatever it is told);
