@@ -7,9 +7,12 @@
 #
 #   scripts/judge_turns.sh --run DIR [--trials N] [--seed S] [--physics-dt S] [--symmetric] [--start-wait S] [--out DIR] ITER...
 #
-# --symmetric plays each checkpoint symmetrized (`dribble-eval --symmetric`); --start-wait S
-# starts each roll-out after a random 0–S s at zero command (`dribble-eval --turn-start-wait-s`:
-# the roll-outs reach the turn at different points of the gait cycle; 0.8 is one cycle).
+# --symmetric plays each checkpoint symmetrized (`dribble-eval --symmetric`). Each roll-out
+# starts after a random 0–S s at zero command (--start-wait S, default 0.8 = one gait cycle;
+# `dribble-eval --turn-start-wait-s`), so the roll-outs reach the turn at different points of
+# the gait cycle: from a fixed start (--start-wait 0, how checkpoints were judged before
+# 2026-12-24's round 15) every roll-out is nearly the same and a checkpoint's number is that
+# one start's (docs/RESULTS.md, round 15).
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
@@ -19,7 +22,7 @@ seed=2000
 dt=0.002
 out=""
 sym=()
-wait=0
+wait=0.8
 iters=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -30,7 +33,7 @@ while [ $# -gt 0 ]; do
     --out) out="$2"; shift 2 ;;
     --symmetric) sym=(--symmetric); shift ;;
     --start-wait) wait="$2"; shift 2 ;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
     -*) echo "judge_turns.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
     *) [[ "$1" =~ ^[0-9]+$ ]] || { echo "judge_turns.sh: iteration '$1': a whole number" >&2; exit 2; }
        iters+=("$1"); shift ;;
@@ -42,7 +45,7 @@ done
 out="${out:-$run/judge-turns}"
 mkdir -p "$out"
 tag="seed$seed-dt$dt${sym:+-sym}"
-[ "$wait" = 0 ] || tag="$tag-wait$wait"
+[ "$wait" = 0 ] || tag="$tag-wait$wait"   # --start-wait 0: the tag of the judgements before round 15
 summary="$out/summary-$tag.txt"
 : > "$summary"
 for it in "${iters[@]}"; do

@@ -212,23 +212,33 @@ fn the_shipped_policy_turns_the_ball_the_commanded_way_in_every_turn_test_case_w
 }
 
 /// `scripts/judge_turns.sh`: one checkpoint of a run by its iteration at the 2 ms step, and a
-/// summary line whose mean error is the mean of dribble-eval's own table.
+/// summary line whose mean error is the mean of dribble-eval's own table (from the fixed start,
+/// `--start-wait 0`, where every roll-out reaches the turn); by default the roll-outs start
+/// after random waits, and the evaluation says so.
 #[test]
 fn judge_turns_plays_a_checkpoint_by_iteration_at_2_ms_and_its_summary_agrees_with_the_table() {
     let dir = tempfile::tempdir().expect("tempdir");
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let iteration = "1247"; // models/dribble-stage2-close/checkpoints/ckpt-00001247
-    let r = Command::new("bash")
-        .arg(repo.join("scripts/judge_turns.sh"))
-        .arg("--run")
-        .arg(shipped())
-        .args(["--trials", "1", "--out"])
-        .arg(dir.path())
-        .arg(iteration)
-        .output()
-        .expect("judge_turns.sh");
-    let text = String::from_utf8_lossy(&r.stdout);
-    assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+    let judge = |extra: &[&str]| {
+        let r = Command::new("bash")
+            .arg(repo.join("scripts/judge_turns.sh"))
+            .arg("--run")
+            .arg(shipped())
+            .args(["--trials", "1", "--out"])
+            .arg(dir.path())
+            .args(extra)
+            .arg(iteration)
+            .output()
+            .expect("judge_turns.sh");
+        let text = String::from_utf8_lossy(&r.stdout).into_owned();
+        assert!(r.status.success(), "{text}{}", String::from_utf8_lossy(&r.stderr));
+        text
+    };
+    judge(&[]);
+    let md = std::fs::read_to_string(dir.path().join("it-00001247-seed2000-dt0.002-wait0.8/protocols.md")).expect("protocols.md");
+    assert!(md.contains("commands zero for a random 0–0.8 s"), "the default judge starts after random waits: {md}");
+    let text = judge(&["--start-wait", "0"]);
     let eval = dir.path().join("it-00001247-seed2000-dt0.002");
     let md = std::fs::read_to_string(eval.join("protocols.md")).expect("protocols.md");
     assert!(md.contains("ckpt-00001247.safetensors") && md.contains("rapier, dt 0.002 s × 10"), "{md}");
