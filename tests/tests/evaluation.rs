@@ -49,23 +49,28 @@ fn every_protocol_runs_on_a_committed_policy_and_writes_its_tables_and_plots() {
     }
 }
 
+/// `dribble-eval --checkpoint <the shipped policy> <args> --out <out>`, which must succeed; its
+/// `protocols.md`.
+fn eval_shipped(args: &[&str], out: &std::path::Path) -> String {
+    let r = Command::new(bin("dribble-eval"))
+        .arg("--checkpoint")
+        .arg(shipped())
+        .args(args)
+        .arg("--out")
+        .arg(out)
+        .output()
+        .expect("dribble-eval");
+    assert!(r.status.success(), "{}{}", String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
+    std::fs::read_to_string(out.join("protocols.md")).expect("protocols.md")
+}
+
 /// `--symmetric` plays the policy averaged with its mirror image (`Actor::symmetrize`): the
 /// report says so, and the trials differ from the plain policy's.
 #[test]
 fn the_symmetrized_policy_plays_the_protocols_and_the_report_says_so() {
-    let close = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-close");
     let dir = tempfile::tempdir().expect("tempdir");
     let run = |extra: &[&str], out: &std::path::Path| {
-        let r = Command::new(bin("dribble-eval"))
-            .arg("--checkpoint")
-            .arg(&close)
-            .args(["--protocol", "obstacle", "--trials", "2", "--out"])
-            .arg(out)
-            .args(extra)
-            .output()
-            .expect("dribble-eval");
-        assert!(r.status.success(), "{}{}", String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
-        let md = std::fs::read_to_string(out.join("protocols.md")).expect("protocols.md");
+        let md = eval_shipped(&[&["--protocol", "obstacle", "--trials", "2"], extra].concat(), out);
         (md, std::fs::read_to_string(out.join("obstacle.csv")).expect("obstacle.csv"))
     };
     let (plain_md, plain) = run(&[], &dir.path().join("plain"));
@@ -80,19 +85,9 @@ fn the_symmetrized_policy_plays_the_protocols_and_the_report_says_so() {
 /// it every roll-out starts at once.
 #[test]
 fn the_turn_test_s_start_wait_spreads_the_roll_outs_and_turn_csv_records_it() {
-    let close = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-close");
     let dir = tempfile::tempdir().expect("tempdir");
     let run = |extra: &[&str], out: &std::path::Path| {
-        let r = Command::new(bin("dribble-eval"))
-            .arg("--checkpoint")
-            .arg(&close)
-            .args(["--protocol", "turn", "--trials", "1", "--out"])
-            .arg(out)
-            .args(extra)
-            .output()
-            .expect("dribble-eval");
-        assert!(r.status.success(), "{}{}", String::from_utf8_lossy(&r.stdout), String::from_utf8_lossy(&r.stderr));
-        let md = std::fs::read_to_string(out.join("protocols.md")).expect("protocols.md");
+        let md = eval_shipped(&[&["--protocol", "turn", "--trials", "1"], extra].concat(), out);
         let csv = std::fs::read_to_string(out.join("turn.csv")).expect("turn.csv");
         let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
         let col = header.iter().position(|h| *h == "start_wait_s").expect("a start_wait_s column");
@@ -110,7 +105,7 @@ fn the_turn_test_s_start_wait_spreads_the_roll_outs_and_turn_csv_records_it() {
     // Out of range: refused, naming the allowed span.
     let r = Command::new(bin("dribble-eval"))
         .arg("--checkpoint")
-        .arg(&close)
+        .arg(shipped())
         .args(["--protocol", "turn", "--turn-start-wait-s", "9"])
         .output()
         .expect("dribble-eval");

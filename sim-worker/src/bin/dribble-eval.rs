@@ -486,24 +486,24 @@ fn turn_speed(s: &str) -> Result<f32, String> {
     }
 }
 
-/// `--turn-start-wait-s`: 0 to 5 s.
-fn start_wait_seconds(s: &str) -> Result<f64, String> {
+/// A number of seconds from `lo` to `hi`.
+fn seconds_in(s: &str, lo: f64, hi: f64) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number of seconds"))?;
-    if (0.0..=5.0).contains(&v) {
+    if (lo..=hi).contains(&v) {
         Ok(v)
     } else {
-        Err(format!("{v} s; allowed: 0 to 5 s"))
+        Err(format!("{v} s; allowed: {lo} to {hi} s"))
     }
+}
+
+/// `--turn-start-wait-s`: 0 to 5 s.
+fn start_wait_seconds(s: &str) -> Result<f64, String> {
+    seconds_in(s, 0.0, 5.0)
 }
 
 /// `--turn-hold-s`: from the paper-style 4 s to 60 s.
 fn hold_seconds(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number of seconds"))?;
-    if (protocols::TURN_HOLD_S..=60.0).contains(&v) {
-        Ok(v)
-    } else {
-        Err(format!("{v} s; allowed: {} to 60 s", protocols::TURN_HOLD_S))
-    }
+    seconds_in(s, protocols::TURN_HOLD_S, 60.0)
 }
 
 /// The dribble-to-target section of `protocols.md`; writes `target.csv` and `target-tracks.png`
