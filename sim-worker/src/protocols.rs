@@ -266,7 +266,7 @@ pub fn turn_results(
 /// `hold_s` after the turn (the paper-style 4 s, or longer) or at 11 s + `hold_s` the roll-out
 /// ends. `per_case` roll-outs per case (the paper: 5). The line after the turn is fitted from
 /// `settle_s` after the turn on ([`turn_results`]). `start_wait_s` > 0: each roll-out first
-/// commands zero for a uniform draw in [0, `start_wait_s`) (the robot steps in place with its
+/// commands zero for a uniform draw in [0, `start_wait_s`) (the policy at a zero command, its
 /// gait clock running), so that the roll-outs reach the turn at different points of the gait
 /// cycle instead of all at about the same one ([`start_waits`]); 0: every roll-out starts at once.
 pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64, speed: f32, start_wait_s: f64) -> Result<Vec<TurnTrial>> {
