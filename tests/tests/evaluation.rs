@@ -82,7 +82,7 @@ fn the_symmetrized_policy_plays_the_protocols_and_the_report_says_so() {
 
 /// `--turn-start-wait-s`: each turn-test roll-out waits its own random time at zero command
 /// before its first command (within the bound), turn.csv records it, the report says so; without
-/// it every roll-out starts at once.
+/// it every roll-out starts at once. (Out of range: `bad_evaluation_flags_are_refused_by_name`.)
 #[test]
 fn the_turn_test_s_start_wait_spreads_the_roll_outs_and_turn_csv_records_it() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -102,15 +102,6 @@ fn the_turn_test_s_start_wait_spreads_the_roll_outs_and_turn_csv_records_it() {
     let (md, waits) = run(&[], &dir.path().join("at-once"));
     assert!(!md.contains("commands zero"), "{md}");
     assert_eq!(waits, vec![0.0; 4]);
-    // Out of range: refused, naming the allowed span.
-    let r = Command::new(bin("dribble-eval"))
-        .arg("--checkpoint")
-        .arg(shipped())
-        .args(["--protocol", "turn", "--turn-start-wait-s", "9"])
-        .output()
-        .expect("dribble-eval");
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("--turn-start-wait-s") && err.contains("0 to 5 s"), "{err}");
 }
 
 /// The walking stage's policy (`configs/t1-walk.toml`, `models/t1-walk`): `--protocol walk`
@@ -271,6 +262,7 @@ fn bad_evaluation_flags_are_refused_by_name() {
         (&["--protocol", "turn", "--trials", "0"], &["--trials"]),
         (&["--protocol", "turn", "--turn-hold-s", "2"], &["--turn-hold-s", "4 to 60 s"]),
         (&["--protocol", "turn", "--turn-speed", "3"], &["--turn-speed", "0.3 to 1.5 m/s"]),
+        (&["--protocol", "turn", "--turn-start-wait-s", "9"], &["--turn-start-wait-s", "0 to 5 s"]),
         (&["--protocol", "walk", "--walker-script"], &["--walker-script", "turn, target, obstacle, ate, all", "not --protocol walk"]),
     ] {
         let r = Command::new(bin("dribble-eval")).arg("--checkpoint").arg(stage1()).args(args).output().expect("run");
