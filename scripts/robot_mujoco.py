@@ -252,6 +252,10 @@ def main():
                          "it by this many degrees (left positive) once the ball enters the 0.4 m circle 1.5 m past its "
                          "start; it stops 4 s after the turn")
     ap.add_argument("--turn-command", type=xy, default=(1.0, 0.0), help="the turn test's command before the turn, m/s")
+    ap.add_argument("--turn-start-wait", type=float, default=0.0,
+                    help="--turn: command zero for this long after the policy takes over, s (0 to 5; dribble-eval's "
+                         "--turn-start-wait-s draws one per roll-out, turn_test_mujoco.sh --start-wait does here), so the "
+                         "roll-out reaches the turn at another point of the gait cycle; 0: the command from the start")
     ap.add_argument("--target", type=xy, default=None,
                     help="dribble to target (paper §IV-B): this side is the operator — it steers the ball to x,y (m) as "
                          "dribble-eval's does and stops 2 s after the ball first gets within 1 m of it")
@@ -265,6 +269,10 @@ def main():
     if not (1.0 <= a.fov_scale <= 3.0):
         sys.exit(f"error: fov_scale = {a.fov_scale} is not allowed: 1 to 3")
 
+    if not (0.0 <= a.turn_start_wait <= 5.0):
+        sys.exit(f"error: turn_start_wait = {a.turn_start_wait} is not allowed: 0 to 5 s")
+    if a.turn_start_wait > 0 and a.turn is None:
+        sys.exit(f"error: turn_start_wait = {a.turn_start_wait} needs --turn (it delays the turn test's first command)")
     if sum(x is not None for x in (a.turn, a.target, a.obstacle)) > 1:
         sys.exit("error: --turn, --target and --obstacle are different operators: give one")
     task = TargetTask(a.target) if a.target is not None else ObstacleTask(a.obstacle) if a.obstacle is not None else None
@@ -341,7 +349,9 @@ def main():
                         c = (0.0, 0.0)
                     cmd.vx, cmd.vy = c
                 else:
-                    if turned_at is None and summ["last_mode"] == rio.MODE_POLICY and math.hypot(bp[0] - ball0[0] - 1.5, bp[1] - ball0[1]) < 0.4:
+                    # The start wait (--turn-start-wait): zero, and no trigger, as dribble-eval's operator.
+                    waiting = a.turn_start_wait > 0 and (took_over_at is None or t - took_over_at < a.turn_start_wait)
+                    if not waiting and turned_at is None and summ["last_mode"] == rio.MODE_POLICY and math.hypot(bp[0] - ball0[0] - 1.5, bp[1] - ball0[1]) < 0.4:
                         turned_at = t
                         print(f"robot-mujoco: turn test: the ball entered the turn circle at {t:.2f} s", file=sys.stderr)
                     if turned_at is not None and t - turned_at > 4.0:
@@ -350,6 +360,8 @@ def main():
                     ang = math.radians(a.turn) if turned_at is not None else 0.0
                     cx, cy = a.turn_command
                     cmd.vx, cmd.vy = cx * math.cos(ang) - cy * math.sin(ang), cx * math.sin(ang) + cy * math.cos(ang)
+                    if waiting:
+                        cmd.vx, cmd.vy = 0.0, 0.0
                 command_pub.send(cmd)
             if step % a.decimation == 0:
                 z = float(d.qpos[2])
@@ -426,6 +438,8 @@ def main():
     summ["latency_us"] = [pct(0.5), pct(0.99), lat[-1] if lat else float("nan")]
     summ["final_base_height"] = float(robot.d.qpos[2])
     summ["exit"] = exit_reason
+    if a.turn is not None:
+        summ["turn_start_wait_s"] = a.turn_start_wait
     if log:
         log.close()
         with open(out / "summary.toml", "w") as f:

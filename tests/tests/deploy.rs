@@ -488,3 +488,67 @@ fn the_mujoco_side_plays_the_target_and_obstacle_operators_and_dribble_eval_judg
     }
     assert!(report.join("target-tracks.png").exists() && report.join("obstacle-tracks.png").exists());
 }
+
+/// The MuJoCo robot side as the turn test's operator with a start wait (`--turn-start-wait`,
+/// what `scripts/turn_test_mujoco.sh --start-wait` draws per roll-out): deploy sees a zero
+/// command for the wait after the policy takes over and the turn test's command after it, the
+/// robot side's summary records the wait, and `dribble-eval --turn-tracks` carries it into
+/// turn.csv's `start_wait_s`. The robot side runs in wall-clock time and may run late under
+/// load, which lengthens the wait seen by deploy, never shortens it: only the lower bound is
+/// asserted, and nothing about the turn itself.
+#[test]
+fn the_mujoco_side_s_turn_operator_waits_at_zero_before_the_command_and_the_judge_records_it() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let policy = "models/dribble-stage2-close";
+    let domain = RunId::unique("deploy-turn");
+    let out = dir.path().join("turn90-1");
+    let mut robot = robot_side(
+        Side::Mujoco,
+        &domain,
+        &out.join("robot"),
+        &["--ball", "0.5,0", "--seconds", "25", "--turn", "90", "--turn-start-wait", "1.0"],
+    );
+    let mut dep = deploy(&domain, policy, &out.join("deploy"), &["--seconds", "40"]);
+    let rline = robot.wait_line("robot-mujoco: ", Duration::from_secs(120));
+    assert!(robot.wait_exit(T).success(), "{rline}");
+    assert!(dep.wait_exit(T).success(), "{}", dep.report());
+    assert_eq!(num(&summary(&out.join("robot/summary.toml")), "turn_start_wait_s"), 1.0);
+    // deploy's cycles under the policy: zero first, then the command (+x, or turned +y).
+    let policy_rows: Vec<(f64, f64)> = csv(&out.join("deploy/cycles.csv"))
+        .iter()
+        .filter(|r| r["mode"] == "policy")
+        .map(|r| (f(r, "t_s"), f(r, "cmd_vx").hypot(f(r, "cmd_vy"))))
+        .collect();
+    let t0 = policy_rows.first().expect("cycles under the policy").0;
+    let first_command = policy_rows.iter().find(|(_, s)| *s > 0.5).expect("the turn test's command after the wait");
+    assert!(first_command.0 - t0 >= 0.9, "the command came {:.2} s after the takeover; the wait is 1 s", first_command.0 - t0);
+    assert!(policy_rows.iter().take_while(|(t, _)| *t < first_command.0).all(|(_, s)| *s == 0.0), "zero until the command");
+    std::fs::write(out.join("case.toml"), "turn_deg = 90.0\nspeed = 1.0\nstart_wait_s = 1.0\n").expect("case.toml");
+    let report = dir.path().join("report");
+    let r = Command::new(bin("dribble-eval"))
+        .current_dir(repo())
+        .args(["--checkpoint", policy, "--turn-tracks"])
+        .arg(&out)
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .expect("dribble-eval");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let rows = csv(&report.join("turn.csv"));
+    assert_eq!(rows.len(), 1, "one roll-out: {rows:?}");
+    assert_eq!(f(&rows[0], "start_wait_s"), 1.0, "{rows:?}");
+    // A wait out of range in case.toml is refused by name.
+    std::fs::write(out.join("case.toml"), "turn_deg = 90.0\nspeed = 1.0\nstart_wait_s = 9.0\n").expect("case.toml");
+    let r = Command::new(bin("dribble-eval"))
+        .current_dir(repo())
+        .args(["--checkpoint", policy, "--turn-tracks"])
+        .arg(&out)
+        .arg("--out")
+        .arg(&report)
+        .output()
+        .expect("dribble-eval");
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success() && err.contains("start_wait_s = 9") && err.contains("0 to 5 s"), "{err}");
+    assert_clean(&domain);
+}

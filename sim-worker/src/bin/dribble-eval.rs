@@ -90,8 +90,9 @@ struct Args {
     #[arg(long, default_value_t = 0.0, value_parser = start_wait_seconds)]
     turn_start_wait_s: f64,
     /// The turn test's table from roll-outs run elsewhere (`scripts/turn_test_mujoco.sh`: MuJoCo
-    /// through deploy): directories each with `case.toml` (turn_deg, speed) and
-    /// `robot/robot.csv`; writes `turn.md`, `turn.csv` and `turn-tracks.png` into `--out`.
+    /// through deploy): directories each with `case.toml` (turn_deg, speed, optionally the
+    /// roll-out's start_wait_s) and `robot/robot.csv`; writes `turn.md`, `turn.csv` and
+    /// `turn-tracks.png` into `--out`.
     #[arg(long, num_args = 1.., value_name = "DIR")]
     turn_tracks: Vec<PathBuf>,
     /// The dribble-to-target and obstacle tables from roll-outs run elsewhere
@@ -657,9 +658,14 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
         let Some(case) = protocols::TURNS.iter().position(|t| (t.1 - turn_deg).abs() < 1e-6) else {
             bail!("{}: turn_deg = {turn_deg}; the cases are ±45 and ±90", dir.display());
         };
+        // The robot side's start wait (turn_test_mujoco.sh --start-wait), 0 where none was drawn.
+        let start_wait_s = num("start_wait_s").unwrap_or(0.0);
+        if !(0.0..=5.0).contains(&start_wait_s) {
+            bail!("{}: start_wait_s = {start_wait_s}; allowed: 0 to 5 s", case_path.display());
+        }
         let rec = robot_recording(dir)?;
         let (result, long_result) = protocols::turn_results(&rec.ball, a.settle_s, a.turn_hold_s, turn_deg, speed);
-        trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, start_wait_s: 0.0, recording: rec });
+        trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, start_wait_s, recording: rec });
     }
     std::fs::create_dir_all(&a.out)?;
     let (md, csv) = protocols::turn_report(&trials);
