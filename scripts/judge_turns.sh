@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Judge a run checkpoint by checkpoint on the turn test at the reference physics step: for each
 # iteration, `dribble-eval --iteration N --protocol turn` (10 per case, the command held 10 s,
-# rapier at 2 ms), then one summary line per checkpoint (scripts/turn_summary.py). Policies of
-# this task swing between checkpoints, and one trained at 10 ms can turn there and not at 2 ms
-# (docs/RESULTS.md, round 6): pick a checkpoint from these lines, not from the last one.
+# rapier at 2 ms), then one summary line per checkpoint (scripts/turn_summary.py; the summary
+# file lists every checkpoint judged with the same flags into the same --out, earlier calls'
+# too). Policies of this task swing between checkpoints, and one trained at 10 ms can turn there
+# and not at 2 ms (docs/RESULTS.md, round 6): pick a checkpoint from these lines, not from the
+# last one.
 #
 #   scripts/judge_turns.sh --run DIR [--trials N] [--seed S] [--physics-dt S] [--symmetric] [--start-wait S] [--out DIR] ITER...
 #
@@ -47,12 +49,15 @@ mkdir -p "$out"
 tag="seed$seed-dt$dt${sym:+-sym}"
 [ "$wait" = 0 ] || tag="$tag-wait$wait"   # --start-wait 0: the tag of the judgements before round 15
 summary="$out/summary-$tag.txt"
-: > "$summary"
 for it in "${iters[@]}"; do
   d="$out/it-$(printf '%08d' "$it")-$tag"
   target/release/dribble-eval --checkpoint "$run" --iteration "$it" --protocol turn --trials "$trials" \
     --seed "$seed" --turn-hold-s 10 --physics-dt "$dt" "${sym[@]}" --turn-start-wait-s "$wait" --out "$d" > "$d.log" 2>&1 \
     || { echo "judge_turns.sh: iteration $it failed:" >&2; tail -n 5 "$d.log" >&2; exit 1; }
-  .venv/bin/python scripts/turn_summary.py "$d" | tee -a "$summary"
+  .venv/bin/python scripts/turn_summary.py "$d"
 done
+# The summary holds every checkpoint judged so in $out, this call's and earlier ones', in order.
+for d in "$out"/it-*-"$tag"; do
+  if [ -d "$d" ]; then .venv/bin/python scripts/turn_summary.py "$d"; fi
+done > "$summary"
 echo "judge_turns.sh: $summary"

@@ -224,6 +224,14 @@ fn judge_turns_plays_a_checkpoint_by_iteration_at_2_ms_and_its_summary_agrees_wi
     judge(&[]);
     let md = std::fs::read_to_string(dir.path().join("it-00001247-seed2000-dt0.002-wait0.8/protocols.md")).expect("protocols.md");
     assert!(md.contains("commands zero for a random 0–0.8 s"), "the default judge starts after random waits: {md}");
+    // An earlier call's judgement with the same flags (here a copy under another iteration):
+    // the summary file keeps its line before this call's.
+    let earlier = dir.path().join("it-00000001-seed2000-dt0.002");
+    std::fs::create_dir(&earlier).expect("mkdir");
+    for f in std::fs::read_dir(dir.path().join("it-00001247-seed2000-dt0.002-wait0.8")).expect("the eval dir") {
+        let f = f.expect("entry").path();
+        std::fs::copy(&f, earlier.join(f.file_name().expect("a name"))).expect("copy");
+    }
     let text = judge(&["--start-wait", "0"]);
     let eval = dir.path().join("it-00001247-seed2000-dt0.002");
     let md = std::fs::read_to_string(eval.join("protocols.md")).expect("protocols.md");
@@ -242,7 +250,10 @@ fn judge_turns_plays_a_checkpoint_by_iteration_at_2_ms_and_its_summary_agrees_wi
     assert!((got - mean).abs() <= 0.5, "summary {got} against the table's mean {mean}: {line}");
     assert!(line.contains("of 4 completed"), "{line}");
     let summary = std::fs::read_to_string(dir.path().join("summary-seed2000-dt0.002.txt")).expect("summary file");
-    assert_eq!(summary.trim(), line.trim());
+    let lines: Vec<&str> = summary.lines().collect();
+    assert_eq!(lines.len(), 2, "the earlier judgement and this one: {summary}");
+    assert!(lines[0].starts_with("it-00000001-seed2000-dt0.002: window "), "{summary}");
+    assert_eq!(lines[1].trim(), line.trim());
     // An iteration the run does not have: a named error that lists the ones it has.
     let r = Command::new(bin("dribble-eval"))
         .arg("--checkpoint")
