@@ -452,6 +452,13 @@ pub struct RewardWeights {
     /// the command's speed. A teacher's velocity for the body, where `foot_push` pays a foot's
     /// position and `robot_velocity` the speed along the command behind the ball.
     pub script_velocity: f32,
+    /// The ball's motion across the command (ours, 2026-12-24, turn A/B round 16; the issue's
+    /// "lateral-error term, no free overshoot"): −min(|v_ball · ĉ⊥| / ‖v_cmd‖, 1), ĉ⊥ the
+    /// command's direction turned 90°; 0 for a zero command. Linear where `ball_velocity`
+    /// and `ball_direction` are flat: after a 90° turn of the command the ball still rolling
+    /// the old way costs in proportion to its speed, so slowing it (trapping its old motion)
+    /// pays before it moves the new way, which `ball_progress` pays only once it does.
+    pub ball_lateral: f32,
 }
 
 impl Default for RewardWeights {
@@ -483,6 +490,7 @@ impl Default for RewardWeights {
             foot_push: 0.0,
             base_velocity: 0.0,
             script_velocity: 0.0,
+            ball_lateral: 0.0,
         }
     }
 }
@@ -490,7 +498,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 26] {
+    pub fn as_array(&self) -> [f32; 27] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -518,6 +526,7 @@ impl RewardWeights {
             self.foot_push,
             self.base_velocity,
             self.script_velocity,
+            self.ball_lateral,
         ]
     }
 }

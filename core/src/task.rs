@@ -294,6 +294,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "foot_push",
     "base_velocity",
     "script_velocity",
+    "ball_lateral",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

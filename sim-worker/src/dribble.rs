@@ -47,7 +47,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 26;
+pub const N_TERMS: usize = 27;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -199,6 +199,9 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let script = WalkerScript { max_speed: cfg.script_max_speed_m_s, ..WalkerScript::default() };
     let v_s = script.base_command(xy(r.base_position), xy(r.ball_position), xy(r.ball_linvel), r.command);
     let script_velocity = tracking(v_s, r.base_linvel);
+    // The ball's velocity across the command, as a share of the command's speed (at most 1).
+    let ball_lateral =
+        if c_speed > 1e-3 { -((r.ball_linvel[1] * c_hat[0] - r.ball_linvel[0] * c_hat[1]).abs() / c_speed).min(1.0) } else { 0.0 };
     [
         ref_joint_pos,
         orientation,
@@ -226,6 +229,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         foot_push,
         base_velocity,
         script_velocity,
+        ball_lateral,
     ]
 }
 
@@ -1379,6 +1383,32 @@ mod tests {
         // Walking on through the ball, or straight the new way, pays less than going round.
         assert!(at(&cfg, [0.0, 1.0], [1.0, 0.0]) < 0.05);
         assert!(at(&cfg, [0.0, 1.0], [0.0, 1.0]) < 0.05);
+    }
+
+    #[test]
+    fn ball_lateral_costs_the_ball_s_motion_across_the_command_in_proportion_to_its_speed() {
+        let cfg = DribbleConfig::default();
+        let k = DRIBBLE.reward_terms.iter().position(|t| *t == "ball_lateral").expect("term");
+        let with = |cmd: [f32; 2], v: [f32; 2]| {
+            let mut r = upright_at(0.0, 0.0);
+            r.command = cmd;
+            r.ball_linvel = [v[0], v[1], 0.0];
+            raw_terms(&r, &cfg)[k]
+        };
+        let close = |a: f32, b: f32| (a - b).abs() < 1e-6;
+        // On the command's line, either way along it: nothing.
+        assert!(close(with([1.0, 0.0], [0.8, 0.0]), 0.0) && close(with([1.0, 0.0], [-0.5, 0.0]), 0.0));
+        // A left 90° command with the ball still rolling +x at 0.75 m/s: −0.75; slowed to 0.3: −0.3
+        // (the trap pays before the ball moves the new way); the same to the right.
+        assert!(close(with([0.0, 1.0], [0.75, 0.0]), -0.75));
+        assert!(close(with([0.0, 1.0], [0.3, 0.0]), -0.3));
+        assert!(close(with([0.0, -1.0], [0.75, 0.0]), -0.75));
+        // As a share of the command's speed, at most 1; 45° off a 0.5 m/s command at 0.5 m/s.
+        assert!(close(with([0.0, 0.5], [0.75, 0.0]), -1.0));
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        assert!(close(with([0.5 * h, 0.5 * h], [0.5, 0.0]), -h), "{}", with([0.5 * h, 0.5 * h], [0.5, 0.0]));
+        // A zero command: nothing (`ball_progress` asks a zero command's ball to stop).
+        assert!(close(with([0.0, 0.0], [0.75, 0.4]), 0.0));
     }
 
     #[test]
