@@ -134,7 +134,10 @@ class Subscriber:
         """Blocks until something may have arrived or `seconds` pass."""
         if self.sub.has_samples():
             return True
-        if seconds > 0:
+        # Under 10 µs: no wait. iceoryx2 sets the listener's timeout as its socket's SO_RCVTIMEO in
+        # whole microseconds, and a zero timeval there blocks until the next event (a hang once
+        # the peer goes quiet; core/src/transport.rs MIN_LISTENER_WAIT).
+        if seconds >= 1e-5:
             try:
                 self.listener.timed_wait(iox2.Duration.from_secs_f64(seconds))
             except iox2.ListenerWaitError:

@@ -471,7 +471,7 @@ impl<M: RobotMessage> RobotSubscriber<M> {
             return Ok(true);
         }
         let left = deadline.saturating_duration_since(Instant::now());
-        if left.is_zero() {
+        if left < crate::transport::MIN_LISTENER_WAIT {
             return Ok(false);
         }
         match self.listener.timed_wait(|_| {}, left) {
@@ -532,6 +532,23 @@ mod tests {
         let t0 = Instant::now();
         assert!(!sub.wait(Duration::from_millis(30)).expect("wait"));
         assert!(t0.elapsed() >= Duration::from_millis(30));
+    }
+
+    /// A deadline under a microsecond away returns at once: iceoryx2 would read it as a zero
+    /// socket timeout, which blocks until the next event ([`crate::transport::MIN_LISTENER_WAIT`]).
+    /// The wait runs on a thread so that a regression fails (after a minute) instead of hanging.
+    #[test]
+    fn a_wait_shorter_than_a_microsecond_does_not_block() {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let d = domain();
+            let ctl = RobotLink::open(&d, "t1", "deploy").expect("deploy");
+            let sub = ctl.subscriber::<JointTargets>().expect("sub");
+            let got = [1, 500, 999].map(|ns| sub.wait(Duration::from_nanos(ns)).expect("wait"));
+            tx.send(got).expect("send");
+        });
+        let got = rx.recv_timeout(Duration::from_secs(60)).expect("sub-microsecond waits returned");
+        assert_eq!(got, [false; 3]);
     }
 
     /// A state of another (older) layout under the same type name, as a stale client would have.

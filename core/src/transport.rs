@@ -19,6 +19,13 @@ use iceoryx2::sample::Sample;
 use iceoryx2::sample_mut::SampleMut;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory as PubSubFactory;
 
+/// The shortest wait handed to an iceoryx2 listener; a shorter one is no wait. iceoryx2 0.10
+/// sets a listener's timeout as its socket's `SO_RCVTIMEO` in whole microseconds, and a zero
+/// `timeval` there means no timeout at all: a wait of under 1 µs — a deadline a few hundred
+/// nanoseconds away — would block until the next event, which may never come (seen as a hung
+/// robot-side loop once its peer went quiet).
+pub const MIN_LISTENER_WAIT: Duration = Duration::from_micros(10);
+
 use crate::run::RunId;
 use crate::wire::{payload_checksum, RolloutHeader, WeightsHeader, ROLLOUT_FLAG_ACK_REQUEST, WIRE_VERSION};
 
@@ -680,7 +687,7 @@ impl RolloutSubscriber {
                 return Ok(Some(s));
             }
             let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
+            if left < MIN_LISTENER_WAIT {
                 return Ok(None);
             }
             if interrupted(self.listener.timed_wait(|_| {}, left), "wait for rollouts")? {
@@ -847,7 +854,7 @@ impl WeightsSubscriber {
                 return Ok(Some(s));
             }
             let left = deadline.saturating_duration_since(Instant::now());
-            if left.is_zero() {
+            if left < MIN_LISTENER_WAIT {
                 return Ok(None);
             }
             if interrupted(self.listener.timed_wait(|_| {}, left), "wait for weights")? {

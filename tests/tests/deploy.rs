@@ -524,30 +524,26 @@ fn the_mujoco_side_s_turn_operator_waits_at_zero_before_the_command_and_the_judg
     let first_command = policy_rows.iter().find(|(_, s)| *s > 0.5).expect("the turn test's command after the wait");
     assert!(first_command.0 - t0 >= 0.9, "the command came {:.2} s after the takeover; the wait is 1 s", first_command.0 - t0);
     assert!(policy_rows.iter().take_while(|(t, _)| *t < first_command.0).all(|(_, s)| *s == 0.0), "zero until the command");
-    std::fs::write(out.join("case.toml"), "turn_deg = 90.0\nspeed = 1.0\nstart_wait_s = 1.0\n").expect("case.toml");
+    // dribble-eval judges the recording with the wait `case.toml` gives it.
     let report = dir.path().join("report");
-    let r = Command::new(bin("dribble-eval"))
-        .current_dir(repo())
-        .args(["--checkpoint", policy, "--turn-tracks"])
-        .arg(&out)
-        .arg("--out")
-        .arg(&report)
-        .output()
-        .expect("dribble-eval");
+    let judge = |wait: &str| {
+        std::fs::write(out.join("case.toml"), format!("turn_deg = 90.0\nspeed = 1.0\nstart_wait_s = {wait}\n")).expect("case.toml");
+        Command::new(bin("dribble-eval"))
+            .current_dir(repo())
+            .args(["--checkpoint", policy, "--turn-tracks"])
+            .arg(&out)
+            .arg("--out")
+            .arg(&report)
+            .output()
+            .expect("dribble-eval")
+    };
+    let r = judge("1.0");
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let rows = csv(&report.join("turn.csv"));
     assert_eq!(rows.len(), 1, "one roll-out: {rows:?}");
     assert_eq!(f(&rows[0], "start_wait_s"), 1.0, "{rows:?}");
     // A wait out of range in case.toml is refused by name.
-    std::fs::write(out.join("case.toml"), "turn_deg = 90.0\nspeed = 1.0\nstart_wait_s = 9.0\n").expect("case.toml");
-    let r = Command::new(bin("dribble-eval"))
-        .current_dir(repo())
-        .args(["--checkpoint", policy, "--turn-tracks"])
-        .arg(&out)
-        .arg("--out")
-        .arg(&report)
-        .output()
-        .expect("dribble-eval");
+    let r = judge("9.0");
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(!r.status.success() && err.contains("start_wait_s = 9") && err.contains("0 to 5 s"), "{err}");
     assert_clean(&domain);
