@@ -57,7 +57,9 @@ for it in "${iters[@]}"; do
   .venv/bin/python scripts/turn_summary.py "$d"
 done
 # The summary holds every checkpoint judged so in $out, this call's and earlier ones', in order.
+judged=()
 for d in "$out"/it-*-"$tag"; do
-  if [ -d "$d" ]; then .venv/bin/python scripts/turn_summary.py "$d"; fi
-done > "$summary"
+  if [ -d "$d" ]; then judged+=("$d"); fi
+done
+.venv/bin/python scripts/turn_summary.py "${judged[@]}" > "$summary"
 echo "judge_turns.sh: $summary"

@@ -359,9 +359,8 @@ def main():
                         stop_at, ended_step = t + 0.5, step
                     ang = math.radians(a.turn) if turned_at is not None else 0.0
                     cx, cy = a.turn_command
-                    cmd.vx, cmd.vy = cx * math.cos(ang) - cy * math.sin(ang), cx * math.sin(ang) + cy * math.cos(ang)
-                    if waiting:
-                        cmd.vx, cmd.vy = 0.0, 0.0
+                    if not waiting:
+                        cmd.vx, cmd.vy = cx * math.cos(ang) - cy * math.sin(ang), cx * math.sin(ang) + cy * math.cos(ang)
                 command_pub.send(cmd)
             if step % a.decimation == 0:
                 z = float(d.qpos[2])

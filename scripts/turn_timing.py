@@ -19,7 +19,7 @@ import csv
 import math
 import statistics
 
-TURN_DEG = {"left 45°": 45.0, "left 90°": 90.0, "right 45°": -45.0, "right 90°": -90.0}
+from turn_phase import TURN_DEG
 TIMES = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 8.0)
 
 

@@ -490,6 +490,11 @@ fn turn_speed(s: &str) -> Result<f32, String> {
 /// A number of seconds from `lo` to `hi`.
 fn seconds_in(s: &str, lo: f64, hi: f64) -> Result<f64, String> {
     let v: f64 = s.parse().map_err(|_| format!("{s:?} is not a number of seconds"))?;
+    seconds_within(v, lo, hi)
+}
+
+/// `v` seconds, if from `lo` to `hi`.
+fn seconds_within(v: f64, lo: f64, hi: f64) -> Result<f64, String> {
     if (lo..=hi).contains(&v) {
         Ok(v)
     } else {
@@ -497,9 +502,13 @@ fn seconds_in(s: &str, lo: f64, hi: f64) -> Result<f64, String> {
     }
 }
 
+/// The longest start wait of a turn-test roll-out, s (`--turn-start-wait-s`, and a robot side's
+/// `start_wait_s` under `--turn-tracks`).
+const START_WAIT_MAX_S: f64 = 5.0;
+
 /// `--turn-start-wait-s`: 0 to 5 s.
 fn start_wait_seconds(s: &str) -> Result<f64, String> {
-    seconds_in(s, 0.0, 5.0)
+    seconds_in(s, 0.0, START_WAIT_MAX_S)
 }
 
 /// `--turn-hold-s`: from the paper-style 4 s to 60 s.
@@ -659,10 +668,8 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
             bail!("{}: turn_deg = {turn_deg}; the cases are ±45 and ±90", dir.display());
         };
         // The robot side's start wait (turn_test_mujoco.sh --start-wait), 0 where none was drawn.
-        let start_wait_s = num("start_wait_s").unwrap_or(0.0);
-        if !(0.0..=5.0).contains(&start_wait_s) {
-            bail!("{}: start_wait_s = {start_wait_s}; allowed: 0 to 5 s", case_path.display());
-        }
+        let start_wait_s = seconds_within(num("start_wait_s").unwrap_or(0.0), 0.0, START_WAIT_MAX_S)
+            .map_err(|e| anyhow::anyhow!("{}: start_wait_s = {e}", case_path.display()))?;
         let rec = robot_recording(dir)?;
         let (result, long_result) = protocols::turn_results(&rec.ball, a.settle_s, a.turn_hold_s, turn_deg, speed);
         trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, start_wait_s, recording: rec });
