@@ -459,6 +459,12 @@ pub struct RewardWeights {
     /// the old way costs in proportion to its speed, so slowing it (trapping its old motion)
     /// pays before it moves the new way, which `ball_progress` pays only once it does.
     pub ball_lateral: f32,
+    /// `ball_direction` again, but only in a held turn's window (ours, 2026-12-24, turn A/B
+    /// round 17): from the step after the command turns (`command.held_turn_share`, a drill's
+    /// turn) to `TURN_WINDOW_S` after it, 0 elsewhere. The turn test judges the ball's
+    /// direction 1–4 s after the command; a weight here pays a quick turn there without
+    /// changing what straight dribbling is paid.
+    pub turn_window: f32,
 }
 
 impl Default for RewardWeights {
@@ -491,6 +497,7 @@ impl Default for RewardWeights {
             base_velocity: 0.0,
             script_velocity: 0.0,
             ball_lateral: 0.0,
+            turn_window: 0.0,
         }
     }
 }
@@ -498,7 +505,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 27] {
+    pub fn as_array(&self) -> [f32; 28] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -527,6 +534,7 @@ impl RewardWeights {
             self.base_velocity,
             self.script_velocity,
             self.ball_lateral,
+            self.turn_window,
         ]
     }
 }

@@ -295,6 +295,7 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "base_velocity",
     "script_velocity",
     "ball_lateral",
+    "turn_window",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

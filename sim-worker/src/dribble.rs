@@ -47,7 +47,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 27;
+pub const N_TERMS: usize = 28;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -114,6 +114,8 @@ pub struct RewardInputs {
     pub in_view_offset: Option<f32>,
     /// The command, m/s.
     pub command: [f32; 2],
+    /// Within a held turn's window: after the command turned, at most `TURN_WINDOW_S` after it.
+    pub in_turn_window: bool,
 }
 
 /// The raw value of every reward term (`DRIBBLE.reward_terms` order; weights apply after).
@@ -202,6 +204,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     // The ball's velocity across the command, as a share of the command's speed (at most 1).
     let ball_lateral =
         if c_speed > 1e-3 { -((r.ball_linvel[1] * c_hat[0] - r.ball_linvel[0] * c_hat[1]).abs() / c_speed).min(1.0) } else { 0.0 };
+    let turn_window = if r.in_turn_window { ball_direction } else { 0.0 };
     [
         ref_joint_pos,
         orientation,
@@ -230,6 +233,7 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         base_velocity,
         script_velocity,
         ball_lateral,
+        turn_window,
     ]
 }
 
@@ -867,6 +871,7 @@ impl Dribble {
             ball_linvel_prev: r.ball_linvel,
             in_view_offset: r.in_view_offset,
             command: r.command,
+            in_turn_window: r.held.is_some_and(|h| r.steps > h.at_step && r.steps <= h.at_step + policy_steps(TURN_WINDOW_S)),
         }
     }
 
@@ -1412,6 +1417,35 @@ mod tests {
     }
 
     #[test]
+    fn turn_window_pays_ball_direction_only_inside_a_held_turn_s_window() {
+        let cfg = DribbleConfig::default();
+        let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
+        let with = |inside: bool, v: [f32; 2]| {
+            let mut r = upright_at(0.0, 0.0);
+            r.command = [0.0, 1.0];
+            r.ball_linvel = [v[0], v[1], 0.0];
+            r.in_turn_window = inside;
+            raw_terms(&r, &cfg)
+        };
+        for v in [[0.0, 0.8], [0.5, 0.5], [0.75, 0.0], [0.0, 0.1]] {
+            let (inside, outside) = (with(true, v), with(false, v));
+            assert!((inside[k("turn_window")] - inside[k("ball_direction")]).abs() < 1e-7, "{v:?}");
+            assert_eq!(outside[k("turn_window")], 0.0, "{v:?}");
+            // The gate changes no other term.
+            for j in (0..N_TERMS).filter(|j| *j != k("turn_window")) {
+                assert_eq!(inside[j], outside[j], "term {j}");
+            }
+        }
+        // Inside: 1 for the ball rolling the new way at ≥ 0.3 m/s, 0.5·(e^{−(π/4)²/0.05} + e^{−(π/4)²/0.5})
+        // at 45° off it, and a third of that at 0.1 m/s along it.
+        assert!((with(true, [0.0, 0.8])[k("turn_window")] - 1.0).abs() < 1e-6);
+        let q = std::f32::consts::FRAC_PI_4.powi(2);
+        let at45 = 0.5 * ((-q / 0.05).exp() + (-q / 0.5).exp());
+        assert!((with(true, [0.5, 0.5])[k("turn_window")] - at45).abs() < 1e-5);
+        assert!((with(true, [0.0, 0.1])[k("turn_window")] - 1.0 / 3.0).abs() < 1e-6);
+    }
+
+    #[test]
     fn ball_velocity_direction_and_the_penalties_have_their_exact_values() {
         let cfg = DribbleConfig::default();
         let k = |n: &str| DRIBBLE.reward_terms.iter().position(|t| *t == n).expect("term");
@@ -1654,8 +1688,14 @@ mod tests {
         let mut b = StepBuffers::new(&DRIBBLE.layout(1, n));
         let metric = |name: &str| DRIBBLE.episode_metrics.iter().position(|m| *m == name).expect("metric");
         let mut reported = vec![None; n];
+        let mut turned_at: Vec<Option<u32>> = vec![None; n];
+        let zero = vec![0.0; ACT_DIM];
         for _ in 0..policy_steps(6.0) {
             let before: Vec<[f32; 2]> = (0..n).map(|i| env.command(i)).collect();
+            // `turn_window`'s gate on the step just taken: from the step after the turn, for the window.
+            let window: Vec<bool> = (0..n)
+                .map(|i| turned_at[i].is_some_and(|t| env.runs[i].steps >= t && env.runs[i].steps < t + policy_steps(TURN_WINDOW_S)))
+                .collect();
             env.step(&mut b.slices());
             for i in 0..n {
                 let ended = b.terminated[i] + b.truncated[i] > 0.0;
@@ -1669,6 +1709,7 @@ mod tests {
                 if reported[i].is_some() {
                     continue;
                 }
+                assert_eq!(env.reward_inputs(i, &zero).in_turn_window, window[i], "env {i} at step {}", env.runs[i].steps);
                 let c = env.command(i);
                 if c != before[i] {
                     assert!(held[i], "only held-turn episodes change their command");
@@ -1678,6 +1719,7 @@ mod tests {
                     assert!((c[0].hypot(c[1]) - before[i][0].hypot(before[i][1])).abs() < 1e-5, "the speed is kept");
                     let steps = env.runs[i].steps;
                     assert!((75..=80).contains(&steps), "at 1.5–1.6 s: step {steps}");
+                    turned_at[i] = Some(steps);
                 }
             }
         }
