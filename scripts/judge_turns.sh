@@ -15,6 +15,11 @@
 # the gait cycle: from a fixed start (--start-wait 0, how checkpoints were judged before
 # 2026-12-24's round 15) every roll-out is nearly the same and a checkpoint's number is that
 # one start's (docs/RESULTS.md, round 15).
+#
+# Beside the summary, DIR's judged checkpoints as a metrics table against env steps,
+# `<out>/curves-<tag>/metrics.csv` (turn_summary.py --csv), for `broker plot`:
+#   target/release/broker plot runs/A/judge-turns/curves-seed2000-dt0.002-wait0.8 runs/B/judge-turns/curves-… \
+#     --columns judge/window_error_pct,judge/into_circle_pct
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
@@ -35,7 +40,7 @@ while [ $# -gt 0 ]; do
     --out) out="$2"; shift 2 ;;
     --symmetric) sym=(--symmetric); shift ;;
     --start-wait) wait="$2"; shift 2 ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     -*) echo "judge_turns.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
     *) [[ "$1" =~ ^[0-9]+$ ]] || { echo "judge_turns.sh: iteration '$1': a whole number" >&2; exit 2; }
        iters+=("$1"); shift ;;
@@ -61,5 +66,5 @@ judged=()
 for d in "$out"/it-*-"$tag"; do
   if [ -d "$d" ]; then judged+=("$d"); fi
 done
-.venv/bin/python scripts/turn_summary.py "${judged[@]}" > "$summary"
-echo "judge_turns.sh: $summary"
+.venv/bin/python scripts/turn_summary.py --csv "$out/curves-$tag/metrics.csv" --run "$run" "${judged[@]}" > "$summary"
+echo "judge_turns.sh: $summary; curves: $out/curves-$tag/metrics.csv"

@@ -149,6 +149,9 @@ enum Cmd {
         /// Legend label of each run, in order (repeatable).
         #[arg(long = "label")]
         labels: Vec<String>,
+        /// The corner of each panel the legend goes in.
+        #[arg(long, value_enum, default_value = "upper-left")]
+        legend: dribble_broker::plot::Corner,
     },
 }
 
@@ -182,8 +185,8 @@ fn main() {
             }
             Ok(std::path::PathBuf::from("/dev/shm"))
         }
-        Cmd::Plot { runs, out, columns, labels } => {
-            dribble_broker::plot::plot(&dribble_broker::plot::PlotArgs { runs, out, columns, labels })
+        Cmd::Plot { runs, out, columns, labels, legend } => {
+            dribble_broker::plot::plot(&dribble_broker::plot::PlotArgs { runs, out, columns, labels, legend })
         }
         Cmd::Certs { out, learner_address, hosts, days } => {
             let args = dribble_remote::certs::CertsArgs { out: out.clone(), learner_addresses: learner_address, hosts, days };

@@ -32,6 +32,29 @@ pub struct PlotArgs {
     pub columns: Vec<String>,
     /// Legend labels, one per run (default: the run directories' names).
     pub labels: Vec<String>,
+    /// Which corner of each panel the legend goes in (where it hides no curve).
+    pub legend: Corner,
+}
+
+/// A corner of a panel, for its legend.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Corner {
+    #[default]
+    UpperLeft,
+    UpperRight,
+    LowerLeft,
+    LowerRight,
+}
+
+impl Corner {
+    fn position(self) -> SeriesLabelPosition {
+        match self {
+            Self::UpperLeft => SeriesLabelPosition::UpperLeft,
+            Self::UpperRight => SeriesLabelPosition::UpperRight,
+            Self::LowerLeft => SeriesLabelPosition::LowerLeft,
+            Self::LowerRight => SeriesLabelPosition::LowerRight,
+        }
+    }
 }
 
 const DEFAULT_PANELS: &[&str] = &[
@@ -82,7 +105,7 @@ pub fn plot(args: &PlotArgs) -> Result<PathBuf> {
     }
     register_font()?;
     let out = args.out.clone().unwrap_or_else(|| first.join("curves.png"));
-    draw(&out, &series, &columns)?;
+    draw(&out, &series, &columns, args.legend)?;
     Ok(out)
 }
 
@@ -103,9 +126,20 @@ fn trim(x: f64) -> String {
     s.strip_suffix(".0").map_or(s.clone(), str::to_owned)
 }
 
-const COLOURS: [RGBColor; 6] = [BLUE, RED, RGBColor(0, 140, 0), MAGENTA, RGBColor(230, 140, 0), CYAN];
+const COLOURS: [RGBColor; 10] = [
+    BLUE,
+    RED,
+    RGBColor(0, 140, 0),
+    MAGENTA,
+    RGBColor(230, 140, 0),
+    CYAN,
+    BLACK,
+    RGBColor(140, 90, 40),
+    RGBColor(128, 128, 128),
+    RGBColor(120, 120, 0),
+];
 
-fn draw(out: &Path, series: &[Series], columns: &[String]) -> Result<()> {
+fn draw(out: &Path, series: &[Series], columns: &[String], legend: Corner) -> Result<()> {
     let ncols = columns.len().clamp(1, 4);
     let nrows = columns.len().div_ceil(ncols);
     let root = BitMapBackend::new(out, (400 * ncols as u32 + 100, 320 * nrows as u32 + 40)).into_drawing_area();
@@ -146,7 +180,7 @@ fn draw(out: &Path, series: &[Series], columns: &[String]) -> Result<()> {
         if series.len() > 1 {
             chart
                 .configure_series_labels()
-                .position(SeriesLabelPosition::UpperLeft)
+                .position(legend.position())
                 .background_style(WHITE.mix(0.8))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 12))

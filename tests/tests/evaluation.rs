@@ -254,6 +254,30 @@ fn judge_turns_plays_a_checkpoint_by_iteration_at_2_ms_and_its_summary_agrees_wi
     assert_eq!(lines.len(), 2, "the earlier judgement and this one: {summary}");
     assert!(lines[0].starts_with("it-00000001-seed2000-dt0.002: window "), "{summary}");
     assert_eq!(lines[1].trim(), line.trim());
+    // The same judgements as a metrics table against the run's env steps, which `broker plot`
+    // draws: iteration 1247 is 5,107,712 steps (past metrics.csv's last row, 1245 at 5,099,520,
+    // at its 4,096 per iteration), its window error the summary line's.
+    let curves = dir.path().join("curves-seed2000-dt0.002");
+    let table = std::fs::read_to_string(curves.join("metrics.csv")).expect("curves metrics.csv");
+    let rows: Vec<Vec<&str>> = table.lines().map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows.len(), 3, "a header and the two judged checkpoints: {table}");
+    let col = |name: &str| rows[0].iter().position(|c| *c == name).unwrap_or_else(|| panic!("{name} missing: {table}"));
+    assert_eq!((rows[1][col("iteration")], rows[1][col("env_steps")]), ("1", "4096"), "{table}");
+    assert_eq!((rows[2][col("iteration")], rows[2][col("env_steps")]), ("1247", "5107712"), "{table}");
+    let window: f64 = rows[2][col("judge/window_error_pct")].parse().expect("a number");
+    assert!((window - got).abs() <= 0.5, "the table's {window} against the summary's {got}: {table}");
+    let completed: f64 = line.split(" of 4 completed").next().and_then(|h| h.rsplit('(').next()).expect("n of 4").parse().expect("n");
+    assert_eq!(rows[2][col("judge/into_circle_pct")], format!("{}", 25.0 * completed), "{table}");
+    let png = dir.path().join("curves.png");
+    let r = Command::new(bin("broker"))
+        .arg("plot")
+        .arg(&curves)
+        .args(["--columns", "judge/window_error_pct,judge/into_circle_pct", "--legend", "lower-left", "--out"])
+        .arg(&png)
+        .output()
+        .expect("broker plot");
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(png.metadata().expect("curves.png").len() > 5000);
     // An iteration the run does not have: a named error that lists the ones it has.
     let r = Command::new(bin("dribble-eval"))
         .arg("--checkpoint")
