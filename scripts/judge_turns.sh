@@ -40,7 +40,7 @@ while [ $# -gt 0 ]; do
     --out) out="$2"; shift 2 ;;
     --symmetric) sym=(--symmetric); shift ;;
     --start-wait) wait="$2"; shift 2 ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
     -*) echo "judge_turns.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
     *) [[ "$1" =~ ^[0-9]+$ ]] || { echo "judge_turns.sh: iteration '$1': a whole number" >&2; exit 2; }
        iters+=("$1"); shift ;;
