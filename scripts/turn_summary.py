@@ -55,9 +55,8 @@ def numbers(path):
     }
 
 
-def summary(path):
-    """The summary line of the turn.csv in directory `path`."""
-    n = numbers(path)
+def summary(path, n):
+    """The summary line of the turn test in directory `path`, whose `numbers` are `n`."""
     parts = []
     for error, wrong in (n["window"], n["long"]):
         parts.append("– (a case never reached the circle)" if math.isnan(error) else f"{error:.0f} %{' ⟲' if wrong else ''}")
@@ -66,11 +65,15 @@ def summary(path):
             f"({n['completed']} of {n['rollouts']} completed, {n['falls']} falls, ball {speed})")
 
 
-def env_steps_at(run, iteration):
-    """The run's env steps at `iteration`, interpolated between metrics.csv's logged rows (the
-    learner logs every few iterations, so past the last row by at most one logging interval it
-    goes on at the last interval's rate; NaN further out)."""
-    rows = [(float(r["iteration"]), float(r["env_steps"])) for r in csv.DictReader(open(os.path.join(run, "metrics.csv")))]
+def logged_steps(run):
+    """(iteration, env steps) of each row of the run's metrics.csv."""
+    return [(float(r["iteration"]), float(r["env_steps"])) for r in csv.DictReader(open(os.path.join(run, "metrics.csv")))]
+
+
+def env_steps_at(rows, iteration):
+    """The env steps at `iteration`, interpolated between metrics.csv's logged rows (`rows`,
+    `logged_steps`; the learner logs every few iterations, so past the last row by at most one
+    logging interval it goes on at the last interval's rate; NaN further out)."""
     for (i0, s0), (i1, s1) in zip(rows, rows[1:]):
         if i0 <= iteration <= i1:
             return s0 if i1 == i0 else s0 + (s1 - s0) * (iteration - i0) / (i1 - i0)
@@ -88,16 +91,17 @@ def cell(v):
     return str(int(v)) if float(v).is_integer() else f"{v:.4f}".rstrip("0")
 
 
-def write_csv(out, run, dirs):
-    """The metrics table of the evaluation directories, in iteration order."""
+def write_csv(out, run, judged):
+    """The metrics table of the evaluation directories (`judged`: (directory, its `numbers`)),
+    in iteration order."""
+    logged = logged_steps(run)
     table = []
-    for d in dirs:
+    for d, n in judged:
         m = re.match(r"it-(\d+)", os.path.basename(os.path.normpath(d)))
         if not m:
             sys.exit(f"turn_summary.py: {d}: not an evaluation directory named it-<iteration>-… (judge_turns.sh's)")
         it = int(m.group(1))
-        n = numbers(d)
-        table.append((it, env_steps_at(run, it), n["window"][0], n["long"][0], n["window"][1],
+        table.append((it, env_steps_at(logged, it), n["window"][0], n["long"][0], n["window"][1],
                       100 * n["completed"] / n["rollouts"] if n["rollouts"] else float("nan"), n["falls"], n["speed"]))
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     with open(out, "w") as f:
@@ -124,7 +128,8 @@ if __name__ == "__main__":
         sys.exit("turn_summary.py: --csv and --run go together (the run's metrics.csv gives the env steps)")
     if run is not None and not os.path.isfile(os.path.join(run, "metrics.csv")):
         sys.exit(f"turn_summary.py: --run {run}: no metrics.csv there (a run directory)")
-    for d in args:
-        print(summary(d))
+    judged = [(d, numbers(d)) for d in args]
+    for d, n in judged:
+        print(summary(d, n))
     if csv_out is not None:
-        write_csv(csv_out, run, args)
+        write_csv(csv_out, run, judged)

@@ -305,6 +305,13 @@ impl HeldTurn {
         sum[1] += ball_velocity[1];
     }
 
+    /// Whether the step that makes `steps` lies in the turn's window: after the command turned,
+    /// at most `TURN_WINDOW_S` after it (`turn_window`'s gate).
+    #[must_use]
+    pub fn in_window(&self, steps: u32) -> bool {
+        steps > self.at_step && steps <= self.at_step + policy_steps(TURN_WINDOW_S)
+    }
+
     /// The ball's direction change, rad (left positive), once `steps` cover the window.
     #[must_use]
     pub fn change(&self, steps: u32) -> Option<f32> {
@@ -871,7 +878,7 @@ impl Dribble {
             ball_linvel_prev: r.ball_linvel,
             in_view_offset: r.in_view_offset,
             command: r.command,
-            in_turn_window: r.held.is_some_and(|h| r.steps > h.at_step && r.steps <= h.at_step + policy_steps(TURN_WINDOW_S)),
+            in_turn_window: r.held.is_some_and(|h| h.in_window(r.steps)),
         }
     }
 
