@@ -9,3 +9,11 @@ export LIBTORCH_USE_PYTORCH=1
 # Keep libtorch to one thread per process unless the caller says otherwise; the workers and the
 # learner set their own thread counts explicitly.
 export CARGO_TERM_PROGRESS_WHEN="${CARGO_TERM_PROGRESS_WHEN:-never}"
+# One build for users and CI (.ci/run): clippy-driver compiles the workspace's own crates (it is
+# rustc plus clippy's lints; dependencies are built by plain rustc), with the same flags
+# everywhere, so `launch.sh` after `.ci/run` reuses every artifact. CI's gate is that the build
+# prints no warning (`.ci/run`), not a RUSTFLAGS change that would rebuild all 600 dependencies.
+if [ -z "${RUSTC_WORKSPACE_WRAPPER+set}" ] && command -v clippy-driver >/dev/null 2>&1; then
+  RUSTC_WORKSPACE_WRAPPER="$(command -v clippy-driver)"
+  export RUSTC_WORKSPACE_WRAPPER
+fi

@@ -6,7 +6,7 @@ this runs the same checkpoint's actor (read straight from its safetensors file, 
 numpy: normaliser, ELU MLP, mean action clipped to ±2) in gymnasium's environment, so a port
 bug cannot hide behind our own evaluation. The final policy (the newest checkpoint) by default.
 
-    .venv/bin/pip install gymnasium   # optional, not part of setup
+    bash scripts/setup.sh   # installs gymnasium 1.4.0 into the venv
     .venv/bin/python scripts/pendulum_gym_eval.py runs/<pendulum run> [--episodes 20] [--seed 0]
 
 Prints one line per run: `gym_pendulum_eval mean_return=... min_return=... episodes=N`.
@@ -80,7 +80,7 @@ def main():
     try:
         import gymnasium as gym
     except ImportError:
-        sys.exit("gymnasium is not installed: .venv/bin/pip install gymnasium")
+        sys.exit("gymnasium is not installed: bash scripts/setup.sh installs it")
     for run in a.runs:
         act = actor(read_safetensors(checkpoint(run, a.best)))
         env = gym.make("Pendulum-v1")

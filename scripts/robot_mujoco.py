@@ -26,12 +26,9 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 import dribble_robot_io as rio  # noqa: E402
+from mujoco_ball import MujocoBall  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-BALL_RADIUS, BALL_MASS = 0.11, 0.43
-# Rolling resistance as sim-worker/src/ball.rs models it (torque μ_r·r·N, grass μ_r = 0.05): MuJoCo's
-# rolling friction coefficient is that length, μ_r·r.
-BALL_ROLLING = 0.05 * BALL_RADIUS
 # core/src/camera.rs Intrinsics::T1_D455 and MAX_FOV_DEG.
 D455 = dict(width=1280.0, height=720.0, fx=643.898, fy=643.216, cx=649.038, cy=357.21)
 MAX_FOV_DEG = 170.0
@@ -70,9 +67,9 @@ class Robot:
         self.cfg = tomllib.loads(cfg_path.read_text())
         xml = (cfg_path.parent / self.cfg["model"]).read_text()
         bx, by = a.ball if a.ball is not None else (100.0, 100.0)
-        ball = (f'<body name="ball" pos="{bx} {by} {BALL_RADIUS}"><freejoint name="ball"/>'
-                f'<geom name="ball" type="sphere" size="{BALL_RADIUS}" mass="{BALL_MASS}" condim="6" friction="0.6 0.005 {BALL_ROLLING}"/></body>')
-        xml = xml.replace("</worldbody>", ball + "</worldbody>", 1)
+        # The nominal ball of sim-worker/src/ball.rs, from assets/ball.toml (scripts/mujoco_ball.py).
+        self.ball = MujocoBall.load()
+        xml = xml.replace("</worldbody>", self.ball.body_xml((bx, by)) + "</worldbody>", 1)
         self.m = mujoco.MjModel.from_xml_string(xml)
         self.m.opt.timestep = a.dt
         self.d = mujoco.MjData(self.m)
@@ -91,7 +88,8 @@ class Robot:
             m.actuator_forcerange[i] = (-self.limit[k], self.limit[k])
             m.actuator_ctrllimited[i] = 0
         self.set_gains(np.array(self.cfg["kp"], float), np.array(self.cfg["kd"], float))
-        self.ball_body = m.body("ball").id
+        self.ball.bind(m)
+        self.ball_body = self.ball.body_id
         cam = self.cfg["camera"]
         self.cam_body, self.cam_offset = m.body(cam["body"]).id, np.array(cam["offset"], float)
         self.start_yaw = a.start_yaw
@@ -422,6 +420,7 @@ def main():
             if on_gantry:
                 robot.pin()
             else:
+                robot.ball.apply_losses(d)
                 mujoco.mj_step(robot.m, d)
                 if not np.all(np.isfinite(d.qpos)):
                     exit_reason = "the physics broke (non-finite state)"

@@ -47,6 +47,8 @@ fi
 pin iceoryx2 0.10.0
 # The bridge to the Booster T1's own SDK (scripts/t1_sdk_bridge.py) and its tests.
 pin booster-robotics-sdk-python 1.6.3
+# gymnasium's own Pendulum-v1, the learning check's judge (scripts/pendulum_check.sh).
+pin gymnasium 1.4.0
 rm -rf "$UV_CACHE_DIR"
 
 # libudev's headers for `operator --gamepad` (gilrs reads gamepads through evdev and libudev).

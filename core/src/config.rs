@@ -813,7 +813,7 @@ mod tests {
         assert_eq!(c.task_spec(), crate::task::DRIBBLE);
         c.env.robot = repo.join("assets/g1/robot.toml");
         let g1 = c.task_spec();
-        assert_eq!((g1.obs, g1.critic_obs, g1.act), (80, 121, 12));
+        assert_eq!((g1.obs, g1.critic_obs, g1.act), (80, 123, 12));
         assert_eq!(c.rollout_layout().act_dim, 12);
         assert!(c.validate().is_empty(), "{:?}", c.validate());
         // The stand task has one size: the G1 is refused for it, by name.

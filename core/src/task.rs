@@ -193,7 +193,7 @@ const fn dribble_actor(joints: usize) -> [ObsTerm; 11] {
     ]
 }
 
-const fn dribble_privileged(joints: usize) -> [ObsTerm; 12] {
+const fn dribble_privileged(joints: usize) -> [ObsTerm; 14] {
     [
         term("ball_position_true", 2, 0.2, "true ball (x, y) in the heading frame, m"),
         term("ball_velocity_true", 2, 1.0, "true ball velocity (x, y) in the heading frame, m/s"),
@@ -207,6 +207,8 @@ const fn dribble_privileged(joints: usize) -> [ObsTerm; 12] {
         term("kp_scale", joints, 1.0, "drawn Kp multiplier per joint"),
         term("kd_scale", joints, 1.0, "drawn Kd multiplier per joint"),
         term("delay", 1, 50.0, "drawn actuation delay, s"),
+        term("ball_rolling_resistance", 1, 5.0, "drawn ball rolling-resistance coefficient μ_r"),
+        term("ball_ground_drag", 1, 5.0, "drawn ball ground drag c (F = −c·|v|·v), N·s²/m²"),
     ]
 }
 
@@ -244,11 +246,11 @@ const DRIBBLE_12_ACTOR: &[ObsTerm] = &dribble_actor(12);
 const DRIBBLE_12_PRIVILEGED: &[ObsTerm] = &dribble_privileged(12);
 
 /// The dribbling task on the T1 (both stages; weights and curriculum from the config): actor
-/// 86 values (the paper's list plus base angular velocity and the clock's cosine), critic 131.
+/// 86 values (the paper's list plus base angular velocity and the clock's cosine), critic 133.
 pub const DRIBBLE: TaskSpec = dribble_spec(DRIBBLE_ACTOR, DRIBBLE_PRIVILEGED, T1_JOINTS);
 
 /// The dribbling task on a robot of 12 actuated joints and no head joints (the G1's legs, the
-/// paper's §IV-C): actor 80, critic 121.
+/// paper's §IV-C): actor 80, critic 123.
 pub const DRIBBLE_12: TaskSpec = dribble_spec(DRIBBLE_12_ACTOR, DRIBBLE_12_PRIVILEGED, 12);
 
 /// The robots [`dribble_for_joints`] has tables for, as error messages say it.

@@ -243,16 +243,30 @@ fn init_from_checkpoint(ppo: &mut Ppo, spec: &ModelSpec, cfg: &TrainConfig) -> R
     };
     let meta = checkpoint::read_meta(&weights.with_extension("msgpack"))
         .map_err(|e| BadInput(format!("run.init_from = {}: {e:#}", src.display())))?;
-    if meta.model != *spec {
+    let widened =
+        ModelSpec { critic_obs_dim: spec.critic_obs_dim, ..meta.model.clone() } == *spec && meta.model.critic_obs_dim < spec.critic_obs_dim;
+    if meta.model != *spec && !widened {
         return Err(BadInput(format!(
-            "run.init_from = {}: its networks are {:?}, this run's config asks for {:?} (the task, robot and widths must match)",
+            "run.init_from = {}: its networks are {:?}, this run's config asks for {:?} (the task, robot and widths must match; \
+             only the critic may see more privileged inputs)",
             weights.display(),
             meta.model,
             spec
         ))
         .into());
     }
-    ppo.vs.load(&weights).with_context(|| format!("load {}", weights.display()))?;
+    if widened {
+        load_widening_critic(&ppo.vs, &weights, meta.model.critic_obs_dim)?;
+        dribble_core::say!(
+            "initialised the critic's {} new privileged inputs at zero weight (from={} critic_obs={}, now {})",
+            spec.critic_obs_dim - meta.model.critic_obs_dim,
+            weights.display(),
+            meta.model.critic_obs_dim,
+            spec.critic_obs_dim
+        );
+    } else {
+        ppo.vs.load(&weights).with_context(|| format!("load {}", weights.display()))?;
+    }
     if cfg.run.init_std > 0.0 {
         tch::no_grad(|| {
             let _ = ppo.actor.log_std.fill_(cfg.run.init_std.ln());
@@ -265,6 +279,42 @@ fn init_from_checkpoint(ppo: &mut Ppo, spec: &ModelSpec, cfg: &TrainConfig) -> R
         meta.iteration,
         f64::try_from(ppo.actor.log_std.exp().mean(tch::Kind::Float))?
     );
+    Ok(())
+}
+
+/// Loads a checkpoint whose critic saw the first `old` of today's critic inputs (a task whose
+/// privileged terms were appended to since, `dribble_core::task`): every variable as saved,
+/// but the critic's first layer gets zero weights on the new inputs (its values are the
+/// checkpoint's) and its normaliser mean 0, variance 1 there (the running update takes over).
+pub fn load_widening_critic(vs: &tch::nn::VarStore, weights: &Path, old: i64) -> Result<()> {
+    const WIDE: [&str; 3] = ["critic.net.l0.weight", "critic.obs_norm.mean", "critic.obs_norm.var"];
+    let mut saved: std::collections::HashMap<String, Tensor> =
+        Tensor::read_safetensors(weights).with_context(|| format!("read {}", weights.display()))?.into_iter().collect();
+    let mut vars: Vec<(String, Tensor)> = vs.variables().into_iter().collect();
+    vars.sort_by(|a, b| a.0.cmp(&b.0));
+    tch::no_grad(|| -> Result<()> {
+        for (name, mut var) in vars {
+            let src = saved.remove(&name).with_context(|| format!("{}: no variable {name}", weights.display()))?;
+            let src = src.to_device(var.device());
+            if src.size() == var.size() {
+                var.copy_(&src);
+                continue;
+            }
+            let dim = var.dim() as i64 - 1;
+            let fits = WIDE.contains(&name.as_str())
+                && src.size()[..dim as usize] == var.size()[..dim as usize]
+                && src.size()[dim as usize] == old;
+            if !fits {
+                bail!("{}: {name} is {:?}, this run's is {:?}", weights.display(), src.size(), var.size());
+            }
+            let _ = if name.ends_with(".var") { var.fill_(1.0) } else { var.zero_() };
+            var.narrow(dim, 0, old).copy_(&src);
+        }
+        Ok(())
+    })?;
+    if let Some(extra) = saved.keys().next() {
+        bail!("{}: variable {extra} is not in this run's networks", weights.display());
+    }
     Ok(())
 }
 

@@ -412,3 +412,37 @@ fn an_update_on_the_learners_device_moves_the_batch_there_and_publishes_from_the
     dribble_policy::flatten_into(&vars, &mut flat);
     assert!(flat.iter().all(|v| v.is_finite()));
 }
+
+/// A checkpoint whose critic saw fewer privileged inputs (a task that appended terms since)
+/// loads with the new inputs at zero weight: the critic's values are the checkpoint's whatever
+/// the new inputs hold, the actor is the checkpoint's, and any other mismatch is refused by name.
+#[test]
+fn a_checkpoint_with_fewer_critic_inputs_loads_with_the_new_ones_at_zero_weight() {
+    tch::manual_seed(11);
+    let old = ModelSpec { obs_dim: 2, critic_obs_dim: 3, act_dim: 1, actor_hidden: vec![8], critic_hidden: vec![8], init_log_std: 0.0 };
+    let mut before = Ppo::new(&old, &PpoConfig::default()).expect("ppo");
+    tch::no_grad(|| {
+        before.critic.obs_norm.mean.copy_(&Tensor::from_slice(&[0.5f32, -1.0, 2.0]));
+        before.critic.obs_norm.var.copy_(&Tensor::from_slice(&[4.0f32, 0.25, 1.0]));
+    });
+    let dir = tempfile::tempdir().expect("tempdir");
+    let weights = dir.path().join("old.safetensors");
+    before.vs.save(&weights).expect("save");
+
+    let wide = ModelSpec { critic_obs_dim: 5, ..old.clone() };
+    let after = Ppo::new(&wide, &PpoConfig::default()).expect("ppo");
+    dribble_learner::train::load_widening_critic(&after.vs, &weights, 3).expect("widened load");
+    let x = Tensor::from_slice(&[0.3f32, -0.7, 1.9, 0.1, 2.0, -1.2]).view([2, 3]);
+    let extra = Tensor::from_slice(&[5.0f32, -3.0, -8.0, 0.4]).view([2, 2]);
+    let want = before.critic.value(&x);
+    let got = after.critic.value(&Tensor::cat(&[&x, &extra], 1));
+    assert!(want.allclose(&got, 1e-6, 1e-6, false), "values {want:?} → {got:?}");
+    let obs = Tensor::from_slice(&[0.2f32, -0.4]).view([1, 2]);
+    assert!(before.actor.mean_action(&obs).allclose(&after.actor.mean_action(&obs), 1e-6, 1e-6, false), "the actor is the checkpoint's");
+    assert_eq!(Vec::<f32>::try_from(&after.critic.obs_norm.var).expect("var"), [4.0, 0.25, 1.0, 1.0, 1.0]);
+
+    // A wider actor is not a widened critic: refused with the variable's name.
+    let other = Ppo::new(&ModelSpec { obs_dim: 4, ..wide }, &PpoConfig::default()).expect("ppo");
+    let err = format!("{:#}", dribble_learner::train::load_widening_critic(&other.vs, &weights, 3).expect_err("refused"));
+    assert!(err.contains("actor"), "{err}");
+}

@@ -802,6 +802,8 @@ impl Dribble {
         w.put("kp_scale", d.kp_scale.iter().copied());
         w.put("kd_scale", d.kd_scale.iter().copied());
         w.put("delay", [d.delay_s]);
+        w.put("ball_rolling_resistance", [d.ball.rolling_resistance]);
+        w.put("ball_ground_drag", [d.ball.ground_drag]);
         w.finish();
     }
 

@@ -56,6 +56,13 @@ impl Sample for Randomization {
             restitution: u(self.ball_restitution),
             rolling_resistance: u(self.ball_rolling_resistance),
             drag_coefficient: u(self.ball_drag),
+            // A range of one value draws nothing, so the draws after it (and every config
+            // without ground drag) keep their streams.
+            ground_drag: if self.ball_ground_drag[1] > self.ball_ground_drag[0] {
+                u(self.ball_ground_drag)
+            } else {
+                self.ball_ground_drag[0]
+            },
             ..crate::ball::BallParams::default()
         };
         Draw { action_scale, friction, base_mass_delta, base_com_offset, kp_scale, kd_scale, torque_scale, joint_offset, delay_s, ball }
@@ -82,9 +89,26 @@ mod tests {
             assert!(d.joint_offset.iter().all(|x| x.abs() <= 0.02));
             assert!((0.0..=0.02).contains(&d.delay_s));
             assert!((0.6..=1.0).contains(&d.ball.friction) && (0.3..=0.7).contains(&d.ball.restitution));
-            assert!((0.03..=0.08).contains(&d.ball.rolling_resistance) && (0.2..=0.3).contains(&d.ball.drag_coefficient));
+            assert!((0.10..=0.25).contains(&d.ball.rolling_resistance) && (0.2..=0.3).contains(&d.ball.drag_coefficient));
+            assert!((0.0..=0.2).contains(&d.ball.ground_drag));
         }
         assert_eq!(r.draw(&mut SplitMix::new(5), 14), r.draw(&mut SplitMix::new(5), 14));
         assert_ne!(r.draw(&mut SplitMix::new(5), 14), r.draw(&mut SplitMix::new(6), 14));
+    }
+
+    #[test]
+    fn a_ground_drag_of_one_value_draws_nothing() {
+        let after = |r: &Randomization| {
+            let mut rng = SplitMix::new(9);
+            let d = r.draw(&mut rng, 14);
+            (d.ball.ground_drag, rng.next_u64())
+        };
+        let fixed = Randomization { ball_ground_drag: [0.1, 0.1], ..Randomization::default() };
+        let (fixed_drag, fixed_next) = after(&fixed);
+        let (none_drag, none_next) = after(&Randomization { ball_ground_drag: [0.0, 0.0], ..fixed.clone() });
+        let (_, ranged_next) = after(&Randomization::default());
+        assert_eq!((fixed_drag, none_drag), (0.1, 0.0));
+        assert_eq!(fixed_next, none_next, "the stream after the draw is the same");
+        assert_ne!(fixed_next, ranged_next, "a range draws one value");
     }
 }

@@ -324,6 +324,20 @@ fn bad_flags_are_refused_naming_the_flag_the_value_and_the_range() {
     assert_clean(&domain);
 }
 
+/// The MuJoCo ball (`scripts/mujoco_ball.py`, what `robot_mujoco.py` puts beside the robot)
+/// against the pitch standard's ball-roll test and the analytic rolling shell, as
+/// `sim-worker/src/ball.rs` holds rapier's: the judge in MuJoCo meets the ball the policy
+/// trained on (`assets/ball.toml`, generated from the Rust constants).
+#[test]
+fn the_mujoco_ball_passes_the_pitch_standard_s_ball_roll_test() {
+    let unit = Command::new(repo().join(".venv/bin/python"))
+        .current_dir(repo())
+        .args(["-m", "unittest", "scripts/test_mujoco_ball.py", "-v"])
+        .output()
+        .expect("python");
+    assert!(unit.status.success(), "{}", String::from_utf8_lossy(&unit.stderr));
+}
+
 /// The bridge to the T1's SDK (`scripts/t1_sdk_bridge.py`) without a robot: its own tests (the
 /// joint mapping against our MJCF and the SDK's enumeration, units, signs, each message through
 /// the conversions, a dry run over the robot interface), then `deploy` driving a `--dry-run`

@@ -557,7 +557,7 @@ critic_hidden = [16, 16]
     assert!(column(&run_dir, "losses/value_loss").iter().all(|v| v.is_finite()));
     let shapes = tensor_shapes(&run_dir.join("checkpoints/ckpt-00000002.safetensors"));
     assert_eq!(shapes.get("actor.obs_norm.mean"), Some(&vec![80]), "{shapes:?}");
-    assert_eq!(shapes.get("critic.obs_norm.mean"), Some(&vec![121]), "{shapes:?}");
+    assert_eq!(shapes.get("critic.obs_norm.mean"), Some(&vec![123]), "{shapes:?}");
     assert_eq!(shapes.get("actor.log_std"), Some(&vec![12]), "{shapes:?}");
     // The pelvis camera, tipped down, sees the ball 9–11 m ahead while the robot stands.
     let in_view: Vec<f64> = column(&run_dir, "rewards/ball_in_view");
