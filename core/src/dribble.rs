@@ -126,6 +126,15 @@ pub struct DribbleConfig {
     /// See `ball_assist_rad_s`: training env steps (the learner's iteration × the config's
     /// batch) over which the aid fades to 0; 0 keeps it at full strength. Default 0.
     pub ball_assist_fade_env_steps: u64,
+    /// Random ball kicks in training (DribbleBot's, `docs/TASK.md` "The ball"): each policy step,
+    /// each env's ball gets with this probability a velocity change uniform in ±`ball_kick_m_s`
+    /// per horizontal axis, through its centre — its direction disturbed, so the policy must keep
+    /// correcting it. Drawn from a stream of their own (every other draw is the same with kicks
+    /// on or off); never outside training (evaluation, deploy); each kick counts in
+    /// `counts/ball_kicks`. Default 0 (off); DribbleBot 8·10⁻⁴ (one per 25 s).
+    pub ball_kick_probability: f32,
+    /// See `ball_kick_probability`, m/s. Default 0.3 (DribbleBot's).
+    pub ball_kick_m_s: f32,
     /// An episode ends as a fall below this base height above the terrain, m. Default 0.45.
     pub fall_height: f32,
     /// ... or beyond this trunk tilt, degrees. Default 60.
@@ -175,6 +184,8 @@ impl Default for DribbleConfig {
             ball_assist_rad_s: 0.0,
             ball_assist_radius_m: 0.4,
             ball_assist_fade_env_steps: 0,
+            ball_kick_probability: 0.0,
+            ball_kick_m_s: 0.3,
             fall_height: 0.45,
             fall_tilt_deg: 60.0,
             reach_distance: 0.5,
@@ -611,6 +622,8 @@ impl DribbleConfig {
         check_range(out, "env.dribble.ball_shift_m", f(self.ball_shift_m), -0.5, 0.5, "-0.5 to 0.5 m");
         check_range(out, "env.dribble.ball_assist_rad_s", f(self.ball_assist_rad_s), 0.0, 10.0, "0 (off) to 10 rad/s");
         check_range(out, "env.dribble.ball_assist_radius_m", f(self.ball_assist_radius_m), 0.05, 2.0, "0.05 to 2 m");
+        check_range(out, "env.dribble.ball_kick_probability", f(self.ball_kick_probability), 0.0, 1.0, "0 (off) to 1 per policy step");
+        check_range(out, "env.dribble.ball_kick_m_s", f(self.ball_kick_m_s), 0.0, 3.0, "0 to 3 m/s");
         check_range(out, "env.dribble.foot_push_width_m", f(self.foot_push_width_m), 0.02, 2.0, "0.02 to 2 m");
         check_range(out, "env.dribble.script_max_speed_m_s", f(self.script_max_speed_m_s), 0.1, 3.0, "0.1 to 3 m/s");
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");

@@ -28,11 +28,13 @@ pub enum EnvCount {
     TurnDrills,
     /// Dribble: policy steps on which the training aid turned a ball (`ball_assist_rad_s`).
     BallAssists,
+    /// Dribble: random ball kicks applied in training (`ball_kick_probability`).
+    BallKicks,
 }
 
 impl EnvCount {
     /// How many counters there are.
-    pub const COUNT: usize = 11;
+    pub const COUNT: usize = 12;
     /// Every counter, in index order.
     pub const ALL: [Self; Self::COUNT] = [
         Self::BrokenResets,
@@ -46,6 +48,7 @@ impl EnvCount {
         Self::CommandTurns,
         Self::TurnDrills,
         Self::BallAssists,
+        Self::BallKicks,
     ];
 
     /// Its name in `metrics.csv` (after `counts/`).
@@ -63,6 +66,7 @@ impl EnvCount {
             Self::CommandTurns => "command_turns",
             Self::TurnDrills => "turn_drills",
             Self::BallAssists => "ball_assists",
+            Self::BallKicks => "ball_kicks",
         }
     }
 }

@@ -4,7 +4,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of every header in this module. Bump it whenever a field is added, removed, moved or
 /// changes meaning; receivers refuse samples whose version differs.
-pub const WIRE_VERSION: u32 = 7;
+pub const WIRE_VERSION: u32 = 8;
 
 /// Header of one rollout chunk: `n_steps` steps of `env_count` environments from one worker.
 ///

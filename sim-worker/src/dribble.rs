@@ -375,7 +375,12 @@ pub struct DribbleCounters {
     pub drills: u64,
     /// Policy steps on which the training aid turned a ball (`ball_assist_rad_s`).
     pub assists: u64,
+    /// Random ball kicks applied in training (`ball_kick_probability`).
+    pub kicks: u64,
 }
+
+/// The seed's mask for the ball kicks' stream (`Dribble::kick_balls`).
+const KICK_STREAM: u64 = 0x6B1C_4B5A_11C0_FFEE;
 
 /// M dribbling scenes as a [`VecEnv`].
 pub struct Dribble {
@@ -396,6 +401,8 @@ pub struct Dribble {
     applied: Vec<f32>,
     feedforward: Vec<f32>,
     rng: SplitMix,
+    /// The ball kicks' own stream (`ball_kick_probability`), so kicks change no other draw.
+    kick_rng: SplitMix,
     times: StageTimes,
     /// Training env steps so far, as the worker last told (`None` outside training: no aids).
     training_steps: Option<u64>,
@@ -532,6 +539,7 @@ impl Dribble {
             applied: vec![0.0; n * nj],
             feedforward: feedforward_buffer(cfg, n, nj),
             rng,
+            kick_rng: SplitMix::new(seed ^ KICK_STREAM),
             times: StageTimes::default(),
             training_steps: None,
             counters: DribbleCounters::default(),
@@ -840,6 +848,22 @@ impl Dribble {
         }
     }
 
+    /// Random ball kicks (`ball_kick_probability`), in training only, from their own stream.
+    fn kick_balls(&mut self) {
+        let (p, dv) = (self.cfg.ball_kick_probability, self.cfg.ball_kick_m_s);
+        if p <= 0.0 || self.training_steps.is_none() {
+            return;
+        }
+        for i in 0..self.num_envs() {
+            if self.kick_rng.uniform(0.0, 1.0) < p {
+                let v = self.states[i].ball_linvel;
+                let (dx, dy) = (self.kick_rng.uniform(-dv, dv), self.kick_rng.uniform(-dv, dv));
+                self.scenes.set_ball_linvel(i, [v[0] + dx, v[1] + dy, v[2]]);
+                self.counters.kicks += 1;
+            }
+        }
+    }
+
     /// What the reward formulas need of scene `i` after a step with `action`.
     fn reward_inputs(&self, i: usize, action: &[f32]) -> RewardInputs {
         let s = &self.states[i];
@@ -905,6 +929,7 @@ impl VecEnv for Dribble {
     fn reset_all(&mut self, seed: u64) {
         self.scenes.reseed(seed);
         self.rng = SplitMix::new(seed ^ 0xD1B5_4A32_D192_ED03);
+        self.kick_rng = SplitMix::new(seed ^ KICK_STREAM);
         self.episodes.reset_all();
         for i in 0..self.num_envs() {
             self.begin_episode(i);
@@ -945,6 +970,7 @@ impl VecEnv for Dribble {
             }
         }
         self.assist_balls();
+        self.kick_balls();
         self.times.lap(Stage::Actions, &mut t0);
         let broken = self.scenes.step_with_offsets(&self.applied, &self.feedforward);
         self.times.add(&self.scenes.times.take());
@@ -1040,6 +1066,7 @@ impl VecEnv for Dribble {
         c.set(EnvCount::CommandTurns, self.counters.turns);
         c.set(EnvCount::TurnDrills, self.counters.drills);
         c.set(EnvCount::BallAssists, self.counters.assists);
+        c.set(EnvCount::BallKicks, self.counters.kicks);
         c
     }
 
@@ -1952,6 +1979,41 @@ mod tests {
         assert!((outside - faded).abs() < 1e-6, "never told and faded out run alike: {outside} {faded}");
         assert!((full - outside - 0.2).abs() < 0.02, "turned 0.2 rad more: {full} against {outside}");
         assert!((half - outside - 0.1).abs() < 0.02, "half-way faded, half the turn: {half} against {outside}");
+    }
+
+    #[test]
+    fn ball_kicks_change_the_ball_s_velocity_in_training_only_and_are_counted() {
+        let mut cfg = flat();
+        cfg.ball_distance = [1.0, 1.0];
+        cfg.ball_bearing_deg = [0.0, 0.0];
+        cfg.ball_kick_probability = 1.0;
+        cfg.ball_kick_m_s = 0.3;
+        // Ten policy steps with the robot's actions zero: the ball's velocity and the kicks.
+        let run = |training: bool, kicks: f32| {
+            let mut cfg = cfg.clone();
+            cfg.ball_kick_probability = kicks;
+            let mut env = Dribble::new(&t1(), PolicyStep::of(&dribble_core::config::EnvConfig::default()), 2, 5, None, &cfg).expect("env");
+            if training {
+                env.set_training_progress(0);
+            }
+            let mut b = StepBuffers::new(&DRIBBLE.layout(1, 2));
+            let mut speeds = Vec::new();
+            for _ in 0..10 {
+                env.step(&mut b.slices());
+                let v = env.state(0).ball_linvel;
+                speeds.push(v[0].hypot(v[1]));
+            }
+            (speeds, env.counters.kicks, env.counts().get(dribble_core::env_counts::EnvCount::BallKicks))
+        };
+        let (quiet, n_quiet, _) = run(true, 0.0);
+        let (eval, n_eval, _) = run(false, 1.0);
+        let (kicked, n, counted) = run(true, 1.0);
+        assert_eq!((n_quiet, n_eval), (0, 0), "none when off or outside training");
+        assert_eq!(quiet, eval, "outside training a kick probability changes nothing");
+        assert_eq!((n, counted), (20, 20), "probability 1: every env every step, counted");
+        assert!(quiet.iter().all(|s| *s < 0.05), "the ball 1 m ahead stays put: {quiet:?}");
+        let moved = kicked.iter().copied().fold(0.0f32, f32::max);
+        assert!(moved > 0.05 && moved < 10.0 * 0.3 * 2f32.sqrt(), "kicked ball speeds {kicked:?}");
     }
 
     #[test]
