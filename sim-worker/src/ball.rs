@@ -1,5 +1,5 @@
-//! The soccer ball: a size-5 shell (r 0.11 m, 0.43 kg, I = ⅔·m·r²) with the two losses rapier
-//! does not model — rolling resistance and air drag — applied every physics step.
+//! The soccer ball: a size-5 shell (r 0.11 m, 0.43 kg, I = ⅔·m·r²) with the losses rapier
+//! does not model — rolling resistance, air drag and ground drag — applied every physics step.
 //!
 //! Rolling resistance: a torque impulse −min(μ_r·r·N·dt, |I·ω_t|)·ω̂_t against the spin ω_t
 //! tangent to the ground, N from the ball's contact impulses of the last step (clamped so it
