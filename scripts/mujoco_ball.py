@@ -96,10 +96,8 @@ def flat_world(ball, dt=0.002):
 
 def set_rolling(m, d, ball, v0):
     """Rolling without slipping along +x at v0 (omega_y = v0 / r)."""
-    adr = m.jnt_dofadr[m.joint(ball.name).id]
-    d.qvel[adr:adr + 6] = (v0, 0.0, 0.0, 0.0, v0 / ball.radius, 0.0)
+    d.qvel[ball.dof:ball.dof + 6] = (v0, 0.0, 0.0, 0.0, v0 / ball.radius, 0.0)
     mujoco.mj_forward(m, d)
-    return adr
 
 
 def ramp_speed(ball):
@@ -107,32 +105,34 @@ def ramp_speed(ball):
     return math.sqrt(1.2 * 9.81 * ball.f["roll_test_height_m"])
 
 
-def roll_distance(ball, v0, seconds=60.0, dt=0.002):
-    m, d = flat_world(ball, dt)
-    adr = set_rolling(m, d, ball, v0)
-    x0 = d.qpos[m.jnt_qposadr[m.joint(ball.name).id]]
-    for _ in range(int(seconds / dt)):
+def run(m, d, ball, seconds, until=None):
+    """Steps the world for `seconds` with the ball's losses, or until `until(d)` holds."""
+    for _ in range(int(seconds / m.opt.timestep)):
         ball.apply_losses(d)
         mujoco.mj_step(m, d)
-        if np.linalg.norm(d.qvel[adr:adr + 3]) < 1e-3:
-            break
-    return d.qpos[m.jnt_qposadr[m.joint(ball.name).id]] - x0
+        if until is not None and until(d):
+            return
+
+
+def roll_distance(ball, v0, seconds=60.0, dt=0.002):
+    m, d = flat_world(ball, dt)
+    set_rolling(m, d, ball, v0)
+    x0 = d.xpos[ball.body_id][0]
+    run(m, d, ball, seconds, until=lambda d: np.linalg.norm(d.qvel[ball.dof:ball.dof + 3]) < 1e-3)
+    return d.xpos[ball.body_id][0] - x0
 
 
 def sideways_share(ball, impulse=0.2, dt=0.002):
     """A ball rolling at 1 m/s along +x is pushed by `impulse` N s along +y through its centre;
     1.5 s later: (sideways velocity over J/m, velocity along x, omega_x * r + v_y)."""
     m, d = flat_world(ball, dt)
-    adr = set_rolling(m, d, ball, 1.0)
-    for _ in range(int(0.2 / dt)):
-        ball.apply_losses(d)
-        mujoco.mj_step(m, d)
-    d.qvel[adr + 1] += impulse / ball.mass
-    for _ in range(int(1.5 / dt)):
-        ball.apply_losses(d)
-        mujoco.mj_step(m, d)
-    vx, vy = d.qvel[adr], d.qvel[adr + 1]
-    wx = (d.xmat[ball.body_id].reshape(3, 3) @ d.qvel[adr + 3:adr + 6])[0]  # a free joint's omega is in the body frame
+    set_rolling(m, d, ball, 1.0)
+    run(m, d, ball, 0.2)
+    k = ball.dof
+    d.qvel[k + 1] += impulse / ball.mass
+    run(m, d, ball, 1.5)
+    vx, vy = d.qvel[k], d.qvel[k + 1]
+    wx = (d.xmat[ball.body_id].reshape(3, 3) @ d.qvel[k + 3:k + 6])[0]  # a free joint's omega is in the body frame
     return vy / (impulse / ball.mass), vx, wx * ball.radius + vy
 
 

@@ -89,7 +89,6 @@ class Robot:
             m.actuator_ctrllimited[i] = 0
         self.set_gains(np.array(self.cfg["kp"], float), np.array(self.cfg["kd"], float))
         self.ball.bind(m)
-        self.ball_body = self.ball.body_id
         cam = self.cfg["camera"]
         self.cam_body, self.cam_offset = m.body(cam["body"]).id, np.array(cam["offset"], float)
         self.start_yaw = a.start_yaw
@@ -133,7 +132,7 @@ class Robot:
         d = self.d
         R = d.xmat[self.cam_body].reshape(3, 3)
         cam = d.xpos[self.cam_body] + R @ self.cam_offset
-        pb = R.T @ (d.xpos[self.ball_body] - cam)
+        pb = R.T @ (d.xpos[self.ball.body_id] - cam)
         p = np.array([-pb[1], -pb[2], pb[0]])  # optical: x right, y down, z forward
         if p[2] <= 1e-6 or np.linalg.norm(p) > max_range:
             return None
@@ -330,7 +329,7 @@ def main():
             if stop_at is not None and t >= stop_at:
                 break
             if command_pub is not None and step % a.decimation == 0:
-                bp = d.xpos[robot.ball_body]
+                bp = d.xpos[robot.ball.body_id]
                 cmd = rio.OperatorCommand()
                 if stop_at is not None:
                     # Done: the E-stop ends deploy (its damping holds the robot) until this side stops.
@@ -390,7 +389,7 @@ def main():
                 if log and (stop_at is None or step == ended_step):
                     w, x, y, zq = d.qpos[3:7]
                     yaw = math.atan2(2 * (w * zq + x * y), 1 - 2 * (y * y + zq * zq))
-                    bp = d.xpos[robot.ball_body]
+                    bp = d.xpos[robot.ball.body_id]
                     log.write(f"{t:.4f},{d.qpos[0]:.4f},{d.qpos[1]:.4f},{z:.4f},{yaw:.4f},{bp[0]:.4f},{bp[1]:.4f},{summ['last_mode']},{last_latency:.1f}\n")
             else:
                 for tg in targets_sub.drain():
