@@ -36,6 +36,27 @@ macro_rules! say {
     }};
 }
 
+/// `print!` that never panics (see [`say!`]): a line built in parts, or text that ends in its own
+/// newline.
+#[macro_export]
+macro_rules! say_part {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let mut out = std::io::stdout();
+        let _ = write!(out, $($t)*);
+        let _ = out.flush();
+    }};
+}
+
+/// `eprint!` that never panics (see [`say!`]): a status line redrawn in place (`\r`).
+#[macro_export]
+macro_rules! note_part {
+    ($($t:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stderr(), $($t)*);
+    }};
+}
+
 /// `eprintln!` that never panics (see [`say!`]).
 #[macro_export]
 macro_rules! note {

@@ -20,9 +20,9 @@ fn main() {
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     if let Some(dir) = &cli.args.plot_dir {
         match dribble_deploy::plots::draw(dir) {
-            Ok(()) => println!("deploy: plots in {}", dir.display()),
+            Ok(()) => dribble_core::say!("deploy: plots in {}", dir.display()),
             Err(e) => {
-                eprintln!("error: {e:#}");
+                dribble_core::note!("error: {e:#}");
                 std::process::exit(1);
             }
         }
@@ -30,21 +30,25 @@ fn main() {
     }
     match run(&cli.args) {
         Ok(sum) => {
-            println!("deploy: {} cycles ({} under the policy); exit: {}", sum.cycles, sum.policy_cycles, sum.exit);
-            println!(
+            dribble_core::say!("deploy: {} cycles ({} under the policy); exit: {}", sum.cycles, sum.policy_cycles, sum.exit);
+            dribble_core::say!(
                 "deploy: state→targets p50 {:.0} µs p99 {:.0} µs max {:.0} µs; jitter p99 {:.0} µs; observation + inference p50 {:.0} µs",
-                sum.state_to_targets_us[0], sum.state_to_targets_us[1], sum.state_to_targets_us[2], sum.jitter_us[1], sum.compute_us[0]
+                sum.state_to_targets_us[0],
+                sum.state_to_targets_us[1],
+                sum.state_to_targets_us[2],
+                sum.jitter_us[1],
+                sum.compute_us[0]
             );
             if !cli.no_plots {
                 if let Some(out) = &sum.out {
                     if let Err(e) = dribble_deploy::plots::draw(out) {
-                        eprintln!("warning: plots: {e:#}");
+                        dribble_core::note!("warning: plots: {e:#}");
                     }
                 }
             }
         }
         Err(e) => {
-            eprintln!("error: {e:#}");
+            dribble_core::note!("error: {e:#}");
             std::process::exit(1);
         }
     }

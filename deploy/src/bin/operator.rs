@@ -42,14 +42,14 @@ fn main() {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     if let Err(e) = run(&cli) {
-        eprintln!("error: {e:#}");
+        dribble_core::note!("error: {e:#}");
         std::process::exit(1);
     }
 }
 
 /// Refuses the invocation (exit 2) with `why`.
 fn refuse(why: &str) -> ! {
-    eprintln!("error: {why}");
+    dribble_core::note!("error: {why}");
     std::process::exit(2);
 }
 
@@ -66,7 +66,7 @@ fn run(cli: &Cli) -> Result<()> {
         let Some((_, pad)) = gilrs.gamepads().find(|(_, g)| g.is_connected()) else {
             refuse("operator --gamepad: no gamepad connected (gilrs sees none: is it plugged in, and are /dev/input/event* readable?)");
         };
-        eprintln!(
+        dribble_core::note!(
             "operator: gamepad {:?}: left stick = command (full stick {} m/s, dead zone {}), A zero, B E-stop, Y policy/damping",
             pad.name(),
             cli.max_speed,
@@ -112,7 +112,7 @@ fn run(cli: &Cli) -> Result<()> {
             let (v, b) = m.command();
             send(&mut publisher, v, b)?;
             if m.estopped() {
-                eprintln!("operator: E-stop sent");
+                dribble_core::note!("operator: E-stop sent");
                 return Ok(());
             }
             next += period;
@@ -120,7 +120,7 @@ fn run(cli: &Cli) -> Result<()> {
         }
     }
     let mut term = RawTerminal::enter()?;
-    eprintln!("operator: arrows/WASD ±0.1 m/s, x zero, space E-stop, q quit");
+    dribble_core::note!("operator: arrows/WASD ±0.1 m/s, x zero, space E-stop, q quit");
     let mut v = [0f32; 2];
     let mut buttons = 0;
     loop {
@@ -134,7 +134,7 @@ fn run(cli: &Cli) -> Result<()> {
                 Key::Estop => buttons |= BUTTON_ESTOP,
                 Key::Quit => return Ok(()),
             }
-            eprint!("\roperator: vx {:+.1} vy {:+.1} m/s{}   ", v[0], v[1], if buttons != 0 { "  E-STOP" } else { "" });
+            dribble_core::note_part!("\roperator: vx {:+.1} vy {:+.1} m/s{}   ", v[0], v[1], if buttons != 0 { "  E-STOP" } else { "" });
         }
         if link.termination_requested() {
             return Ok(());

@@ -146,11 +146,11 @@ fn main() -> Result<()> {
     }
     let ice = percentiles(&robot("iceoryx2", cli.cycles)?);
     let udp = percentiles(&robot("udp", cli.cycles)?);
-    println!("| transport | round trips | state → targets p50 | p99 | max |");
-    println!("|---|---|---|---|---|");
+    dribble_core::say!("| transport | round trips | state → targets p50 | p99 | max |");
+    dribble_core::say!("|---|---|---|---|---|");
     for (name, p) in [("iceoryx2 (robot interface)", ice), ("UDP loopback (copies)", udp)] {
-        println!("| {name} | {} | {:.1} µs | {:.1} µs | {:.1} µs |", cli.cycles, p[0], p[1], p[2]);
+        dribble_core::say!("| {name} | {} | {:.1} µs | {:.1} µs | {:.1} µs |", cli.cycles, p[0], p[1], p[2]);
     }
-    println!("ratio UDP / iceoryx2: p50 {:.2}×, p99 {:.2}×", udp[0] / ice[0], udp[1] / ice[1]);
+    dribble_core::say!("ratio UDP / iceoryx2: p50 {:.2}×, p99 {:.2}×", udp[0] / ice[0], udp[1] / ice[1]);
     Ok(())
 }

@@ -82,7 +82,7 @@ fn batch_copy(a: &Args) {
         }
     });
     let mb = l.len() as f64 * 4.0 / 1e6;
-    println!("batch from one {mb:.1} MB chunk: direct (from_blob, 1 copy) {:.2} ms, naive (to_vec + from_slice + copy) {:.2} ms, saved {:.2} ms ({:.1}x)", direct * 1e3, naive * 1e3, (naive - direct) * 1e3, naive / direct);
+    dribble_core::say!("batch from one {mb:.1} MB chunk: direct (from_blob, 1 copy) {:.2} ms, naive (to_vec + from_slice + copy) {:.2} ms, saved {:.2} ms ({:.1}x)", direct * 1e3, naive * 1e3, (naive - direct) * 1e3, naive / direct);
 }
 
 fn main() -> anyhow::Result<()> {
@@ -142,7 +142,7 @@ fn main() -> anyhow::Result<()> {
     };
     let median = time_update(0.0)?;
     let samples = (t * n) as f64 * a.epochs as f64;
-    println!(
+    dribble_core::say!(
         "tch update ({}): {} samples x {} epochs, {} minibatches, median {median:.3} s -> {:.0} samples*epochs/s",
         a.device,
         t * n,
@@ -152,7 +152,7 @@ fn main() -> anyhow::Result<()> {
     );
     if let Some(coef) = a.mirror_coef {
         let with = time_update(coef)?;
-        println!(
+        dribble_core::say!(
             "with the mirror loss ({coef}): median {with:.3} s -> {:.0} samples*epochs/s, {:.2} x the update without it",
             samples / with,
             with / median

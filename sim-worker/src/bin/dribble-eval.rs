@@ -187,7 +187,7 @@ fn main() -> Result<()> {
     if a.protocol != Protocol::Episodes {
         return run_protocols(&a, &cfg, &weights, &policy.actor);
     }
-    println!("evaluating {} over {} episodes (seed {})", weights.display(), a.episodes, a.seed);
+    dribble_core::say!("evaluating {} over {} episodes (seed {})", weights.display(), a.episodes, a.seed);
     let n = a.episodes as usize;
     let r = cfg.env.randomize.then_some(&cfg.env.randomization);
     let d = &dribble_policy::checkpoint_task(&cfg, &weights);
@@ -312,8 +312,8 @@ fn main() -> Result<()> {
         mean(&|o| o.in_view_fraction),
     );
     std::fs::write(a.out.join("summary.md"), &summary)?;
-    print!("{summary}");
-    println!("wrote {} and {}", a.out.join("episodes.csv").display(), a.out.join("summary.md").display());
+    dribble_core::say_part!("{summary}");
+    dribble_core::say!("wrote {} and {}", a.out.join("episodes.csv").display(), a.out.join("summary.md").display());
     Ok(())
 }
 
@@ -340,12 +340,12 @@ fn pendulum(a: &Args) -> Result<()> {
             returns.len(),
             a.seed
         );
-        println!("{line}");
+        dribble_core::say!("{line}");
         writeln!(text, "{line}")?;
         let key = if label == "final" { String::new() } else { format!("{label}_") };
         write!(event, " {key}mean_return={mean:.3} {key}min_return={min:.3}")?;
     }
-    println!("{event} episodes={}", a.episodes);
+    dribble_core::say!("{event} episodes={}", a.episodes);
     std::fs::create_dir_all(&a.out)?;
     std::fs::write(a.out.join("pendulum.md"), text)?;
     Ok(())
@@ -393,7 +393,7 @@ fn run_protocols(
     let started = std::time::Instant::now();
     if all || a.protocol == Protocol::Turn {
         let per = a.trials.unwrap_or(5) as usize;
-        println!("turn test: {} roll-outs", 4 * per);
+        dribble_core::say!("turn test: {} roll-outs", 4 * per);
         let trials = protocols::turn_test(&bench, per, a.settle_s, a.turn_hold_s, a.turn_speed, a.turn_start_wait_s)?;
         let (md, csv) = protocols::turn_report(&trials);
         std::fs::write(a.out.join("turn.csv"), csv)?;
@@ -403,19 +403,19 @@ fn run_protocols(
     }
     if all || a.protocol == Protocol::Target {
         let per = a.trials.unwrap_or(15) as usize;
-        println!("dribble to target: {} trials", 3 * per);
+        dribble_core::say!("dribble to target: {} trials", 3 * per);
         let trials = protocols::dribble_to_target(&bench, per)?;
         report.push_str(&target_section(&a.out, &trials, "in simulation")?);
     }
     if all || a.protocol == Protocol::Obstacle {
         let n = a.trials.unwrap_or(15) as usize;
-        println!("obstacle avoidance: {n} trials");
+        dribble_core::say!("obstacle avoidance: {n} trials");
         let trials = protocols::obstacle_avoidance(&bench, n)?;
         report.push_str(&obstacle_section(&a.out, &trials, "in simulation")?);
     }
     if all || a.protocol == Protocol::Ate {
         let per = a.trials.unwrap_or(5) as usize;
-        println!("tracking error: {} trials", 2 * per);
+        dribble_core::say!("tracking error: {} trials", 2 * per);
         let rows = protocols::tracking_error(&bench, per)?;
         let md = protocols::ate_report(&rows);
         let mut csv = String::from("trial,command_m_s,ate_m_s,fell\n");
@@ -427,7 +427,7 @@ fn run_protocols(
     }
     if a.protocol == Protocol::Walk {
         let per = a.trials.unwrap_or(5) as usize;
-        println!("walk test: {} trials", protocols::WALK_DIRECTIONS_DEG.len() * per);
+        dribble_core::say!("walk test: {} trials", protocols::WALK_DIRECTIONS_DEG.len() * per);
         let trials = protocols::walk_test(&bench, per)?;
         let mut csv = String::from("trial,direction_deg,vx_m_s,vy_m_s,heading_change_deg,fell\n");
         for (i, t) in trials.iter().enumerate() {
@@ -448,8 +448,8 @@ fn run_protocols(
     }
     let _ = writeln!(report, "\n({:.0} s wall time on this machine)", started.elapsed().as_secs_f64());
     std::fs::write(a.out.join("protocols.md"), &report)?;
-    print!("{report}");
-    println!("wrote {}", a.out.join("protocols.md").display());
+    dribble_core::say_part!("{report}");
+    dribble_core::say!("wrote {}", a.out.join("protocols.md").display());
     Ok(())
 }
 
@@ -648,8 +648,8 @@ fn targets_from_tracks(a: &Args) -> Result<()> {
         report.push_str(&md);
     }
     std::fs::write(a.out.join("protocols.md"), &report)?;
-    print!("{report}");
-    println!("wrote {}", a.out.join("protocols.md").display());
+    dribble_core::say_part!("{report}");
+    dribble_core::say!("wrote {}", a.out.join("protocols.md").display());
     Ok(())
 }
 
@@ -680,8 +680,8 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
     std::fs::write(a.out.join("turn.md"), &md)?;
     protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
     protocols::turn_heading(&a.out.join("turn-heading.csv"), &a.out.join("turn-heading.png"), &trials)?;
-    print!("{md}");
-    println!("wrote {}", a.out.join("turn.md").display());
+    dribble_core::say_part!("{md}");
+    dribble_core::say!("wrote {}", a.out.join("turn.md").display());
     Ok(())
 }
 

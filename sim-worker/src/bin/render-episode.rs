@@ -122,7 +122,7 @@ impl Player {
         if policy.spec.obs_dim != OBS_DIM as i64 {
             bail!("{}: the actor takes {} observations; t1-stand has {OBS_DIM}", weights.display(), policy.spec.obs_dim);
         }
-        println!("playing {}", weights.display());
+        dribble_core::say!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
         let env = T1Stand::new(&cfg.env.robot, PolicyStep::of(&cfg.env), 1, seed, r)?;
         Ok(Self { env, policy, step: StepBuffers::new(&T1_STAND.layout(1, 1)), ret: 0.0, len: 0, fell: false })
@@ -184,7 +184,7 @@ fn main() -> Result<()> {
             frame(f, &scene.world, scene.base_position())?;
         }
         let verdict = if p.fell { format!("fell after {:.2} s", p.len as f32 * 0.02) } else { "stood the whole time".to_owned() };
-        println!("policy: {verdict}, return {:.1} over {} steps", p.ret, p.len);
+        dribble_core::say!("policy: {verdict}, return {:.1} over {} steps", p.ret, p.len);
     } else {
         let terrain = if a.rough > 0.0 { Terrain::Rough { amplitude: a.rough, cell: 0.25, size: 10.0, seed: 1 } } else { Terrain::Flat };
         let opts = ScenesOptions {
@@ -205,7 +205,7 @@ fn main() -> Result<()> {
             frame(f, &scenes.scene(0).world, scenes.scene(0).base_position())?;
         }
     }
-    println!("wrote {} and PNG frames in {}", gif_path.display(), a.out.display());
+    dribble_core::say!("wrote {} and PNG frames in {}", gif_path.display(), a.out.display());
     Ok(())
 }
 
@@ -305,7 +305,7 @@ mod dribble_view {
         if policy.spec.obs_dim != OBS_DIM as i64 {
             bail!("{}: the actor takes {} observations; dribble has {OBS_DIM}", weights.display(), policy.spec.obs_dim);
         }
-        println!("playing {}", weights.display());
+        dribble_core::say!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
         // Start facing +x (the side view looks along y): the yaw draw is the only change.
         let mut task = dribble_core::dribble::DribbleConfig { start_yaw_deg: 0.0, ..dribble_policy::checkpoint_task(&cfg, &weights) };
@@ -364,9 +364,14 @@ mod dribble_view {
             let d = ((s.ball_position[0] - s.base_position[0]).powi(2) + (s.ball_position[1] - s.base_position[1]).powi(2)).sqrt();
             format!("still going after {:.2} s, {d:.2} m from the ball", steps as f32 * 0.02)
         });
-        println!("policy: {verdict}, return {ret:.1} over {steps} steps");
+        dribble_core::say!("policy: {verdict}, return {ret:.1} over {steps} steps");
         plot_perception(&a.out.join("perception.png"), &samples)?;
-        println!("wrote {}, {} and PNG frames in {}", gif_path.display(), a.out.join("perception.png").display(), a.out.display());
+        dribble_core::say!(
+            "wrote {}, {} and PNG frames in {}",
+            gif_path.display(),
+            a.out.join("perception.png").display(),
+            a.out.display()
+        );
         Ok(())
     }
 

@@ -14,12 +14,12 @@ fn main() {
     let cli = Cli::parse();
     tracing_subscriber::fmt().with_writer(std::io::stderr).init();
     match run(&cli.args) {
-        Ok(s) => println!(
+        Ok(s) => dribble_core::say!(
             "robot-rapier: {} states, {} targets ({} late), state→targets p50 {:.0} µs p99 {:.0} µs max {:.0} µs; {} frames ({} with the ball); base height {:.3} m (lowest {:.3}); exit: {}",
             s.states, s.targets, s.late_targets, s.latency_us[0], s.latency_us[1], s.latency_us[2], s.frames, s.frames_with_ball, s.final_base_height, s.min_base_height, s.exit
         ),
         Err(e) => {
-            eprintln!("error: {e:#}");
+            dribble_core::note!("error: {e:#}");
             std::process::exit(1);
         }
     }

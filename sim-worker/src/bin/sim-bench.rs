@@ -152,8 +152,8 @@ fn impulse_joint_run(a: &Args, iterations: usize, settled: bool) -> anyhow::Resu
 
 fn main() -> anyhow::Result<()> {
     let a = Args::parse();
-    println!("| engine | joints | solver iterations | dt | sim s / core-s | policy steps / core-s | stands 10 s |");
-    println!("|---|---|---|---|---|---|---|");
+    dribble_core::say!("| engine | joints | solver iterations | dt | sim s / core-s | policy steps / core-s | stands 10 s |");
+    dribble_core::say!("|---|---|---|---|---|---|---|");
     for &it in &a.iterations {
         let mut scene = RobotScene::new(&a.robot, Fidelity { dt: a.dt, solver_iterations: it })?;
         if let Some(k) = a.ankle_kp {
@@ -169,7 +169,7 @@ fn main() -> anyhow::Result<()> {
         let cpu = process_cpu_seconds() - t0;
         let sim = f64::from(a.seconds);
         let stands = check.stands();
-        println!(
+        dribble_core::say!(
             "| rapier 0.36.1 | multibody | {it} | {} | {:.1} | {:.0} | {} |",
             a.dt,
             sim / cpu,
@@ -182,7 +182,7 @@ fn main() -> anyhow::Result<()> {
             let (sim, pol, stands, z1, z2) = impulse_joint_run(&a, it, settled)?;
             let verdict = if stands { "yes".to_owned() } else { format!("no (trunk {z1:.2} m at 1 s, {z2:.2} m at the end)") };
             let joints = if settled { "impulse, settled start" } else { "impulse" };
-            println!("| rapier 0.36.1 | {joints} | {it} | {} | {sim:.1} | {pol:.0} | {verdict} |", a.dt);
+            dribble_core::say!("| rapier 0.36.1 | {joints} | {it} | {} | {sim:.1} | {pol:.0} | {verdict} |", a.dt);
         }
     }
     for &m in &a.scenes {
@@ -205,7 +205,7 @@ fn main() -> anyhow::Result<()> {
         let cpu = process_cpu_seconds() - t0;
         let stands = (0..m).all(|i| (scenes.state(i).base_position[2] - 0.66).abs() < 0.05);
         let scenes_label = if m == 1 { "1 scene".to_owned() } else { format!("{m} scenes") };
-        println!(
+        dribble_core::say!(
             "| rapier 0.36.1, robot + ball, {scenes_label} per process | multibody | {it} | {} | {:.1} | {:.0} | {} |",
             a.dt,
             f64::from(a.seconds) * m as f64 / cpu,

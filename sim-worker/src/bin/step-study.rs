@@ -336,7 +336,7 @@ fn main() -> Result<()> {
                 m.contact_changes,
                 m.steps_per_core_s
             );
-            eprint!("{row}");
+            dribble_core::note_part!("{row}");
             table.push_str(&row);
             reference.get_or_insert(p);
         }
@@ -351,7 +351,7 @@ fn main() -> Result<()> {
         writeln!(table, "| {:.0} | {d:.3} | {rise:.0} | {over:.1} | {e20:.1} | {e100:.1} |", dt * 1000.0)?;
     }
     std::fs::write(a.out.join("table.md"), &table)?;
-    println!("{table}");
-    println!("wrote {}/table.md, episodes.toml and traj-*.csv", a.out.display());
+    dribble_core::say!("{table}");
+    dribble_core::say!("wrote {}/table.md, episodes.toml and traj-*.csv", a.out.display());
     Ok(())
 }

@@ -116,7 +116,7 @@ fn run_role(role: Role) -> Result<()> {
     match role {
         Role::RawSink { listen, certs, messages } => {
             let (bytes, secs) = dribble_remote::probe::raw_sink(&listen, &certs, RUN, messages, Duration::from_secs(300))?;
-            println!("raw bytes={bytes} secs={secs}");
+            dribble_core::say!("raw bytes={bytes} secs={secs}");
         }
         Role::RawSource { endpoint, certs, messages, size } => {
             dribble_remote::probe::raw_source(&endpoint, &certs, "w", RUN, messages, size)?;
@@ -128,7 +128,7 @@ fn run_role(role: Role) -> Result<()> {
             let cfg = read_config(&config)?;
             let t = Transport::open(&RunId::new(&run)?, "drain")?;
             let mut sub = t.rollout_subscriber(&cfg.rollout_spec())?;
-            println!("drain_ready=1");
+            dribble_core::say!("drain_ready=1");
             let (mut n, mut bytes, mut first) = (0u64, 0u64, None::<Instant>);
             while n < chunks {
                 if let Some(s) = sub.receive_timeout(Duration::from_secs(60))? {
@@ -140,7 +140,7 @@ fn run_role(role: Role) -> Result<()> {
                 }
             }
             let secs = first.map_or(0.0, |t| t.elapsed().as_secs_f64());
-            println!("drain bytes={bytes} secs={secs} gaps={} refused={}", sub.gaps(), sub.refused());
+            dribble_core::say!("drain bytes={bytes} secs={secs} gaps={} refused={}", sub.gaps(), sub.refused());
         }
         Role::Flood { config, run, worker, chunks } => {
             let cfg = read_config(&config)?;
@@ -213,7 +213,7 @@ fn main() -> Result<()> {
     cfg.remote.listen = endpoint.clone();
     cfg.remote.certs_dir = certs.display().to_string();
     let chunk_bytes = cfg.rollout_spec().chunk_len * 4;
-    eprintln!("remote-bench: chunks of {:.2} MiB ({})", chunk_bytes as f64 / 1048576.0, args.config.display());
+    dribble_core::note!("remote-bench: chunks of {:.2} MiB ({})", chunk_bytes as f64 / 1048576.0, args.config.display());
 
     // 1. Zenoh raw.
     let mut sink = Proc::spawn({
@@ -237,7 +237,7 @@ fn main() -> Result<()> {
     let (raw_bytes, raw_secs): (u64, f64) = (f["bytes"].parse()?, f["secs"].parse()?);
     let _ = source.wait_exit(Duration::from_secs(60));
     let raw = gbit(raw_bytes, raw_secs);
-    eprintln!("remote-bench: zenoh raw {raw:.2} Gbit/s");
+    dribble_core::note!("remote-bench: zenoh raw {raw:.2} Gbit/s");
 
     // 2. The gateway path at full speed.
     let run_dir = dir.join("gw-run");
@@ -302,7 +302,7 @@ fn main() -> Result<()> {
     drop(floods);
     drop(_hgw);
     drop(_lgw);
-    eprintln!("remote-bench: gateway path {gw:.2} Gbit/s ({:.2} × raw), gaps {gaps}", gw / raw);
+    dribble_core::note!("remote-bench: gateway path {gw:.2} Gbit/s ({:.2} × raw), gaps {gaps}", gw / raw);
 
     if args.no_training {
         return Ok(());
@@ -354,25 +354,28 @@ fn main() -> Result<()> {
         Ok((mean_sps(&run_dir)?, latency))
     };
     let (local_sps, _) = train(false)?;
-    eprintln!("remote-bench: training, {} workers on the learner host: {local_sps:.0} env steps/s", args.workers);
+    dribble_core::note!("remote-bench: training, {} workers on the learner host: {local_sps:.0} env steps/s", args.workers);
     let (remote_sps, host_status) = train(true)?;
     let n = host_status["weights_received"].as_f64().unwrap_or(0.0).max(1.0);
     let lat_mean = host_status["weights_latency_sum_s"].as_f64().unwrap_or(f64::NAN) / n * 1e3;
     let lat_max = host_status["weights_latency_max_s"].as_f64().unwrap_or(f64::NAN) * 1e3;
     let sent = host_status["bytes_sent"].as_f64().unwrap_or(0.0);
 
-    println!("| measurement | value | peer | ratio |");
-    println!("|---|---|---|---|");
-    println!("| Zenoh raw, {:.2} MiB puts, mTLS + usrpwd + ACL, Block | {raw:.2} Gbit/s | — | — |", chunk_bytes as f64 / 1048576.0);
-    println!("| gateway path (iceoryx2 → host gateway → Zenoh → learner gateway → iceoryx2), {} chunks, gaps {gaps} | {gw:.2} Gbit/s | Zenoh raw {raw:.2} Gbit/s | {:.2} |", args.chunks, gw / raw);
-    println!(
+    dribble_core::say!("| measurement | value | peer | ratio |");
+    dribble_core::say!("|---|---|---|---|");
+    dribble_core::say!(
+        "| Zenoh raw, {:.2} MiB puts, mTLS + usrpwd + ACL, Block | {raw:.2} Gbit/s | — | — |",
+        chunk_bytes as f64 / 1048576.0
+    );
+    dribble_core::say!("| gateway path (iceoryx2 → host gateway → Zenoh → learner gateway → iceoryx2), {} chunks, gaps {gaps} | {gw:.2} Gbit/s | Zenoh raw {raw:.2} Gbit/s | {:.2} |", args.chunks, gw / raw);
+    dribble_core::say!(
         "| training, {} workers on the other host (`{}`) | {remote_sps:.0} env steps/s | same workers on the learner host: {local_sps:.0} | {:.2} |",
         args.workers,
         args.config.display(),
         remote_sps / local_sps
     );
-    println!("| weights to the other host, learner publish → republished there ({n:.0} broadcasts) | mean {lat_mean:.2} ms, max {lat_max:.1} ms | — | — |");
-    println!("| rollout bytes the other host sent during its training run | {:.1} MB | — | — |", sent / 1e6);
+    dribble_core::say!("| weights to the other host, learner publish → republished there ({n:.0} broadcasts) | mean {lat_mean:.2} ms, max {lat_max:.1} ms | — | — |");
+    dribble_core::say!("| rollout bytes the other host sent during its training run | {:.1} MB | — | — |", sent / 1e6);
     Ok(())
 }
 

@@ -294,12 +294,15 @@ fn main() -> Result<()> {
     if let Some(role) = args.role {
         return run_role(role);
     }
-    println!("# transport-bench: rollout throughput (consumer reads every float), {} MiB per publisher per case", args.mib_per_case);
-    println!();
-    println!(
+    dribble_core::say!(
+        "# transport-bench: rollout throughput (consumer reads every float), {} MiB per publisher per case",
+        args.mib_per_case
+    );
+    dribble_core::say!();
+    dribble_core::say!(
         "| chunk | publishers | memcpy GB/s | iceoryx2 GB/s | iceoryx2 chunks/s | socket+rmp GB/s | iceoryx2/memcpy | iceoryx2/socket |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    dribble_core::say!("|---|---|---|---|---|---|---|---|");
     for &kib in &args.sizes_kib {
         let floats = kib * 1024 / 4;
         let m = memcpy_gbs(floats);
@@ -313,12 +316,12 @@ fn main() -> Result<()> {
                 let (sg, _) = uds_case(floats, pubs, (chunks / 10).max(20))?;
                 (sg, ig / sg)
             };
-            println!("| {kib} KiB | {pubs} | {m:.2} | {ig:.2} | {ic:.0} | {sg:.3} | {:.2} | {ratio_s:.1} |", ig / m);
+            dribble_core::say!("| {kib} KiB | {pubs} | {m:.2} | {ig:.2} | {ic:.0} | {sg:.3} | {:.2} | {ratio_s:.1} |", ig / m);
         }
     }
-    println!();
+    dribble_core::say!();
     let floats = 262_144; // 1 MiB of f32
     let (p50, p99, max) = weights_case(floats, 4, args.broadcasts)?;
-    println!("| weights broadcast, 1 MiB, publish → received by all 4 subscriber processes | p50 {p50:.1} µs | p99 {p99:.1} µs | max {max:.1} µs | {} broadcasts |", args.broadcasts);
+    dribble_core::say!("| weights broadcast, 1 MiB, publish → received by all 4 subscriber processes | p50 {p50:.1} µs | p99 {p99:.1} µs | max {max:.1} µs | {} broadcasts |", args.broadcasts);
     Ok(())
 }

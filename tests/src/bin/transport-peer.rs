@@ -89,7 +89,7 @@ fn main() -> Result<()> {
             let t = Transport::open(&run, &format!("peer-pub-{worker}"))?;
             let spec = RolloutSpec::new(chunk_len, test_layout());
             let mut publisher = t.rollout_publisher(&spec, worker, Backpressure::Block)?;
-            println!("ready worker={worker}");
+            dribble_core::say!("ready worker={worker}");
             let mut sent = 0u64;
             while chunks == 0 || sent < chunks {
                 if t.termination_requested() {
@@ -112,13 +112,13 @@ fn main() -> Result<()> {
                     std::thread::sleep(Duration::from_millis(pace_ms));
                 }
             }
-            println!("published worker={worker} sent={sent} dropped={}", publisher.dropped());
+            dribble_core::say!("published worker={worker} sent={sent} dropped={}", publisher.dropped());
         }
         Role::Subscribe { publishers, chunks_each, chunk_len, idle_timeout_s } => {
             let t = Transport::open(&run, "peer-sub")?;
             let spec = RolloutSpec::new(chunk_len, test_layout());
             let mut sub = t.rollout_subscriber(&spec)?;
-            println!("ready subscriber");
+            dribble_core::say!("ready subscriber");
             let mut received = vec![0u64; publishers as usize];
             let mut next_seq = vec![0u64; publishers as usize];
             let (mut corrupted, mut out_of_order, mut errors) = (0u64, 0u64, 0u64);
@@ -137,7 +137,7 @@ fn main() -> Result<()> {
                         continue;
                     }
                     Err(e) => {
-                        eprintln!("refused: {e}");
+                        dribble_core::note!("refused: {e}");
                         errors += 1;
                         last_chunk = Instant::now();
                         continue;
@@ -162,7 +162,7 @@ fn main() -> Result<()> {
                 received[w] += 1;
             }
             let per: Vec<String> = received.iter().map(u64::to_string).collect();
-            println!(
+            dribble_core::say!(
                 "subscribed received={} per_publisher={} corrupted={corrupted} out_of_order={out_of_order} refused={} errors={errors} gaps={}",
                 received.iter().sum::<u64>(),
                 per.join(","),
@@ -178,7 +178,7 @@ fn main() -> Result<()> {
                     *x = (version as f32) + i as f32 * 1e-3;
                 }
             })?;
-            println!("published version={version}");
+            dribble_core::say!("published version={version}");
             let start = Instant::now();
             while start.elapsed() < Duration::from_secs(hold_s) && t.node().wait(Duration::from_millis(5)).is_ok() {
                 publisher.update_connections()?;
@@ -190,14 +190,14 @@ fn main() -> Result<()> {
             let started = Instant::now();
             let got = loop {
                 let got = sub.wait_latest(Duration::from_secs(timeout_s))?.context("no weights arrived before the timeout")?;
-                println!("got version={}", got.header().policy_version);
+                dribble_core::say!("got version={}", got.header().policy_version);
                 if got.header().policy_version >= until_version {
                     break got;
                 }
             };
             let v = got.header().policy_version;
             let ok = got.payload().iter().enumerate().all(|(i, &x)| x == (v as f32) + i as f32 * 1e-3);
-            println!("weights version={v} intact={ok} waited_ms={}", started.elapsed().as_millis());
+            dribble_core::say!("weights version={v} intact={ok} waited_ms={}", started.elapsed().as_millis());
         }
     }
     Ok(())
