@@ -362,6 +362,47 @@ fn worker_child(bin: &Path, config_path: &Path, run_id: &RunId, w: u32, logs: &P
     )
 }
 
+/// The run's budget before it starts: env steps and iterations, and hours at the rate the
+/// newest earlier run of the same name reached on this machine (its `metrics.csv`), or a note
+/// that the progress line shows the ETA once the first iterations are in.
+fn budget_line(cfg: &TrainConfig, runs_dir: &Path, this: &Path) -> String {
+    let batch = cfg.batch_steps() as u64;
+    let ends = [
+        (cfg.run.max_env_steps > 0).then_some(cfg.run.max_env_steps),
+        (cfg.run.max_iterations > 0).then(|| cfg.run.max_iterations * batch),
+    ];
+    let Some(end) = ends.into_iter().flatten().min() else {
+        return "budget: none (run.max_env_steps and run.max_iterations are 0): it runs until stopped".to_owned();
+    };
+    let steps = format!("budget: {:.2}M env steps ({} iterations of {batch})", end as f64 / 1e6, end.div_ceil(batch));
+    let prefix = format!("{}-", cfg.run.name);
+    let mut earlier: Vec<PathBuf> = fs::read_dir(runs_dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p != this && p.file_name().is_some_and(|n| n.to_string_lossy().starts_with(&prefix)))
+        .filter(|p| p.join("metrics.csv").is_file())
+        .collect();
+    earlier.sort_by_key(|p| fs::metadata(p.join("metrics.csv")).and_then(|m| m.modified()).ok());
+    let rate = earlier.iter().rev().find_map(|p| {
+        let t = dribble_core::metrics_csv::Table::read(&p.join("metrics.csv")).ok()?;
+        let (steps, wall) = (t.column("env_steps")?, t.column("wall_time_s")?);
+        let n = steps.len();
+        (n >= 5).then_some(())?;
+        let r = (steps[n - 1] - steps[0]) / (wall[n - 1] - wall[0]);
+        (r.is_finite() && r > 0.0).then(|| (p.clone(), r))
+    });
+    match rate {
+        Some((p, r)) => format!(
+            "{steps}: about {:.1} h at the {r:.0} env steps/s of {} on this machine; the progress line's eta is this run's",
+            end as f64 / r / 3600.0,
+            p.display()
+        ),
+        None => format!("{steps}; the progress line shows the ETA at this run's rate from its first iterations"),
+    }
+}
+
 /// Runs `broker train`. Returns the run directory.
 pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     let cfg = resolve_config(args)?;
@@ -389,6 +430,7 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         return Err(BadInput(format!("run {run_id} is already running ({} live processes)", report.alive_nodes)).into());
     }
     dribble_core::note!("broker: run {} in {} ({} workers)", run_id, run_dir.display(), cfg.run.workers);
+    dribble_core::note!("broker: {}", budget_line(&cfg, &args.runs_dir, &run_dir));
     dribble_core::say!("event=run_dir path={} run_id={run_id}", run_dir.display());
     dribble_core::signals::install();
     // The files of runs whose processes are all gone (a broker killed with SIGKILL).
@@ -449,14 +491,15 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
         c.start()?;
     }
 
-    let (outcome, leftover) = supervise_to_the_end(&mut children, &cfg.run, &run_id);
+    let (outcome, leftover, stopped) = supervise_to_the_end(&mut children, &cfg.run, &run_id);
     dribble_core::note!(
-        "broker: stopped ({}); restarts: {}; hung: {}; shared-memory files left: {leftover}",
+        "broker: stopped ({}); {}; restarts: {}; hung: {}; shared-memory files left: {leftover}",
         match &outcome {
             Ok(Outcome::Finished) => "training finished".to_owned(),
             Ok(Outcome::Interrupted) => "interrupted".to_owned(),
             Err(e) => format!("error: {e}"),
         },
+        stopped.line(),
         children.iter().map(|c| format!("{}={}", c.label, c.restarts)).collect::<Vec<_>>().join(" "),
         children.iter().map(|c| c.hangs).sum::<u32>()
     );
@@ -471,25 +514,29 @@ enum Outcome {
 
 /// Supervises `children` under `run`'s rules until the run ends, stops them all and removes what
 /// they left (heartbeats, shared memory); returns the outcome and the files still left.
-fn supervise_to_the_end(children: &mut [Supervised], run: &dribble_core::config::RunConfig, run_id: &RunId) -> (Result<Outcome>, usize) {
+fn supervise_to_the_end(
+    children: &mut [Supervised],
+    run: &dribble_core::config::RunConfig,
+    run_id: &RunId,
+) -> (Result<Outcome>, usize, Stopped) {
     let rules = Rules {
         hang_timeout: (run.hang_timeout_s > 0.0).then(|| Duration::from_secs_f64(run.hang_timeout_s)),
         crash_loop_exits: run.crash_loop_exits,
         crash_loop_window: Duration::from_secs_f64(run.crash_loop_window_s),
     };
     let outcome = supervise(children, &rules);
-    let leftover = stop_and_clean(children, run_id);
-    (outcome, leftover)
+    let (leftover, stopped) = stop_and_clean(children, run_id);
+    (outcome, leftover, stopped)
 }
 
 /// Stops every child and removes what they left (heartbeats, shared memory); returns the
 /// number of files still left.
-fn stop_and_clean(children: &mut [Supervised], run_id: &RunId) -> usize {
-    stop_all(children);
+fn stop_and_clean(children: &mut [Supervised], run_id: &RunId) -> (usize, Stopped) {
+    let stopped = stop_all(children);
     for c in children.iter() {
         let _ = fs::remove_file(&c.heartbeat);
     }
-    cleanup(run_id)
+    (cleanup(run_id), stopped)
 }
 
 /// The broker's rules for its children.
@@ -593,7 +640,35 @@ fn describe(status: ExitStatus) -> String {
     }
 }
 
-fn stop_all(children: &mut [Supervised]) {
+/// How long the children get to stop on their own before the broker kills them, s.
+pub const STOP_DEADLINE_S: u64 = 10;
+
+/// How a stop ended for the children: how long it took, and whom the broker had to kill.
+#[derive(Debug, Default)]
+pub struct Stopped {
+    took: Duration,
+    /// Killed at the deadline (a child that did not stop on its own: a bug).
+    deadline: Vec<String>,
+    /// Killed because a second signal asked for an immediate stop.
+    second_signal: Vec<String>,
+}
+
+impl Stopped {
+    /// The stop line's part about the children (the stop tests read it).
+    #[must_use]
+    pub fn line(&self) -> String {
+        let took = self.took.as_secs_f64();
+        if !self.deadline.is_empty() {
+            format!("children killed at the {STOP_DEADLINE_S} s deadline: {} (after {took:.1} s)", self.deadline.join(" "))
+        } else if !self.second_signal.is_empty() {
+            format!("children killed by a second signal: {} (after {took:.1} s)", self.second_signal.join(" "))
+        } else {
+            format!("children stopped on their own in {took:.1} s")
+        }
+    }
+}
+
+fn stop_all(children: &mut [Supervised]) -> Stopped {
     for c in children.iter() {
         if let Some(s) = &c.child {
             // SAFETY: kill(2) on our own, not yet reaped child.
@@ -602,7 +677,8 @@ fn stop_all(children: &mut [Supervised]) {
             }
         }
     }
-    let deadline = Instant::now() + Duration::from_secs(15);
+    let deadline = Instant::now() + Duration::from_secs(STOP_DEADLINE_S);
+    let mut stopped = Stopped::default();
     // Signals within the first 300 ms of the stop are the same press (a group Ctrl-C reaches
     // the broker and its children; `timeout` passes a signal on to its child and its group);
     // one after that is a second press.
@@ -626,6 +702,8 @@ fn stop_all(children: &mut [Supervised]) {
                     Ok(None) if now || Instant::now() > deadline => {
                         let _ = child.kill();
                         let _ = child.wait();
+                        let killed = if now { &mut stopped.second_signal } else { &mut stopped.deadline };
+                        killed.push(c.label.clone());
                         break;
                     }
                     Ok(None) => std::thread::sleep(Duration::from_millis(20)),
@@ -633,6 +711,8 @@ fn stop_all(children: &mut [Supervised]) {
             }
         }
     }
+    stopped.took = started.elapsed();
+    stopped
 }
 
 /// Removes what dead processes of the run left behind; returns the number of files remaining.

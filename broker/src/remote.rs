@@ -137,8 +137,12 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
     while !config_path.exists() {
         if crate::stop_requested() {
             // Stopped before the join: the gateway's heartbeat and files go too.
-            let leftover = crate::stop_and_clean(&mut children, &local_run);
-            dribble_core::note!("broker: host {} stopped (interrupted before joining); shared-memory files left: {leftover}", args.host);
+            let (leftover, stopped) = crate::stop_and_clean(&mut children, &local_run);
+            dribble_core::note!(
+                "broker: host {} stopped (interrupted before joining); {}; shared-memory files left: {leftover}",
+                args.host,
+                stopped.line()
+            );
             return Ok(dir);
         }
         if let Some(Spawned { child, .. }) = children[0].child.as_mut() {
@@ -166,15 +170,16 @@ pub fn join(args: &JoinArgs) -> Result<PathBuf> {
         w.start()?;
         children.push(w);
     }
-    let (outcome, leftover) = crate::supervise_to_the_end(&mut children, &cfg.run, &local_run);
+    let (outcome, leftover, stopped) = crate::supervise_to_the_end(&mut children, &cfg.run, &local_run);
     dribble_core::note!(
-        "broker: host {} stopped ({}); shared-memory files left: {leftover}",
+        "broker: host {} stopped ({}); {}; shared-memory files left: {leftover}",
         args.host,
         match &outcome {
             Ok(Outcome::Finished) => "the run is over",
             Ok(Outcome::Interrupted) => "interrupted",
             Err(_) => "error",
-        }
+        },
+        stopped.line()
     );
     outcome?;
     Ok(dir)

@@ -21,6 +21,30 @@ pub type Row = Vec<(String, f64)>;
 /// The columns every row starts with; the rest are TensorBoard scalars.
 pub const INDEX_COLUMNS: [&str; 3] = ["iteration", "env_steps", "wall_time_s"];
 
+/// Seconds to go for `remaining` env steps at the rate of `done` env steps in `elapsed_s`
+/// seconds (the progress line's and `time/eta_s`'s ETA); NaN before any rate is known.
+#[must_use]
+pub fn eta_s(remaining: u64, done: u64, elapsed_s: f64) -> f64 {
+    if done == 0 || elapsed_s <= 0.0 {
+        return f64::NAN;
+    }
+    remaining as f64 * elapsed_s / done as f64
+}
+
+/// `1h05m`, `12m`, `45s`; `--` for NaN (a run without an end, or no rate yet).
+#[must_use]
+pub fn hours_minutes(s: f64) -> String {
+    if !s.is_finite() {
+        return "--".to_owned();
+    }
+    let s = s.round() as u64;
+    match (s / 3600, (s % 3600) / 60) {
+        (0, 0) => format!("{s}s"),
+        (0, m) => format!("{m}m"),
+        (h, m) => format!("{h}h{m:02}m"),
+    }
+}
+
 /// A task's reward-term column: `rewards/<term>`, the term's mean per env step over the batch.
 #[must_use]
 pub fn reward_column(term: &str) -> String {
@@ -160,4 +184,17 @@ fn replay(events: &mut EventWriter, table: &Table) -> Result<()> {
         events.scalars(steps[k] as i64, now - (last_wall - walls[k]), &tags)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_eta_is_the_steps_to_go_at_the_rate_so_far() {
+        assert_eq!(eta_s(3_000, 1_000, 10.0), 30.0);
+        assert!(eta_s(3_000, 0, 10.0).is_nan() && eta_s(3_000, 10, 0.0).is_nan());
+        let shown: Vec<String> = [f64::NAN, 45.0, 59.6, 720.0, 3_900.0, 36_000.0].iter().map(|s| hours_minutes(*s)).collect();
+        assert_eq!(shown, ["--", "45s", "1m", "12m", "1h05m", "10h00m"]);
+    }
 }

@@ -26,7 +26,7 @@ use dribble_policy::{actor_variables, flatten_into, weights_spec};
 use tch::{Device, Kind, Tensor};
 
 use crate::checkpoint::{self, Checkpoint, CheckpointMeta};
-use crate::metrics::{reward_column, Row};
+use crate::metrics::{eta_s, hours_minutes, reward_column, Row};
 use crate::model::ModelSpec;
 use crate::ppo::{Batch, Ppo, UpdateStats};
 use crate::writer::DiskWriter;
@@ -223,6 +223,8 @@ pub struct Runner {
     episodes: EpisodeWindow,
     stale_chunks: u64,
     started: Instant,
+    /// Env steps at this process's start (a resume's), for the rate behind the ETA.
+    steps_at_start: u64,
     /// The automatic stage switch (it stays, its count frozen, once it fired).
     switch: Option<SwitchRule>,
     /// The highest curriculum stage among the chunks of the batch.
@@ -417,6 +419,7 @@ impl Runner {
             episodes: EpisodeWindow::default(),
             stale_chunks: 0,
             started: Instant::now(),
+            steps_at_start: progress.env_steps,
             switch,
             batch_stage: progress.stage,
             restart_window: false,
@@ -569,6 +572,16 @@ impl Runner {
         Ok(())
     }
 
+    /// Seconds to the configured end (`max_env_steps`, or `max_iterations`, whichever comes
+    /// first) at this process's rate so far; NaN for a run without an end.
+    fn eta_s(&self) -> f64 {
+        let (r, p) = (&self.cfg.run, &self.progress);
+        let batch = self.cfg.batch_steps() as u64;
+        let ends = [(r.max_env_steps > 0).then_some(r.max_env_steps), (r.max_iterations > 0).then(|| r.max_iterations * batch)];
+        let Some(end) = ends.into_iter().flatten().min() else { return f64::NAN };
+        eta_s(end.saturating_sub(p.env_steps), p.env_steps.saturating_sub(self.steps_at_start), self.started.elapsed().as_secs_f64())
+    }
+
     fn wall_time_s(&self) -> f64 {
         self.progress.wall_before_s + self.started.elapsed().as_secs_f64()
     }
@@ -605,6 +618,7 @@ impl Runner {
             ("losses/update_fraction", s.update_fraction),
             ("time/collect_s", c.seconds),
             ("time/learn_s", l.seconds),
+            ("time/eta_s", self.eta_s()),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))
@@ -631,9 +645,10 @@ impl Runner {
             row.push(("curriculum/switch_held".to_owned(), self.switch.as_ref().map_or(f64::NAN, |r| f64::from(r.held()))));
         }
         dribble_core::note!(
-            "it {:>5} | steps {:>9} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s | worker µs/step physics {:.0} infer {:.0} rest {beside:.0} wait {:.0}",
+            "it {:>5} | steps {:>9} | eta {} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s | worker µs/step physics {:.0} infer {:.0} rest {beside:.0} wait {:.0}",
             p.iteration,
             p.env_steps,
+            hours_minutes(self.eta_s()),
             s.approx_kl,
             s.clipfrac,
             s.explained_variance,
@@ -706,16 +721,19 @@ impl Runner {
         if it == 0 && !stopped {
             bail!("learner stopped before the first iteration");
         }
-        match dribble_core::signals::last().filter(|_| stopped) {
+        let line = match dribble_core::signals::last().filter(|_| stopped) {
             Some(sig) if it > 0 => {
-                dribble_core::say!(
-                    "learner stopped by {sig} iteration={it} env_steps={} (final checkpoint written)",
-                    self.progress.env_steps
-                )
+                format!("learner stopped by {sig} iteration={it} env_steps={} (final checkpoint written)", self.progress.env_steps)
             }
-            Some(sig) => dribble_core::say!("learner stopped by {sig} before its first iteration (no checkpoint)"),
-            None => dribble_core::say!("learner finished iteration={it} env_steps={}", self.progress.env_steps),
-        }
+            Some(sig) => format!("learner stopped by {sig} before its first iteration (no checkpoint)"),
+            None => format!("learner finished iteration={it} env_steps={}", self.progress.env_steps),
+        };
+        // The stop line after the teardown (the writer thread above, the ports, the node), so
+        // a learner that hangs in it never prints the line the stop tests wait for.
+        drop(self.rollouts);
+        drop(self.weights);
+        drop(self.transport);
+        dribble_core::say!("{line}");
         Ok(())
     }
 }

@@ -44,7 +44,11 @@ fn main() -> anyhow::Result<()> {
         return Ok(());
     }
     let args = dribble_sim_worker::worker::WorkerArgs { config: cli.config, run_id: cli.run_id, worker_id: cli.worker_id };
-    match dribble_sim_worker::worker::run(&args) {
+    let result = dribble_sim_worker::worker::run(&args);
+    if dribble_core::signals::termination_requested() {
+        dribble_sim_worker::worker::linger_if_asked();
+    }
+    match result {
         Ok(_) => Ok(()),
         // A stop that came while starting or in a wait that gave up: a stop, not a failure.
         Err(e) if dribble_core::signals::termination_requested() => {

@@ -156,6 +156,18 @@ pub fn load_config(path: &std::path::Path) -> Result<TrainConfig> {
     Ok(cfg)
 }
 
+/// For the stop tests only: a worker started with this variable set to S seconds lingers S
+/// seconds after its stop before it exits — a child slow to stop, which the broker must kill
+/// at its deadline (or at once on a second Ctrl-C) and say so in its stop line.
+pub const STOP_LINGER_ENV: &str = "DRIBBLE_TEST_STOP_LINGER_S";
+
+/// Sleeps `STOP_LINGER_ENV`'s seconds if it is set (see there).
+pub fn linger_if_asked() {
+    if let Some(s) = std::env::var(STOP_LINGER_ENV).ok().and_then(|v| v.parse::<f64>().ok()).filter(|s| *s > 0.0) {
+        std::thread::sleep(Duration::from_secs_f64(s));
+    }
+}
+
 /// Runs the worker until SIGINT/SIGTERM or until the learner goes away.
 pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
     let cfg = load_config(&args.config)?;
@@ -262,7 +274,12 @@ pub fn run(args: &WorkerArgs) -> Result<WorkerStats> {
         pending.lap(Stage::Send, &mut mark);
     }
     let by = dribble_core::signals::last().map_or(String::new(), |s| format!(" by {s}"));
-    dribble_core::say!("worker {} stopped{by}: {} dropped={}", args.worker_id, stats.line(), publisher.dropped());
+    let dropped = publisher.dropped();
+    // The stop line comes after the teardown (the scenes, the ports, the node), so a worker
+    // that hangs in it never prints the line the broker and the stop tests wait for.
+    drop((env, weights, publisher, heartbeat));
+    drop(transport);
+    dribble_core::say!("worker {} stopped{by}: {} dropped={dropped}", args.worker_id, stats.line());
     Ok(stats)
 }
 

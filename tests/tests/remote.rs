@@ -256,8 +256,8 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
 
     // A joined host stopped as users stop it: Ctrl-C (SIGINT to its process group), and
     // SIGTERM to `timeout` around it. Each time the gateway and the worker stop on their own
-    // (their stop lines; the broker's SIGKILL would come only after 15 s), join exits 0 and
-    // no file of the host is left.
+    // (their stop lines, and the host's stop line saying that none needed the broker's
+    // SIGKILL), join exits 0 within 10 s of the signal and no file of the host is left.
     for under_timeout in [false, true] {
         let mut c = if under_timeout {
             let mut c = Command::new("timeout");
@@ -274,6 +274,7 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
         let chunks = u(&run.host("hostc")["chunks"]);
         wait_for("hostc's chunks at the learner", T, ctx, || u(&run.host("hostc")["chunks"]) >= chunks + 2);
         let (how, sig) = if under_timeout { ("SIGTERM to timeout", libc::SIGTERM) } else { ("Ctrl-C", libc::SIGINT) };
+        let signalled = std::time::Instant::now();
         if under_timeout {
             p.signal(sig);
         } else {
@@ -281,6 +282,9 @@ fn a_host_joins_over_mutual_tls_trains_and_impostors_are_refused() {
             unsafe { libc::kill(-(p.pid() as i32), sig) };
         }
         assert!(p.wait_exit(T).success(), "{how}: {}", p.report());
+        let took = signalled.elapsed();
+        assert!(took <= Duration::from_secs(10), "{how}: join took {took:?} to stop\n{}", p.report());
+        assert!(p.stderr_text().contains("children stopped on their own in"), "{how}: {}", p.report());
         let w = u(&read_json(&dir.join("join.json"))["worker_base"]);
         let gw = std::fs::read_to_string(dir.join("logs/gateway.log")).unwrap_or_default();
         let worker = std::fs::read_to_string(dir.join(format!("logs/worker-{w}.log"))).unwrap_or_default();

@@ -1,10 +1,12 @@
 //! Stop means stop: real runs (the broker, learner and worker binaries) stopped the ways runs are
 //! stopped in practice — a terminal's Ctrl-C (SIGINT to the whole process group) at a random
 //! moment, twice in quick succession, SIGTERM to the broker alone, SIGINT to `timeout` — and
-//! each time every process is gone, each child stopped on its own (its own stop line, not the
-//! broker's SIGKILL after 15 s), nothing was restarted after the stop, the final checkpoint
-//! resumes, and no file of the run is left. SIGTERM to one worker alone restarts that worker
-//! while the run goes on.
+//! each time every process is gone within 10 s of the signal, each child stopped on its own
+//! (its own stop line, printed after its teardown, and the broker's stop line saying that none
+//! needed its SIGKILL), nothing was restarted after the stop, the final checkpoint resumes, and
+//! no file of the run is left. A child slow to stop is killed at the broker's deadline and a
+//! second Ctrl-C kills it at once, and the stop line says which. SIGTERM to one worker alone
+//! restarts that worker while the run goes on.
 //!
 //! Like the other multi-process tests these run the release binaries `scripts/test.sh` builds.
 
@@ -98,6 +100,14 @@ struct Run {
 }
 
 fn start(config: &str, under_timeout: bool) -> Run {
+    start_with(config, under_timeout, &[])
+}
+
+/// Every process of a stopped run is gone within this long of the stop signal.
+const STOP_WITHIN: Duration = Duration::from_secs(10);
+
+/// `start` with environment variables for the broker and its children.
+fn start_with(config: &str, under_timeout: bool, env: &[(&str, &str)]) -> Run {
     let dir = tempfile::tempdir().expect("tempdir");
     let base = dir.path().to_path_buf();
     std::fs::write(base.join("config.toml"), config).expect("config");
@@ -108,7 +118,7 @@ fn start(config: &str, under_timeout: bool) -> Run {
     } else {
         Command::new(bin("broker"))
     };
-    cmd.current_dir(&base).args(["train", "--config", "config.toml", "--runs-dir", "runs"]);
+    cmd.current_dir(&base).args(["train", "--config", "config.toml", "--runs-dir", "runs"]).envs(env.iter().copied());
     // Its own process group, as a shell gives a job: the group is what a Ctrl-C reaches.
     cmd.process_group(0);
     let mut proc = Proc::spawn(cmd);
@@ -168,25 +178,31 @@ fn files_left(run: &Run) -> Vec<PathBuf> {
 fn stop_and_check(mut run: Run, how: Stop) -> (tempfile::TempDir, PathBuf) {
     let group = -(run.proc.pid() as i32);
     let restarts_before = run.proc.stderr_text().matches("broker: restarting").count();
+    // When the (first) stop signal went.
+    let mut signalled = Instant::now();
     match how {
         Stop::GroupInt { after } => {
             wait_rows(&run, 1);
             std::thread::sleep(after);
+            signalled = Instant::now();
             signal(group, libc::SIGINT);
         }
         Stop::GroupIntAtStart => signal(group, libc::SIGINT),
         Stop::GroupIntTwice | Stop::SecondPress => {
             wait_rows(&run, if matches!(how, Stop::SecondPress) { 3 } else { 1 });
+            signalled = Instant::now();
             signal(group, libc::SIGINT);
             std::thread::sleep(Duration::from_millis(if matches!(how, Stop::SecondPress) { 1000 } else { 50 }));
             signal(group, libc::SIGINT);
         }
         Stop::BrokerTerm => {
             wait_rows(&run, 1);
+            signalled = Instant::now();
             signal(run.proc.pid() as i32, libc::SIGTERM);
         }
         Stop::UnderTimeout => {
             wait_rows(&run, 1);
+            signalled = Instant::now();
             // `timeout` passes the signal on to the broker (and to its group).
             signal(run.proc.pid() as i32, libc::SIGINT);
         }
@@ -204,9 +220,14 @@ fn stop_and_check(mut run: Run, how: Stop) -> (tempfile::TempDir, PathBuf) {
             std::thread::sleep(Duration::from_millis(20));
         }
     }
+    let took = signalled.elapsed();
+    assert!(took <= STOP_WITHIN, "every process gone within {STOP_WITHIN:?} of the stop signal, not {took:?}: {ctx}");
+    eprintln!("  every process gone {:.2} s after the signal", took.as_secs_f64());
     assert_eq!(report.matches("broker: restarting").count(), restarts_before, "nothing restarted after the stop: {ctx}");
     assert!(report.contains("broker: stopped (interrupted)"), "{ctx}");
     if !matches!(how, Stop::SecondPress) {
+        // The broker's SIGKILL fallback fires only at its deadline, and its stop line says so.
+        assert!(report.contains("children stopped on their own in"), "no child needed the broker's SIGKILL: {ctx}");
         // Each child stopped on its own, with its stop line: none needed the broker's SIGKILL.
         for w in ["worker-0", "worker-1"] {
             let l = log(&run, &format!("{w}.log"));
@@ -270,29 +291,80 @@ fn twenty_runs_stopped_in_every_usual_way_stop_cleanly_and_leave_nothing() {
         eprintln!("stop {k}: {} {how:?}", if is_dribble { "dribble" } else { "pendulum" });
         let run = start(if is_dribble { &dribble } else { PENDULUM }, matches!(how, Stop::UnderTimeout));
         let (_dir, run_dir) = stop_and_check(run, how);
-        if [0, 10, 11, 12, 14].contains(&k) {
+        // Every stop after an iteration resumes (one before any has no checkpoint to go on from).
+        if rows(&run_dir) > 0 {
             resumes(&run_dir, !matches!(how, Stop::SecondPress));
         }
     }
 }
 
+/// A stop whose children are slow (each worker lingers 60 s after its stop): a second Ctrl-C
+/// a second after the first kills them at once — the broker says so, exits 0 within 2 s of
+/// the second press, and its stop line names the children it killed.
+#[test]
+fn a_second_ctrl_c_makes_a_slow_stop_immediate_and_the_stop_line_says_so() {
+    let _serial = serial();
+    let mut run = start_with(PENDULUM, false, &[("DRIBBLE_TEST_STOP_LINGER_S", "60")]);
+    wait_rows(&run, 1);
+    let group = -(run.proc.pid() as i32);
+    signal(group, libc::SIGINT);
+    std::thread::sleep(Duration::from_secs(1));
+    let second = Instant::now();
+    signal(group, libc::SIGINT);
+    let status = run.proc.wait_exit(T);
+    let took = second.elapsed();
+    let report = run.proc.report();
+    assert!(status.success(), "{status:?}\n{report}");
+    assert!(took <= Duration::from_secs(2), "exit {took:?} after the second press\n{report}");
+    assert!(report.contains("broker: a second signal: killing the children now"), "{report}");
+    assert!(report.contains("children killed by a second signal: worker-0 worker-1"), "{report}");
+    let left = files_left(&run);
+    assert!(left.is_empty(), "files of the run left: {left:?}\n{report}");
+}
+
+/// A child that does not stop on its own (each worker lingers 60 s after its stop) is killed
+/// at the broker's 10 s deadline, and the stop line says so: the line every other stop test
+/// requires to read "children stopped on their own" cannot hide the SIGKILL.
+#[test]
+fn a_child_that_does_not_stop_is_killed_at_the_deadline_and_the_stop_line_says_so() {
+    let _serial = serial();
+    let mut run = start_with(PENDULUM, false, &[("DRIBBLE_TEST_STOP_LINGER_S", "60")]);
+    wait_rows(&run, 1);
+    let signalled = Instant::now();
+    signal(-(run.proc.pid() as i32), libc::SIGINT);
+    let status = run.proc.wait_exit(T);
+    let took = signalled.elapsed();
+    let report = run.proc.report();
+    assert!(status.success(), "{status:?}\n{report}");
+    assert!(took >= Duration::from_secs(10) && took < Duration::from_secs(60), "killed at the deadline, not after {took:?}\n{report}");
+    assert!(report.contains("children killed at the 10 s deadline: worker-0 worker-1"), "{report}");
+    assert!(!report.contains("children stopped on their own"), "{report}");
+    let left = files_left(&run);
+    assert!(left.is_empty(), "files of the run left: {left:?}\n{report}");
+}
+
+/// SIGTERM to one worker alone, more times than the crash-loop rule's K (5, within its 300 s
+/// window): each time that worker is restarted and the run goes on — a stop is not a crash.
 #[test]
 fn sigterm_to_one_worker_restarts_that_worker_and_the_run_goes_on() {
     let _serial = serial();
     let mut run = start(PENDULUM, false);
     wait_rows(&run, 2);
-    let (_, w1) = run.pids[2].clone();
-    signal(w1, libc::SIGTERM);
-    run.proc.wait_line("event=exited child=worker-1 status=stopped", T);
-    let line = run.proc.wait_line("event=spawned child=worker-1 ", T);
-    let new_pid: i32 = fields(&line)["pid"].parse().expect("pid");
-    assert_ne!(new_pid, w1);
-    let before = rows(&run.run_dir);
-    wait_rows(&run, before + 3);
-    let l = log(&run, "worker-1.log");
-    assert!(l.contains("worker 1 stopped by SIGTERM"), "{l}");
+    let k = 5; // PENDULUM keeps the default `run.crash_loop_exits`
+    for n in 1..=k + 1 {
+        let (_, w1) = run.pids[2].clone();
+        signal(w1, libc::SIGTERM);
+        run.proc.wait_line("event=exited child=worker-1 status=stopped", T);
+        let line = run.proc.wait_line("event=spawned child=worker-1 ", T);
+        let new_pid: i32 = fields(&line)["pid"].parse().expect("pid");
+        assert_ne!(new_pid, w1);
+        run.pids[2].1 = new_pid;
+        let before = rows(&run.run_dir);
+        wait_rows(&run, before + 2);
+        let l = log(&run, "worker-1.log");
+        assert_eq!(l.matches("worker 1 stopped by SIGTERM").count(), n, "stop {n}: {l}");
+    }
     assert!(!run.proc.report().contains("crash_loop"), "{}", run.proc.report());
-    run.pids[2].1 = new_pid;
     stop_and_check(run, Stop::GroupInt { after: Duration::ZERO });
 }
 
@@ -329,6 +401,50 @@ fn a_killed_broker_leaves_files_that_the_next_run_and_broker_clean_remove() {
         c
     });
     assert!(clean.wait_exit(T).success(), "{}", clean.report());
+}
+
+/// `broker clean` on planted files (heartbeat files named as a run's, `<stem>-<pid>-<nanos>`):
+/// a dead run (its pid gone), a live run (its pid alive and older than its files) and a dead
+/// run whose pid was reused (alive, but started after the run's files were written). Only
+/// the live run's file stays: a wrong pid decision either deletes a live run's memory or
+/// leaves a dead one's for ever.
+#[test]
+fn broker_clean_removes_dead_runs_and_keeps_a_live_one_whose_pid_is_alive() {
+    let _serial = serial();
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).expect("clock").as_nanos();
+    let gone = {
+        let mut c = Command::new("true").spawn().expect("true");
+        let pid = c.id();
+        c.wait().expect("wait");
+        pid
+    };
+    let me = std::process::id();
+    let plant = |what: &str, pid: u32, age: Duration| {
+        let id = RunId::new(&format!("cleantest{what}-{pid}-{nanos}")).expect("run id");
+        let path = dribble_core::heartbeat::path(&id, "learner");
+        let f = std::fs::File::create(&path).expect("plant");
+        f.set_modified(std::time::SystemTime::now() - age).expect("mtime");
+        path
+    };
+    let dead = plant("dead", gone, Duration::ZERO);
+    let live = plant("live", me, Duration::ZERO);
+    // This test process started within the last day; files from 30 days ago cannot be its.
+    let reused = plant("reused", me, Duration::from_secs(30 * 86_400));
+    let mut clean = Proc::spawn({
+        let mut c = Command::new(bin("broker"));
+        c.arg("clean");
+        c
+    });
+    let status = clean.wait_exit(T);
+    let report = clean.report();
+    let (dead_left, live_left, reused_left) = (dead.exists(), live.exists(), reused.exists());
+    for p in [&dead, &live, &reused] {
+        let _ = std::fs::remove_file(p);
+    }
+    assert!(status.success(), "{report}");
+    assert!(!dead_left, "a dead run's file is removed: {report}");
+    assert!(!reused_left, "a run whose pid was reused by a younger process is dead: {report}");
+    assert!(live_left, "a live run's file stays: {report}");
 }
 
 /// The README's main job stopped as a terminal stops it: Ctrl-C to the script's process group,
