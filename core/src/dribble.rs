@@ -476,6 +476,20 @@ pub struct RewardWeights {
     /// direction 1–4 s after the command; a weight here pays a quick turn there without
     /// changing what straight dribbling is paid.
     pub turn_window: f32,
+    /// The base's roll and pitch rates (legged_gym's ang_vel_xy, weight −0.05 there; the T1
+    /// dribbling peer's "body angular velocity" −0.05; ours 2026-12-25, issue 45's MuJoCo
+    /// falls): ω_x² + ω_y², the base's angular velocity in its own frame, rad²/s². A penalty
+    /// (its weight negative, default 0): the falls through deploy in MuJoCo come after a fast
+    /// spin past the ball, which rapier's policy does not pay for.
+    pub ang_vel_xy: f32,
+    /// A foot over the ball (ours, 2026-12-25, issue 45's MuJoCo falls): Σ_feet exp(−(d / 0.08)²),
+    /// d the distance (xy) from a foot origin (the sole's middle: the T1's sole spans −0.10 to
+    /// +0.12 m along the foot around it) to the ball's centre, m. 1 with a foot on top of the
+    /// ball, 0.37 at 8 cm, 0.02 for a foot beside it pushing (0.16 m: half the sole's width
+    /// and the radius), 0.0003 for a toe push from behind (0.23 m). A penalty (weight negative,
+    /// default 0): two of the three MuJoCo falls of `models/dribble-stage2-pitch` come as the
+    /// robot runs onto the ball it overtakes, which rapier's softer ball lets it get away with.
+    pub ball_step: f32,
 }
 
 impl Default for RewardWeights {
@@ -509,6 +523,8 @@ impl Default for RewardWeights {
             script_velocity: 0.0,
             ball_lateral: 0.0,
             turn_window: 0.0,
+            ang_vel_xy: 0.0,
+            ball_step: 0.0,
         }
     }
 }
@@ -516,7 +532,7 @@ impl Default for RewardWeights {
 impl RewardWeights {
     /// The weights in `DRIBBLE.reward_terms` order.
     #[must_use]
-    pub fn as_array(&self) -> [f32; 28] {
+    pub fn as_array(&self) -> [f32; 30] {
         [
             self.ref_joint_pos,
             self.orientation,
@@ -546,6 +562,8 @@ impl RewardWeights {
             self.script_velocity,
             self.ball_lateral,
             self.turn_window,
+            self.ang_vel_xy,
+            self.ball_step,
         ]
     }
 }

@@ -298,6 +298,8 @@ pub const DRIBBLE_REWARD_TERMS: &[&str] = &[
     "script_velocity",
     "ball_lateral",
     "turn_window",
+    "ang_vel_xy",
+    "ball_step",
 ];
 
 /// Writes an observation term by term in the order of its table, scaling each value; panics

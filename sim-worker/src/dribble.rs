@@ -47,7 +47,7 @@ pub const CRITIC_OBS_DIM: usize = DRIBBLE.critic_obs;
 const MAX_JOINTS: usize = 32;
 const _: () = assert!(DRIBBLE.act <= MAX_JOINTS && dribble_core::task::DRIBBLE_12.act <= MAX_JOINTS);
 /// Reward terms (`DRIBBLE.reward_terms`).
-pub const N_TERMS: usize = 28;
+pub const N_TERMS: usize = 30;
 /// Episode metrics (`DRIBBLE.episode_metrics`).
 pub const N_METRICS: usize = 12;
 const _: () = assert!(DRIBBLE.reward_terms.len() == N_TERMS && DRIBBLE.episode_metrics.len() == N_METRICS);
@@ -116,6 +116,8 @@ pub struct RewardInputs {
     pub command: [f32; 2],
     /// Within a held turn's window: after the command turned, at most `TURN_WINDOW_S` after it.
     pub in_turn_window: bool,
+    /// The base's angular velocity in its own frame, rad/s.
+    pub base_angvel_body: [f32; 3],
 }
 
 /// The raw value of every reward term (`DRIBBLE.reward_terms` order; weights apply after).
@@ -205,6 +207,12 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let ball_lateral =
         if c_speed > 1e-3 { -((r.ball_linvel[1] * c_hat[0] - r.ball_linvel[0] * c_hat[1]).abs() / c_speed).min(1.0) } else { 0.0 };
     let turn_window = if r.in_turn_window { ball_direction } else { 0.0 };
+    let ang_vel_xy = r.base_angvel_body[0].powi(2) + r.base_angvel_body[1].powi(2);
+    let ball_step = r
+        .feet_xy
+        .iter()
+        .map(|f| (-((f[0] - r.ball_position[0]).powi(2) + (f[1] - r.ball_position[1]).powi(2)) / 0.0064).exp())
+        .sum::<f32>();
     [
         ref_joint_pos,
         orientation,
@@ -234,6 +242,8 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
         script_velocity,
         ball_lateral,
         turn_window,
+        ang_vel_xy,
+        ball_step,
     ]
 }
 
@@ -905,6 +915,7 @@ impl Dribble {
             in_view_offset: r.in_view_offset,
             command: r.command,
             in_turn_window: r.held.is_some_and(|h| h.in_window(r.steps)),
+            base_angvel_body: rotate_inv(s.base_orientation, s.base_angvel),
         }
     }
 
@@ -1529,8 +1540,21 @@ mod tests {
         r.action_rate = 0.37;
         r.torque_sq = 1234.5;
         r.joints_at_limit = 3.0;
+        r.base_angvel_body = [0.5, -2.0, 7.0];
         let t = raw_terms(&r, &cfg);
         assert_eq!([t[k("action_rate")], t[k("torques")], t[k("joint_limits")]], [0.37, 1234.5, 3.0]);
+        // ang_vel_xy: the roll and pitch rates squared, the yaw rate (the turn itself) free.
+        assert_eq!(t[k("ang_vel_xy")], 0.25 + 4.0);
+        // ball_step: Σ_feet exp(−(d/0.08)²) — the feet at (0, ±0.125), the ball at (5, 0): 0;
+        // a foot on the ball 1, one 8 cm from it e^−1, one beside it pushing (0.16 m) e^−4.
+        assert_eq!(t[k("ball_step")], 0.0);
+        for (left, right, expect) in
+            [([5.0, 0.0], [4.5, 0.0], 1.0), ([5.08, 0.0], [9.0, 9.0], (-1.0f32).exp()), ([5.0, 0.16], [5.0, -0.16], 2.0 * (-4.0f32).exp())]
+        {
+            r.feet_xy = [left, right];
+            let got = raw_terms(&r, &cfg)[k("ball_step")];
+            assert!((got - expect).abs() < 1e-5, "feet {left:?} {right:?}: {got}, not {expect}");
+        }
     }
 
     /// The command terms of the stage-2 reward (weighted, summed) with the robot 0.3 m behind
