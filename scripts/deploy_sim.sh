@@ -6,7 +6,7 @@
 #   scripts/deploy_sim.sh [--robot mujoco|rapier] [--checkpoint DIR] [--seconds S] [--ball X,Y]
 #                         [--script COMMANDS.csv|none] [--symmetric] [--out DIR] [-- extra robot-side flags]
 #
-# Defaults: the shipped dribbling policy (models/dribble-stage2-close), 18 s, the ball 0.5 m
+# Defaults: the shipped dribbling policy (models/dribble-stage2-pitch-long), 18 s, the ball 0.5 m
 # ahead, the camera's field of view as the policy was trained (the checkpoint's
 # env.dribble.fov_scale), and a scripted turning command played through `operator`
 # (assets/commands/turns.csv: ahead at 0.8 m/s, 45° left at 6 s, 90° right of that at 12 s).
@@ -20,7 +20,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
 
 robot=mujoco
-checkpoint=models/dribble-stage2-close
+checkpoint=models/dribble-stage2-pitch-long
 seconds=18
 ball=0.5,0
 script=assets/commands/turns.csv

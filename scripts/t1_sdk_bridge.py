@@ -20,7 +20,7 @@ from the robot for --timeout-ms it stops publishing state (deploy then damps too
 On the robot's computer, with the robot in PREP mode on the ground (Booster's own procedure):
 
   .venv/bin/python scripts/t1_sdk_bridge.py --net 127.0.0.1        # the SDK's network interface
-  target/release/deploy --checkpoint models/dribble-stage2-close    # in another terminal
+  target/release/deploy --checkpoint models/dribble-stage2-pitch-long    # in another terminal
 
   .venv/bin/python scripts/t1_sdk_bridge.py --dry-run --seconds 2   # no SDK channel: a synthetic
       standing LowState, the robot interface for real, and every LowCmd printed instead of written

@@ -13,7 +13,7 @@
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
-checkpoint=models/dribble-stage2-close
+checkpoint=models/dribble-stage2-pitch-long
 per_target=15
 obstacle_trials=15
 out=runs/target-test-mujoco

@@ -435,7 +435,7 @@ fn the_operators_damping_switch_damps_then_ramps_back_to_the_policy() {
 fn the_mujoco_side_plays_the_target_and_obstacle_operators_and_dribble_eval_judges_them() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = tempfile::tempdir().expect("tempdir");
-    let policy = "models/dribble-stage2-close";
+    let policy = "models/dribble-stage2-pitch-long";
     let mut trials = Vec::new();
     for (name, case, flags) in
         [("target0", "task = \"target\"\ntarget = 0\n", ["--target", "4.5,0"]), ("obstacle", "task = \"obstacle\"\n", ["--obstacle", "1"])]
@@ -514,7 +514,7 @@ fn the_mujoco_side_plays_the_target_and_obstacle_operators_and_dribble_eval_judg
 fn the_mujoco_side_s_turn_operator_waits_at_zero_before_the_command_and_the_judge_records_it() {
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = tempfile::tempdir().expect("tempdir");
-    let policy = "models/dribble-stage2-close";
+    let policy = "models/dribble-stage2-pitch-long";
     let domain = RunId::unique("deploy-turn");
     let out = dir.path().join("turn90-1");
     let mut robot = robot_side(

@@ -159,7 +159,7 @@ fn the_walk_test_judges_the_walker_and_the_walker_script_drives_it_through_the_t
 
 /// The policy the README ships (`README.md` and `docs/RESULTS.md` name it).
 fn shipped() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-close")
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models/dribble-stage2-pitch-long")
 }
 
 #[test]
@@ -218,11 +218,12 @@ fn judge_turns_plays_a_checkpoint_by_iteration_at_2_ms_and_its_summary_agrees_wi
     let dir = tempfile::tempdir().expect("tempdir");
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let iteration = "1247"; // models/dribble-stage2-close/checkpoints/ckpt-00001247
+    let close = repo.join("models/dribble-stage2-close");
     let judge = |extra: &[&str]| {
         let r = Command::new("bash")
             .arg(repo.join("scripts/judge_turns.sh"))
             .arg("--run")
-            .arg(shipped())
+            .arg(&close)
             .args(["--trials", "1", "--out"])
             .arg(dir.path())
             .args(extra)
@@ -298,7 +299,7 @@ fn judge_turns_plays_a_checkpoint_by_iteration_at_2_ms_and_its_summary_agrees_wi
         .output()
         .expect("dribble-eval");
     let err = String::from_utf8_lossy(&r.stderr);
-    assert!(!r.status.success() && err.contains("--iteration 3") && err.contains("it has 1247"), "{err}");
+    assert!(!r.status.success() && err.contains("--iteration 3") && err.contains("it has 306"), "{err}");
 }
 
 #[test]
