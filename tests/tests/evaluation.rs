@@ -163,7 +163,7 @@ fn shipped() -> PathBuf {
 }
 
 #[test]
-fn the_shipped_policy_turns_the_ball_the_commanded_way_in_every_turn_test_case_within_a_long_hold() {
+fn the_shipped_policy_turns_the_ball_by_the_commanded_angle_in_every_turn_test_roll_out_within_a_long_hold() {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("turn");
     let r = Command::new(bin("dribble-eval"))
@@ -179,31 +179,31 @@ fn the_shipped_policy_turns_the_ball_the_commanded_way_in_every_turn_test_case_w
     let csv = std::fs::read_to_string(out.join("turn.csv")).expect("turn.csv");
     let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
     let col = |n: &str| header.iter().position(|h| *h == n).expect(n);
-    // The long window (the second half of the hold): each case's ball has turned the commanded
-    // way on average, and at most one roll-out of the eight the other way. On the regulation
-    // ball (2026-12-25, docs/RESULTS.md round 18) this policy turns 7 of 8 the commanded way
-    // here, by 41–86°, and one left 90° roll-out −7.5°; on the old ball it turned all eight.
-    let mut by_case: std::collections::BTreeMap<String, Vec<f64>> = Default::default();
-    let mut wrong_way = Vec::new();
+    // The long window (the second half of the hold): every roll-out's ball has turned the
+    // commanded way by the commanded angle within 25 %. On the regulation ball this policy's
+    // eight here (2026-12-25) are 6–10 % off: 47.9°, 41.2°, 82.8°, 96.1°, −44.0°, −43.2°,
+    // −94.3°, −81.3° (`models/dribble-stage2-close`, the default before, turned one of eight
+    // the wrong way and the rest by 41–86°). The evaluation is deterministic: same seed, same
+    // roll-outs.
+    let mut off = Vec::new();
+    let mut cases = std::collections::BTreeSet::new();
     for line in csv.lines().skip(1) {
         let v: Vec<&str> = line.split(',').collect();
         assert_eq!(v[col("completed")], "1", "every roll-out reaches the turn: {line}");
         assert_eq!(v[col("fell")], "0", "{line}");
-        let sign = if v[col("turn")].starts_with("left") { 1.0 } else { -1.0 };
+        let turn = v[col("turn")];
+        cases.insert(turn.to_string());
+        let angle: f64 = turn.trim_start_matches("left ").trim_start_matches("right ").trim_end_matches('°').parse().expect("the angle");
+        let sign = if turn.starts_with("left") { 1.0 } else { -1.0 };
         let change: f64 = v[col("long_change_deg")].parse().expect("long_change_deg");
-        if sign * change <= 5.0 {
-            wrong_way.push(line.to_string());
+        if (sign * change - angle).abs() > 0.25 * angle {
+            off.push(line.to_string());
         }
-        by_case.entry(v[col("turn")].to_string()).or_default().push(sign * change);
         let paper: f64 = v[col("change_deg")].parse().expect("change_deg");
-        assert!(paper.abs() < 90.0, "{line}");
+        assert!(paper.abs() < 120.0, "{line}");
     }
-    assert_eq!(by_case.len(), 4, "{csv}");
-    for (case, changes) in &by_case {
-        let mean = changes.iter().sum::<f64>() / changes.len() as f64;
-        assert!(mean > 5.0, "{case}: turned the commanded way by {mean:.1}° on average, not more than 5°:\n{csv}");
-    }
-    assert!(wrong_way.len() <= 1, "roll-outs not turned the commanded way by more than 5°: {wrong_way:?}");
+    assert_eq!(cases.len(), 4, "{csv}");
+    assert!(off.is_empty(), "roll-outs whose ball did not turn the commanded angle within 25 % in the long window: {off:?}");
     let heading = std::fs::read_to_string(out.join("turn-heading.csv")).expect("turn-heading.csv");
     assert!(heading.lines().count() > 8 * 100, "the heading of every roll-out through its 6 s hold");
     assert!(out.join("turn-heading.png").metadata().expect("png").len() > 5000);
