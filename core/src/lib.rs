@@ -14,6 +14,7 @@ pub mod heartbeat;
 pub mod metrics_csv;
 pub mod mirror;
 pub mod randomization;
+pub mod rng;
 pub mod robot_io;
 pub mod robot_model;
 pub mod rollout;

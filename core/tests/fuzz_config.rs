@@ -6,27 +6,12 @@
 //! count per config comes from `DRIBBLE_FUZZ_CASES` (default 200: CI's bounded run;
 //! `scripts/fuzz.sh` runs a long campaign).
 //!
-//! A seeded mutation loop, not proptest: as `tests/Cargo.toml` notes, a dev-dependency's
+//! A seeded mutation loop (`dribble_core::rng::SplitMix`), not proptest: as `tests/Cargo.toml` notes, a dev-dependency's
 //! features (proptest's `bitflags/std`) make `cargo test` rebuild the Zenoh chain that the
 //! release build has just built.
 
 use dribble_core::config::TrainConfig;
-
-/// SplitMix64: the same edits for the same seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
+use dribble_core::rng::SplitMix;
 
 /// Values a hostile or careless edit puts where a config value was.
 const VALUES: &[&str] = &[
@@ -58,7 +43,7 @@ fn cases() -> usize {
     std::env::var("DRIBBLE_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(200)
 }
 
-fn mutate(text: &str, rng: &mut Rng) -> String {
+fn mutate(text: &str, rng: &mut SplitMix) -> String {
     let lines: Vec<&str> = text.lines().collect();
     let pick = rng.below(lines.len());
     match rng.below(6) {
@@ -133,7 +118,7 @@ fn random_edits_of_the_shipped_configs_never_panic_and_every_refusal_names_its_f
     for (k, path) in configs.iter().enumerate() {
         let text = std::fs::read_to_string(path).expect("config");
         assert!(TrainConfig::from_toml(&text).is_ok(), "{} parses as shipped", path.display());
-        let mut rng = Rng(seed ^ (k as u64).wrapping_mul(0x1000_0000_01b3));
+        let mut rng = SplitMix::new(seed ^ (k as u64).wrapping_mul(0x1000_0000_01b3));
         for case in 0..n {
             let edited = mutate(&text, &mut rng);
             let outcome = std::panic::catch_unwind(|| match TrainConfig::from_toml(&edited) {

@@ -8,20 +8,7 @@
 
 use std::path::Path;
 
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
+use dribble_core::rng::SplitMix;
 
 fn cases() -> usize {
     std::env::var("DRIBBLE_FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(200)
@@ -29,7 +16,7 @@ fn cases() -> usize {
 
 /// A damaged copy of `bytes`: cut short, or 1–8 bits flipped, half the time within the first
 /// `head` bytes (the safetensors header's length and JSON, the msgpack map's keys).
-fn damage(bytes: &[u8], head: usize, rng: &mut Rng) -> Vec<u8> {
+fn damage(bytes: &[u8], head: usize, rng: &mut SplitMix) -> Vec<u8> {
     let mut out = bytes.to_vec();
     if rng.below(3) == 0 {
         out.truncate(rng.below(bytes.len()));
@@ -48,7 +35,7 @@ fn campaign(original: &Path, head: usize, seed: u64, read: impl Fn(&Path) -> any
     let bytes = std::fs::read(original).expect("the committed checkpoint");
     let dir = tempfile::tempdir().expect("tempdir");
     let file = dir.path().join(original.file_name().expect("name"));
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix::new(seed);
     let (mut ok, mut refused) = (0, 0);
     for case in 0..cases() {
         std::fs::write(&file, damage(&bytes, head, &mut rng)).expect("write");

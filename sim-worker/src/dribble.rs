@@ -29,12 +29,12 @@ use dribble_core::task::{ObsWriter, DRIBBLE};
 use dribble_core::TaskSpec;
 
 use crate::env::{Episodes, StepSlices, VecEnv};
-use crate::pendulum::SplitMix;
 use crate::protocols::{xy, WalkerScript};
 use crate::randomization::Randomization;
 use crate::robot::{Fidelity, Terrain};
 use crate::t1::{RobotScenes, SceneState, ScenesOptions};
 use crate::t1_stand::{rotate_inv, PolicyStep};
+use dribble_core::rng::SplitMix;
 
 /// Joints of the T1 (the action size on the T1; another robot's follows its joints, see
 /// `dribble_core::task::dribble_for_joints`).

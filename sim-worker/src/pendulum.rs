@@ -23,32 +23,7 @@ pub const MAX_EPISODE_STEPS: u32 = 200;
 const N_TERMS: usize = 3;
 const _: () = assert!(PENDULUM.reward_terms.len() == N_TERMS && PENDULUM.obs == 3 && PENDULUM.critic_obs == 3 && PENDULUM.act == 1);
 
-/// A small deterministic PRNG (SplitMix64), so a seed fixes every reset.
-#[derive(Debug, Clone)]
-pub struct SplitMix(u64);
-
-impl SplitMix {
-    /// A generator from `seed`.
-    #[must_use]
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    /// Next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [lo, hi).
-    pub fn uniform(&mut self, lo: f32, hi: f32) -> f32 {
-        let u = (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32;
-        lo + (hi - lo) * u
-    }
-}
+use dribble_core::rng::SplitMix;
 
 /// `x` wrapped to [−π, π), as gymnasium's `angle_normalize`.
 #[must_use]

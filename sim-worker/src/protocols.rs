@@ -25,10 +25,10 @@ use dribble_policy::Actor;
 
 use crate::dribble::{Dribble, N_METRICS};
 use crate::env::StepBuffers;
-use crate::pendulum::SplitMix;
 use crate::t1::SceneState;
 use crate::t1_stand::PolicyStep;
 use crate::worker::step_mean_action;
+use dribble_core::rng::SplitMix;
 
 /// The ball's start, m ahead of the robot.
 pub const BALL_START: [f32; 2] = [0.5, 0.0];

@@ -4,7 +4,7 @@
 
 pub use dribble_core::randomization::Randomization;
 
-use crate::pendulum::SplitMix;
+use dribble_core::rng::SplitMix;
 
 /// One env's draw.
 #[derive(Debug, Clone, PartialEq)]

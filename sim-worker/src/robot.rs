@@ -119,7 +119,7 @@ impl Terrain {
     pub fn heights(&self) -> Option<(usize, Vec<f32>)> {
         let Terrain::Rough { amplitude, cell, size, seed } = *self else { return None };
         let n = (size / cell).round() as usize + 1;
-        let mut rng = crate::pendulum::SplitMix::new(seed);
+        let mut rng = dribble_core::rng::SplitMix::new(seed);
         Some((n, (0..n * n).map(|_| rng.uniform(-amplitude, amplitude)).collect()))
     }
 

@@ -204,7 +204,7 @@ pub fn run(a: &RobotSideArgs) -> Result<RobotSideSummary> {
     let (mut q_t, mut kp, mut kd) = (nominal.default_pose.clone(), nominal.kp.clone(), nominal.kd.clone());
     let mut sum = RobotSideSummary { last_mode: -1, min_base_height: f32::INFINITY, ..RobotSideSummary::default() };
     let mut latencies = Vec::new();
-    let mut rng = crate::pendulum::SplitMix::new(a.seed);
+    let mut rng = dribble_core::rng::SplitMix::new(a.seed);
     let mut in_flight: std::collections::VecDeque<(Instant, BallDetection)> = Default::default();
     let mut s = SceneState::default();
     let mut prev_linvel = [0f32; 3];

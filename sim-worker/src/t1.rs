@@ -11,9 +11,9 @@ use dribble_core::stages::{Stage, StageTimes};
 use rapier3d::prelude::*;
 
 use crate::ball::{Ball, BallParams};
-use crate::pendulum::SplitMix;
 use crate::randomization::{Draw, Randomization, Sample};
 use crate::robot::{Fidelity, FootContact, RobotScene, Terrain};
+use dribble_core::rng::SplitMix;
 
 /// How actions become targets, and what each scene draws at reset.
 #[derive(Debug, Clone, PartialEq)]

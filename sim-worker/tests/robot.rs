@@ -227,7 +227,7 @@ fn with_stiff_ankles_the_t1_stands_on_mildly_rough_ground_and_a_slope() {
 
 #[test]
 fn a_randomization_draw_changes_mass_and_gains_by_what_it_drew() {
-    use dribble_sim_worker::pendulum::SplitMix;
+    use dribble_core::rng::SplitMix;
     use dribble_sim_worker::randomization::{Randomization, Sample};
     let base = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
     let mut scene = RobotScene::new(&t1(), Fidelity::default()).expect("load T1");
