@@ -51,6 +51,71 @@ class Mapping(unittest.TestCase):
             bridge.joint_map(NAMES + ["Left_Tail_Wag"], br)
 
 
+# A second source of the T1's serial joint order: Booster's own deploy code,
+# BoosterRobotics/booster_gym, deploy/configs/T1.yaml (commit da396a0), whose per-joint lists run
+# in the SDK's serial order (head 2, arms 4 + 4, waist, legs 6 + 6) and whose `parallel_mech_indexes`
+# names the four ankle motors. Copied values (nothing is fetched at test time):
+BOOSTER_GYM_T1 = {
+    "default_qpos": [0, 0, 0.2, -1.35, 0, -0.5, 0.2, 1.35, 0, 0.5, 0,
+                     -0.2, 0, 0, 0.4, -0.25, 0, -0.2, 0, 0, 0.4, -0.25, 0],
+    "stiffness": [20, 20, 20, 20, 20, 20, 20, 20, 20, 20, 200,
+                  200, 200, 200, 200, 50, 50, 200, 200, 200, 200, 50, 50],
+    "torque_limit": [7, 7, 10, 10, 10, 10, 10, 10, 10, 10, 30,
+                     60, 25, 30, 60, 24, 15, 60, 25, 30, 60, 24, 15],
+    "parallel_mech_indexes": [15, 16, 21, 22],
+}
+
+
+class SecondSource(unittest.TestCase):
+    """Our joint map against Booster's deploy config: each of our joints, at the SDK index we map it
+    to, has Booster's default angle and stiffness, and the ankles Booster's torque limits (24 N·m
+    pitch, 15 N·m roll) — so a pitch/roll swap of the ankles (default −0.25 against 0, limit 24
+    against 15) or of two legs fails here, whatever our alias table says."""
+
+    idx = bridge.joint_map(NAMES, br)
+
+    def test_every_joint_has_booster_s_default_angle_and_stiffness_at_its_sdk_index(self):
+        for k, (name, j) in enumerate(zip(NAMES, self.idx)):
+            self.assertAlmostEqual(BOOSTER_GYM_T1["default_qpos"][j], CFG["default_pose"][k], places=6, msg=name)
+            self.assertAlmostEqual(BOOSTER_GYM_T1["stiffness"][j], CFG["kp"][k], places=6, msg=name)
+
+    def test_the_ankles_are_booster_s_parallel_motors_pitch_then_roll(self):
+        ankles = {n: j for n, j in zip(NAMES, self.idx) if "Ankle" in n}
+        self.assertEqual(sorted(ankles.values()), BOOSTER_GYM_T1["parallel_mech_indexes"])
+        for name, j in ankles.items():
+            limit = BOOSTER_GYM_T1["torque_limit"][j]
+            self.assertEqual(limit, 24 if "Pitch" in name else 15, name)
+            self.assertAlmostEqual(limit, CFG["torque_limit"][NAMES.index(name)], places=6, msg=name)
+
+
+class SdkObjects(unittest.TestCase):
+    """The state conversion on the SDK's own message types. The binding cannot fill a MotorState
+    from Python (its setters are bound without a value argument: `m.q = 0.5` raises TypeError) and
+    has no LowState publisher to loop one back through DDS (only `B1LowStateSubscriber`), so the
+    motors keep the SDK's own defaults (0) and the IMU, which is writable, carries the values."""
+
+    idx = bridge.joint_map(NAMES, br)
+
+    def test_the_binding_still_refuses_motor_writes(self):
+        # If this starts to fail, the binding can fill motors: use them in the test below.
+        with self.assertRaises(TypeError):
+            br.MotorState().q = 0.5
+
+    def test_a_low_state_of_sdk_objects_converts(self):
+        low = br.LowState()
+        low.motor_state_serial = [br.MotorState() for _ in range(int(br.kJointCnt))]
+        imu = br.ImuState()
+        imu.rpy, imu.gyro, imu.acc = [0.1, -0.2, 0.3], [0.01, 0.02, 0.03], [0.0, 0.0, 9.81]
+        low.imu_state = imu
+        s = bridge.state_from_low_state(low, self.idx)
+        self.assertEqual(s.n_joints, len(NAMES))
+        self.assertEqual([s.q[k] for k in range(len(NAMES))], [0.0] * len(NAMES))
+        want = bridge.quat_xyzw_from_rpy(0.1, -0.2, 0.3)
+        for g, w in zip(s.imu_quat_xyzw, want):
+            self.assertAlmostEqual(g, w, places=6)
+        self.assertAlmostEqual(s.imu_gyro[1], 0.02, places=6)
+
+
 class Conversions(unittest.TestCase):
     idx = bridge.joint_map(NAMES, br)
 
