@@ -111,15 +111,12 @@ fn stand_and_see(side: Side) {
     let domain = RunId::unique("deploy-test");
     // Robot-side time: the ball 3 m ahead; a camera that sees it wherever the stand policy turns
     // its head (the widest field of view, 170°); no camera frames in 6–7 s. Targets are waited
-    // for up to 200 ms, so a busy machine delays the robot's clock, not its actuation: with 15 ms
-    // (until 2026-12-25) the MuJoCo side under `scripts/test_under_load.sh` got 219 of 612
-    // targets late (p99 11 ms, max 31 ms) and the robot fell on stale targets. Wall-clock timing
-    // is measured by `scripts/bench_deploy.sh`, not asserted here.
+    // for up to 15 ms, so a busy machine delays the robot's clock, not its actuation.
     let mut robot = robot_side(
         side,
         &domain,
         &dir.path().join("robot"),
-        &["--seconds", "17", "--ball", "3,0", "--fov-scale", "3", "--blind", "6:7", "--wait-targets-ms", "200"],
+        &["--seconds", "17", "--ball", "3,0", "--fov-scale", "3", "--blind", "6:7", "--wait-targets-ms", "15"],
     );
     // A busy machine must not read as a dead robot here (the stale rule has its own test).
     let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--seconds", "14.5", "--ramp-s", "1", "--stale-cycles", "25"]);
