@@ -593,6 +593,7 @@ impl Runner {
         let s = l.stats;
         let p = self.progress;
         let sps = self.cfg.batch_steps() as f64 / (c.seconds + l.seconds);
+        let eta = self.eta_s();
         let mut row: Row = [
             ("iteration", p.iteration as f64),
             ("env_steps", p.env_steps as f64),
@@ -618,7 +619,7 @@ impl Runner {
             ("losses/update_fraction", s.update_fraction),
             ("time/collect_s", c.seconds),
             ("time/learn_s", l.seconds),
-            ("time/eta_s", self.eta_s()),
+            ("time/eta_s", eta),
         ]
         .into_iter()
         .map(|(k, v)| (k.to_owned(), v))
@@ -648,7 +649,7 @@ impl Runner {
             "it {:>5} | steps {:>9} | eta {} | sps {sps:>7.0} | return {mean_return:>8.1} | len {mean_length:>5.0} | kl {:.4} | clip {:.3} | ev {:.2} | std {:.3} | vloss {:.3} | lr {:.1e} | lag {:.2} | collect {:.2}s learn {:.2}s | worker µs/step physics {:.0} infer {:.0} rest {beside:.0} wait {:.0}",
             p.iteration,
             p.env_steps,
-            hours_minutes(self.eta_s()),
+            hours_minutes(eta),
             s.approx_kl,
             s.clipfrac,
             s.explained_variance,

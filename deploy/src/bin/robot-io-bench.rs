@@ -41,6 +41,14 @@ fn from_bytes<M: RobotMessage>(b: &[u8]) -> M {
     m
 }
 
+/// The controller's answer to a state: zero targets carrying the state's sequence and stamp.
+fn answer(s: &RobotState) -> JointTargets {
+    let mut t = JointTargets::zeroed();
+    t.state_seq = s.header.seq;
+    t.state_stamp_ns = s.header.stamp_ns;
+    t
+}
+
 fn controller(kind: &str, at: &str, cycles: u32) -> Result<()> {
     // Answers every state until the robot side has had its `cycles + 1` answers and then gone
     // quiet for 1 s (its first state may come more than once: it is resent until answered); no
@@ -68,10 +76,7 @@ fn controller(kind: &str, at: &str, cycles: u32) -> Result<()> {
             loop {
                 sub.wait(Duration::from_millis(200))?;
                 while let Some(s) = sub.latest()? {
-                    let mut t = JointTargets::zeroed();
-                    t.state_seq = s.header.seq;
-                    t.state_stamp_ns = s.header.stamp_ns;
-                    publ.send(t)?;
+                    publ.send(answer(&s))?;
                     (n, last) = (n + 1, Instant::now());
                 }
                 if idle(n, last)? {
@@ -88,10 +93,7 @@ fn controller(kind: &str, at: &str, cycles: u32) -> Result<()> {
                 match sock.recv_from(&mut buf) {
                     Ok((len, from)) => {
                         let s: RobotState = from_bytes(&buf[..len]);
-                        let mut t = JointTargets::zeroed();
-                        t.state_seq = s.header.seq;
-                        t.state_stamp_ns = s.header.stamp_ns;
-                        sock.send_to(as_bytes(&t), from)?;
+                        sock.send_to(as_bytes(&answer(&s)), from)?;
                         (n, last) = (n + 1, Instant::now());
                     }
                     Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut) => {}
