@@ -383,6 +383,17 @@ impl<M: RobotMessage> RobotPublisher<M> {
         self.notifier.notify().map_err(ice("notify a robot message"))?;
         Ok(*m.header())
     }
+
+    /// Sends `m` as a relay does (`robot-faults`): the writer's version, size and time stamp
+    /// kept as they are, only the sequence number this publisher's own, so that the reader's
+    /// missed count is the relay hop's losses alone. Returns the header as sent.
+    pub fn relay(&mut self, mut m: M) -> Result<MsgHeader, TransportError> {
+        m.header_mut().seq = self.seq;
+        self.seq += 1;
+        self.publisher.send_copy(m).map_err(ice("relay a robot message"))?;
+        self.notifier.notify().map_err(ice("notify a robot message"))?;
+        Ok(*m.header())
+    }
 }
 
 /// Reads messages of one kind; refuses (and counts) other versions, counts missed ones.

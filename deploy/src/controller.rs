@@ -162,6 +162,8 @@ pub struct Counters {
     pub actions_clipped: u64,
     /// Detections dropped for low confidence.
     pub low_confidence: u64,
+    /// Non-finite target positions replaced by the default pose's (entries; 0 unless a bug).
+    pub targets_non_finite: u64,
 }
 
 /// The controller: turns the newest state (and detections, command) into joint targets.
@@ -312,6 +314,7 @@ impl Controller {
             Mode::Damping => {
                 t.q[..n].copy_from_slice(&state.q[..n]);
                 t.kd[..n].copy_from_slice(&self.cfg.damping_kd);
+                self.guard(&mut t);
                 return t;
             }
             Mode::Ramp => {
@@ -334,14 +337,25 @@ impl Controller {
         }
         t.kp[..n].copy_from_slice(&self.model.kp);
         t.kd[..n].copy_from_slice(&self.model.kd);
-        for k in 0..n {
+        self.guard(&mut t);
+        t
+    }
+
+    /// The last word on every target sent, in every mode: a non-finite position becomes the
+    /// default pose's (counted; nothing upstream should produce one — `checks` refuses the
+    /// states that would), then every position is clamped to its joint's limits (counted).
+    fn guard(&mut self, t: &mut JointTargets) {
+        for k in 0..self.model.joints.len() {
+            if !t.q[k].is_finite() {
+                self.counters.targets_non_finite += 1;
+                t.q[k] = self.model.default_pose[k];
+            }
             let [lo, hi] = self.model.limits[k];
             if t.q[k] < lo || t.q[k] > hi {
                 self.counters.targets_clamped += 1;
                 t.q[k] = t.q[k].clamp(lo, hi);
             }
         }
-        t
     }
 
     fn policy_targets(&mut self, state: &RobotState, command: [f32; 2], out: &mut [f32]) {

@@ -20,6 +20,7 @@ use dribble_core::robot_model::RobotModel;
 use dribble_core::run::RunId;
 use serde::Serialize;
 
+use crate::checks::{check_command, check_detection, check_state, Refused};
 use crate::controller::{resolve_checkpoint, Controller, ControllerConfig, Mode, Policy};
 
 /// Command-line settings of `deploy`.
@@ -122,14 +123,37 @@ pub struct Summary {
     pub state_to_targets_us: [f64; 3],
     /// |cycle start − absolute deadline|, µs: p50, p99, max.
     pub jitter_us: [f64; 3],
-    /// State messages refused (version/size) and missed (sequence gaps).
+    /// State messages refused for their version or size (header).
     pub state_refused: u64,
-    /// State messages never seen.
+    /// State messages never seen (sequence gaps).
     pub state_missed: u64,
-    /// Detections taken, and refused.
+    /// State messages refused by `checks`: a NaN or an infinity in a field.
+    pub state_non_finite: u64,
+    /// … a value outside its plausible range.
+    pub state_out_of_range: u64,
+    /// … for another joint count.
+    pub state_joints: u64,
+    /// … stamped in the future.
+    pub state_stamp: u64,
+    /// States taken but not acted on: their policy slot had been served (a robot faster than
+    /// the policy rate, a duplicate, a late or reordered message).
+    pub state_not_newer: u64,
+    /// Detections received (the version refusals not among them).
     pub detections: u64,
-    /// Detections refused for their version.
+    /// Detections refused for their version or size (header).
     pub detections_refused: u64,
+    /// Detections never seen (sequence gaps).
+    pub detections_missed: u64,
+    /// Detections refused by `checks`: non-finite.
+    pub detections_non_finite: u64,
+    /// … out of range (or of an unknown kind).
+    pub detections_out_of_range: u64,
+    /// … stamped in the future.
+    pub detections_stamp: u64,
+    /// Operator commands refused by `checks` (non-finite or too fast).
+    pub commands_refused: u64,
+    /// Non-finite target positions replaced before sending (0 unless a bug).
+    pub targets_non_finite: u64,
     /// Target entries clamped to joint limits.
     pub targets_clamped: u64,
     /// Action entries clipped to the training clip.
@@ -161,6 +185,9 @@ impl Operator {
         if let Err(e) = sub.drain_into(&mut self.buf) {
             tracing::error!("{e}");
         }
+        let before = self.buf.len();
+        self.buf.retain(|c| check_command(c).is_ok());
+        sum.commands_refused += (before - self.buf.len()) as u64;
         if let Some(c) = self.buf.last() {
             self.command = [c.vx, c.vy];
             self.damp = c.buttons & BUTTON_DAMP != 0;
@@ -215,12 +242,20 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
 
     // The first state.
     let t_wait = Instant::now();
+    let mut state_refusals = Refused::default();
+    let mut states = Vec::new();
     let first = loop {
         if link.termination_requested() {
             bail!("interrupted before the robot side published any state");
         }
-        if let Some(s) = p.state.latest()? {
-            break s;
+        states.clear();
+        if let Err(e) = p.state.drain_into(&mut states) {
+            tracing::error!("{e}");
+        }
+        let now_ns = monotonic_ns();
+        let valid = states.iter().filter(|s| admit(ctl.model(), s, now_ns, &mut state_refusals)).last();
+        if let Some(s) = valid {
+            break *s;
         }
         if t_wait.elapsed().as_secs_f64() > args.wait_s {
             bail!(
@@ -250,8 +285,8 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     // The operator's policy/damping switch, as last acted on.
     let mut operator_damped = false;
     let mut next_damping_send = Instant::now();
-    let mut states = Vec::new();
     let mut detections = Vec::new();
+    let mut detection_refusals = Refused::default();
 
     let exit = loop {
         if link.termination_requested() {
@@ -272,13 +307,23 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
                     tracing::error!("{e}");
                 }
                 let mut take = None;
+                let now_ns = monotonic_ns();
                 for s in &states {
+                    if !admit(ctl.model(), s, now_ns, &mut state_refusals) {
+                        continue;
+                    }
                     let slot = ((s.header.stamp_ns as f64 - stamp0 as f64) / t_ns as f64).round() as i64;
-                    if slot > last_slot {
-                        take = Some(*s);
+                    if slot > take.map_or(last_slot, |t: (i64, RobotState)| t.0) {
+                        if take.is_some() {
+                            // Two new slots in one drain: the older one is not acted on.
+                            sum.state_not_newer += 1;
+                        }
+                        take = Some((slot, *s));
+                    } else {
+                        sum.state_not_newer += 1;
                     }
                 }
-                take
+                take.map(|(_, s)| s)
             }
         };
         let Some(s) = accepted else {
@@ -324,6 +369,10 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
             tracing::error!("{e}");
         }
         for d in &detections {
+            if let Err(r) = check_detection(d, recv_ns) {
+                detection_refusals.count(r);
+                continue;
+            }
             ctl.detection(d, &state);
             last_detection = recv;
         }
@@ -387,6 +436,12 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
     sum.state_missed = p.state.missed();
     sum.detections = p.ball.received();
     sum.detections_refused = p.ball.refused();
+    sum.detections_missed = p.ball.missed();
+    (sum.state_non_finite, sum.state_out_of_range, sum.state_joints, sum.state_stamp) =
+        (state_refusals.non_finite, state_refusals.out_of_range, state_refusals.joints, state_refusals.stamp);
+    (sum.detections_non_finite, sum.detections_out_of_range, sum.detections_stamp) =
+        (detection_refusals.non_finite, detection_refusals.out_of_range, detection_refusals.stamp);
+    sum.targets_non_finite = ctl.counters.targets_non_finite;
     sum.targets_clamped = ctl.counters.targets_clamped;
     sum.actions_clipped = ctl.counters.actions_clipped;
     sum.actions_non_finite = ctl.counters.actions_non_finite;
@@ -460,4 +515,15 @@ impl CycleLog {
         self.w.flush()?;
         Ok(())
     }
+}
+
+/// True when `s` passes `checks::check_state`; a refusal is counted by kind (and the first of
+/// each kind logged).
+fn admit(model: &RobotModel, s: &RobotState, now_ns: u64, refused: &mut Refused) -> bool {
+    let Err(r) = check_state(model, s, now_ns) else { return true };
+    refused.count(r);
+    if refused.of(r) == 1 {
+        tracing::warn!(reason = ?r, seq = s.header.seq, "deploy: refused a robot state (counted in summary.toml; later ones of this kind are not logged)");
+    }
+    false
 }

@@ -562,3 +562,101 @@ fn the_mujoco_side_s_turn_operator_waits_at_zero_before_the_command_and_the_judg
     assert!(!r.status.success() && err.contains("start_wait_s = 9") && err.contains("0 to 5 s"), "{err}");
     assert_clean(&domain);
 }
+
+/// The robot path under faults (issue 47): `robot-rapier` behind `robot-faults`, every fault
+/// kind at 1 % of the state and ball messages each (drop, delay up to 100 ms, duplicate,
+/// reorder, NaN, ±inf, out-of-range values, wrong version, size, joint count and stamp) and a
+/// 1 s state outage every 5–15 s, for 66 s, deploy driving the stand policy. The relay checks
+/// every joint target deploy sends: none non-finite, outside the joint limits or for another
+/// joint count. Deploy damps in every outage and the policy drives again after each. Every
+/// value and header fault injected is counted by deploy by its kind, never more: a count short
+/// of the injected one only by messages the transport lost, which deploy counts as missed.
+/// A false refusal of a healthy state (a bound too tight) would count more than was injected.
+#[test]
+fn deploy_stays_safe_and_counts_every_fault_a_robot_side_sends() {
+    let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let domain = RunId::unique("deploy-faults");
+    let long = Duration::from_secs(240);
+    let mut robot = robot_side(
+        Side::Rapier,
+        &domain,
+        &dir.path().join("robot"),
+        &["--robot", "t1-raw", "--seconds", "80", "--ball", "2,0", "--wait-targets-ms", "20"],
+    );
+    let mut relay = Proc::spawn({
+        let mut c = Command::new(bin("robot-faults"));
+        c.current_dir(repo()).arg("--domain").arg(domain.as_str()).arg("--out").arg(dir.path().join("faults"));
+        c.args(["--inner", "t1-raw", "--robot", "t1", "--all", "0.01", "--outage-every-s", "10", "--outage-s", "1"]);
+        c.args(["--seconds", "66", "--seed", "7"]);
+        c
+    });
+    // Deploy outlives the relay (its last faults are all read); after the relay it damps.
+    let mut dep = deploy(&domain, STAND, &dir.path().join("deploy"), &["--seconds", "72", "--ramp-s", "0.5", "--wait-s", "60"]);
+    let rl = relay.wait_line("robot-faults: ", long);
+    assert!(relay.wait_exit(long).success(), "{rl}\n{}", relay.report());
+    let line = dep.wait_line("deploy: ", long);
+    assert!(dep.wait_exit(long).success(), "deploy failed: {line}\n{}", dep.report());
+    assert!(line.contains("--seconds 72 reached"), "{line}");
+    robot.signal(libc::SIGINT);
+    assert!(robot.wait_exit(T).success(), "{}", robot.report());
+
+    let fs = summary(&dir.path().join("faults/summary.toml"));
+    let ds = summary(&dir.path().join("deploy/summary.toml"));
+    let (fv, dv) = (|k: &str| num(&fs, k) as u64, |k: &str| num(&ds, k) as u64);
+    assert!(fs["exit"].contains("--seconds 66 reached"), "{fs:?}");
+    // Safe: every target deploy sent, checked by another process.
+    assert!(fv("targets") > 500, "deploy sent only {} targets: {fs:?}", fv("targets"));
+    for k in ["targets_unsafe_non_finite", "targets_unsafe_out_of_limits", "targets_unsafe_joints"] {
+        assert_eq!(fv(k), 0, "{k}: {fs:?}");
+    }
+    assert_eq!(dv("targets_non_finite"), 0, "the last-word guard had to replace a NaN target: {ds:?}");
+    // Every kind injected, into both message kinds.
+    let kinds = ["drop", "delay", "duplicate", "reorder", "nan", "inf", "out_of_range", "version", "size", "joints", "stamp"];
+    for k in kinds {
+        assert!(fv(&format!("state_{k}")) > 0, "no state_{k} injected: {fs:?}");
+        if k != "joints" {
+            assert!(fv(&format!("ball_{k}")) > 0, "no ball_{k} injected: {fs:?}");
+        }
+    }
+    // Damped in every outage, back to the policy after each.
+    let outages = fv("outages");
+    assert!(outages >= 3, "only {outages} outages in 66 s at one per 5–15 s: {fs:?}");
+    assert_eq!((fv("outages_damped"), fv("outages_back_to_policy")), (outages, outages), "{fs:?}");
+    assert!(dv("stale_damping") >= outages && dv("recoveries") >= outages, "{ds:?}");
+    // The counts match what was injected, by kind.
+    let account = |what: &str, pairs: &[(u64, u64)], missed: u64| {
+        for (k, &(counted, injected)) in pairs.iter().enumerate() {
+            assert!(
+                counted <= injected,
+                "{what} #{k}: deploy counted {counted}, {injected} injected: a healthy message refused?\n{ds:?}\n{fs:?}"
+            );
+        }
+        let short: u64 = pairs.iter().map(|(c, i)| i - c).sum();
+        assert!(short <= missed, "{what}: {short} injected faults neither counted nor among the {missed} missed\n{ds:?}\n{fs:?}");
+    };
+    account(
+        "state",
+        &[
+            (dv("state_refused"), fv("state_version") + fv("state_size")),
+            (dv("state_non_finite"), fv("state_nan") + fv("state_inf")),
+            (dv("state_out_of_range"), fv("state_out_of_range")),
+            (dv("state_joints"), fv("state_joints")),
+            (dv("state_stamp"), fv("state_stamp")),
+        ],
+        dv("state_missed"),
+    );
+    account(
+        "ball",
+        &[
+            (dv("detections_refused"), fv("ball_version") + fv("ball_size")),
+            (dv("detections_non_finite"), fv("ball_nan") + fv("ball_inf")),
+            (dv("detections_out_of_range"), fv("ball_out_of_range")),
+            (dv("detections_stamp"), fv("ball_stamp")),
+        ],
+        dv("detections_missed"),
+    );
+    println!("fault campaign: relay {fs:?}\ndeploy {ds:?}");
+    drop((dep, relay, robot));
+    assert_clean(&domain);
+}
