@@ -106,6 +106,11 @@ pub struct DribbleConfig {
     /// base speed, m/s. Default 1.2: the top of stage 2's command speeds, so that at the push
     /// point it asks for the command's own speed through the ball.
     pub script_max_speed_m_s: f32,
+    /// The velocity-tracking terms' kernel: exp(−e² / this), e the velocity error, in
+    /// `ball_velocity`, `ball_velocity_projected`, `robot_velocity`, `base_velocity` and
+    /// `script_velocity`, m²/s². Default 0.25 (DribbleBot's and legged_gym's): 0.70 at 0.3 m/s
+    /// short, so a ball 30 % slow still earns most of each term; smaller is stricter.
+    pub velocity_width_m2_s2: f32,
     /// A teacher probe on the actor's input (`docs/RESULTS.md`, round 11): the actor sees the
     /// ball's position and history shifted sideways in the heading frame by −this × ĉ_y, ĉ the
     /// command's unit direction in the heading frame — for a command turned left, the ball seen
@@ -180,6 +185,7 @@ impl Default for DribbleConfig {
             foot_push_offset_m: 0.2,
             foot_push_width_m: 0.15,
             script_max_speed_m_s: 1.2,
+            velocity_width_m2_s2: 0.25,
             ball_shift_m: 0.0,
             ball_assist_rad_s: 0.0,
             ball_assist_radius_m: 0.4,
@@ -644,6 +650,7 @@ impl DribbleConfig {
         check_range(out, "env.dribble.ball_kick_m_s", f(self.ball_kick_m_s), 0.0, 3.0, "0 to 3 m/s");
         check_range(out, "env.dribble.foot_push_width_m", f(self.foot_push_width_m), 0.02, 2.0, "0.02 to 2 m");
         check_range(out, "env.dribble.script_max_speed_m_s", f(self.script_max_speed_m_s), 0.1, 3.0, "0.1 to 3 m/s");
+        check_range(out, "env.dribble.velocity_width_m2_s2", f(self.velocity_width_m2_s2), 0.01, 4.0, "0.01 to 4 m²/s²");
         check_range(out, "env.dribble.fall_height", f(self.fall_height), 0.0, 1.0, "0 to 1 m");
         check_range(out, "env.dribble.fall_tilt_deg", f(self.fall_tilt_deg), 5.0, 180.0, "5 to 180 degrees");
         check_range(out, "env.dribble.reach_distance", f(self.reach_distance), 0.0, 10.0, "0 to 10 m");

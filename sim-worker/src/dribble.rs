@@ -145,10 +145,12 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     let ball_heading = (-bearing * bearing / 0.5).exp();
     let ball_in_view = if r.in_view_offset.is_some() { 1.0 } else { 0.0 };
     let ball_centered = r.in_view_offset.map_or(0.0, |o| (-4.0 * o * o).exp());
-    // A velocity (xy) against a target velocity: exp(−‖target − v‖² / 0.25).
+    // A velocity (xy) against a target velocity: exp(−‖target − v‖² / w), w the config's
+    // `velocity_width_m2_s2` (0.25).
+    let w = cfg.velocity_width_m2_s2;
     let tracking = |target: [f32; 2], v: [f32; 3]| {
         let d = [target[0] - v[0], target[1] - v[1]];
-        (-(d[0] * d[0] + d[1] * d[1]) / 0.25).exp()
+        (-(d[0] * d[0] + d[1] * d[1]) / w).exp()
     };
     let dv = [r.command[0] - r.ball_linvel[0], r.command[1] - r.ball_linvel[1]];
     let ball_velocity = tracking(r.command, r.ball_linvel);
@@ -159,9 +161,9 @@ pub fn raw_terms(r: &RewardInputs, cfg: &DribbleConfig) -> [f32; N_TERMS] {
     // A velocity along the command against its speed; for a zero command, at rest.
     let along_command = |v: [f32; 3]| {
         if c_speed > 1e-3 {
-            (-(v[0] * c_hat[0] + v[1] * c_hat[1] - c_speed).powi(2) / 0.25).exp()
+            (-(v[0] * c_hat[0] + v[1] * c_hat[1] - c_speed).powi(2) / w).exp()
         } else {
-            (-(v[0] * v[0] + v[1] * v[1]) / 0.25).exp()
+            (-(v[0] * v[0] + v[1] * v[1]) / w).exp()
         }
     };
     let ball_velocity_projected = along_command(r.ball_linvel);
@@ -1247,6 +1249,16 @@ mod tests {
         assert!((with([0.0, 1.0], [0.3, 1.0])[p] - 1.0).abs() < 1e-6, "a sideways part does not count in the projection");
         let half = with([1.0, 0.0], [0.5, 0.0])[p];
         assert!((half - (-0.25f32 / 0.25).exp()).abs() < 1e-6, "{half}");
+        // The kernel's width is the config's (`velocity_width_m2_s2`), in every tracking term.
+        let strict = DribbleConfig { velocity_width_m2_s2: 0.1, ..DribbleConfig::default() };
+        let mut r = upright_at(0.0, 0.0);
+        (r.command, r.ball_linvel, r.base_linvel) = ([1.0, 0.0], [0.7, 0.0, 0.0], [0.6, 0.0, 0.0]);
+        let t = raw_terms(&r, &strict);
+        let e = |err: f32| (-err * err / 0.1).exp();
+        for (term, want) in [("ball_velocity", e(0.3)), ("ball_velocity_projected", e(0.3)), ("base_velocity", e(0.4))] {
+            assert!((t[k(term)] - want).abs() < 1e-6, "{term}: {} against {want}", t[k(term)]);
+        }
+        assert!(t[k("ball_velocity")] < raw_terms(&r, &cfg)[k("ball_velocity")], "stricter pays a slow ball less");
         assert!(with([1.0, 0.0], [-1.0, 0.0])[p] < 1e-6, "against the command");
         // The command's direction is what counts, not its frame: a diagonal command.
         let s = std::f32::consts::FRAC_1_SQRT_2;
