@@ -57,6 +57,9 @@ pub enum TransportError {
     /// A received sample's checksum does not match its payload.
     #[error("refused a {service} sample whose checksum {got:#018x} does not match its payload ({expected:#018x})")]
     Checksum { service: &'static str, expected: u64, got: u64 },
+    /// A received sample names a curriculum stage that does not exist.
+    #[error("refused a {service} sample of curriculum stage {got} (the stages are 1 and 2; 0 when unset)")]
+    Stage { service: &'static str, got: u32 },
     /// A spec value is out of range.
     #[error("{field} = {value} is not allowed: {allowed}")]
     Spec { field: &'static str, value: String, allowed: &'static str },
@@ -647,26 +650,7 @@ impl RolloutSubscriber {
         if h.flags & ROLLOUT_FLAG_ACK_REQUEST != 0 && (h.worker_id as usize) <= MAX_EVENT_ID {
             self.acks.notify_with_custom_event_id(EventId::new(h.worker_id as usize)).map_err(ice("acknowledge a handshake chunk"))?;
         }
-        let check = || {
-            if h.wire_version != WIRE_VERSION {
-                return Err(TransportError::WireVersion { service: ROLLOUTS, expected: WIRE_VERSION, got: h.wire_version });
-            }
-            if h.layout_hash != self.spec.layout_hash {
-                return Err(TransportError::LayoutHash { service: ROLLOUTS, expected: self.spec.layout_hash, got: h.layout_hash });
-            }
-            let n = sample.payload().len();
-            if n != self.spec.chunk_len || h.payload_len != n as u64 {
-                return Err(TransportError::Length { service: ROLLOUTS, expected: self.spec.chunk_len, got: n });
-            }
-            if h.checksum != 0 {
-                let c = payload_checksum(sample.payload());
-                if c != h.checksum {
-                    return Err(TransportError::Checksum { service: ROLLOUTS, expected: c, got: h.checksum });
-                }
-            }
-            Ok(())
-        };
-        if let Err(e) = check() {
+        if let Err(e) = check_rollout(&h, sample.payload(), &self.spec) {
             self.refused += 1;
             return Err(e);
         }
@@ -695,6 +679,52 @@ impl RolloutSubscriber {
             }
         }
     }
+}
+
+/// What a rollout chunk must be to be read (`RolloutSubscriber::try_receive`): of this wire
+/// version and layout, `spec.chunk_len` floats as its header says, its checksum (when set) its
+/// payload's, collected in stage 1 or 2 (0: unset). Pure, for the fuzz tests (`core/tests/fuzz_wire.rs`).
+pub fn check_rollout(h: &RolloutHeader, payload: &[f32], spec: &RolloutSpec) -> Result<(), TransportError> {
+    if h.wire_version != WIRE_VERSION {
+        return Err(TransportError::WireVersion { service: ROLLOUTS, expected: WIRE_VERSION, got: h.wire_version });
+    }
+    if h.layout_hash != spec.layout_hash {
+        return Err(TransportError::LayoutHash { service: ROLLOUTS, expected: spec.layout_hash, got: h.layout_hash });
+    }
+    let n = payload.len();
+    if n != spec.chunk_len || h.payload_len != n as u64 {
+        return Err(TransportError::Length { service: ROLLOUTS, expected: spec.chunk_len, got: n });
+    }
+    if h.checksum != 0 {
+        let c = payload_checksum(payload);
+        if c != h.checksum {
+            return Err(TransportError::Checksum { service: ROLLOUTS, expected: c, got: h.checksum });
+        }
+    }
+    if h.task_stage > 2 {
+        return Err(TransportError::Stage { service: ROLLOUTS, got: h.task_stage });
+    }
+    Ok(())
+}
+
+/// What a weights sample must be to be read (`WeightsSubscriber::latest`): of this wire
+/// version, of this layout and `spec.len` floats (unless `any_layout`: a gateway forwarding
+/// what it does not interpret), as long as its header says, for stage 1 or 2 (0: unset).
+pub fn check_weights(h: &WeightsHeader, payload: &[f32], spec: &WeightsSpec, any_layout: bool) -> Result<(), TransportError> {
+    if h.wire_version != WIRE_VERSION {
+        return Err(TransportError::WireVersion { service: WEIGHTS, expected: WIRE_VERSION, got: h.wire_version });
+    }
+    if h.layout_hash != spec.layout_hash && !any_layout {
+        return Err(TransportError::LayoutHash { service: WEIGHTS, expected: spec.layout_hash, got: h.layout_hash });
+    }
+    let n = payload.len();
+    if (n != spec.len && !any_layout) || h.payload_len != n as u64 {
+        return Err(TransportError::Length { service: WEIGHTS, expected: spec.len, got: n });
+    }
+    if h.task_stage > 2 {
+        return Err(TransportError::Stage { service: WEIGHTS, got: h.task_stage });
+    }
+    Ok(())
 }
 
 /// Publishes the learner's weights.
@@ -827,19 +857,9 @@ impl WeightsSubscriber {
         self.listener.try_wait(|_| {}).map_err(ice("drain weight events"))?;
         let mut newest = None;
         while let Some(sample) = self.subscriber.receive().map_err(ice("receive weights"))? {
-            let h = *sample.user_header();
-            if h.wire_version != WIRE_VERSION {
+            if let Err(e) = check_weights(sample.user_header(), sample.payload(), &self.spec, self.any_layout) {
                 self.refused += 1;
-                return Err(TransportError::WireVersion { service: WEIGHTS, expected: WIRE_VERSION, got: h.wire_version });
-            }
-            if h.layout_hash != self.spec.layout_hash && !self.any_layout {
-                self.refused += 1;
-                return Err(TransportError::LayoutHash { service: WEIGHTS, expected: self.spec.layout_hash, got: h.layout_hash });
-            }
-            let n = sample.payload().len();
-            if (n != self.spec.len && !self.any_layout) || h.payload_len != n as u64 {
-                self.refused += 1;
-                return Err(TransportError::Length { service: WEIGHTS, expected: self.spec.len, got: n });
+                return Err(e);
             }
             newest = Some(WeightsSample { sample });
         }

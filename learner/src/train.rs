@@ -486,7 +486,7 @@ impl Runner {
             // Counted in the envs whether or not the chunk is used.
             counts.add(&EnvCounts { n: sample.header().env_counts });
             let v = sample.header().policy_version;
-            if v + self.cfg.ppo.max_policy_lag < self.progress.policy_version {
+            if v.saturating_add(self.cfg.ppo.max_policy_lag) < self.progress.policy_version {
                 self.stale_chunks += 1;
                 continue;
             }

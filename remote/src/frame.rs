@@ -86,9 +86,12 @@ fn read_head<H: Copy + Default>(
     let mut seq = [0u8; 8];
     seq.copy_from_slice(&head[8..16]);
     let header: H = read_header(&head[PREFIX..]);
-    let expected = payload_len(&header) as usize * 4;
-    if len - head.len() != expected {
-        return Err(FrameError::Length { what, expected, got: len - head.len() });
+    let got = len - head.len();
+    // A header's length is another host's word: one past what a byte count can hold is refused,
+    // not wrapped round to a length that matches.
+    let expected = usize::try_from(payload_len(&header)).ok().and_then(|n| n.checked_mul(4));
+    if expected != Some(got) {
+        return Err(FrameError::Length { what, expected: expected.unwrap_or(usize::MAX), got });
     }
     Ok((u64::from_le_bytes(seq), header))
 }
