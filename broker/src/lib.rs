@@ -54,6 +54,8 @@ pub struct TrainArgs {
     pub stage: Option<u32>,
     /// Parent of new run directories.
     pub runs_dir: PathBuf,
+    /// This run id instead of a fresh one (hosts may `broker join --run <id>` before the run starts).
+    pub run_id: Option<String>,
 }
 
 /// Removes the files of runs whose processes are all gone (`dribble_core::run::dead_runs`),
@@ -423,8 +425,13 @@ pub fn train(args: &TrainArgs) -> Result<PathBuf> {
     fs::create_dir_all(run_dir.join("logs"))?;
     fs::write(run_dir.join("config.toml"), cfg.to_toml())?;
     // The run id names the shared-memory domain of this process tree only: unique per start
-    // (two runs started in the same second, or a resume while a stale tree lingers, never meet).
-    let run_id = RunId::unique(&cfg.run.name);
+    // (two runs started in the same second, or a resume while a stale tree lingers, never meet)
+    // unless `--run-id` fixes it (hosts told the id in advance join it once it starts); a
+    // fixed id still in use by live processes is refused below.
+    let run_id = match &args.run_id {
+        Some(id) => RunId::new(id).map_err(|e| BadInput(format!("--run-id {id:?}: {e}")))?,
+        None => RunId::unique(&cfg.run.name),
+    };
     let report = dribble_core::run::cleanup_dead_nodes(&run_id)?;
     if report.alive_nodes > 0 {
         return Err(BadInput(format!("run {run_id} is already running ({} live processes)", report.alive_nodes)).into());
@@ -762,6 +769,7 @@ mod tests {
             init: None,
             stage: None,
             runs_dir: PathBuf::from("runs"),
+            run_id: None,
         };
         for entry in fs::read_dir(root.join("configs")).expect("configs") {
             let name = entry.expect("entry").file_name().to_string_lossy().into_owned();

@@ -45,6 +45,10 @@ enum Cmd {
         /// Where new run directories are created.
         #[arg(long, default_value = "runs")]
         runs_dir: std::path::PathBuf,
+        /// Use this run id instead of a fresh one (letters, digits, `_`, `-`): hosts started
+        /// before the run with `broker join --run <ID>` wait for it and join once it listens.
+        #[arg(long)]
+        run_id: Option<String>,
     },
     /// Make a run's certificates for remote hosts: a CA, the learner's key pair (SAN = the
     /// address hosts connect to), one key pair and password per host, the user list and host
@@ -175,8 +179,8 @@ fn main() {
         .with_filter(filter);
     tracing_subscriber::registry().with(printed).with(dribble_remote::watch::layer()).init();
     let result = match cli.command {
-        Cmd::Train { config, name, workers, seed, set, resume, init, stage, runs_dir } => {
-            dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, init, stage, runs_dir })
+        Cmd::Train { config, name, workers, seed, set, resume, init, stage, runs_dir, run_id } => {
+            dribble_broker::train(&TrainArgs { config, name, workers, seed, set, resume, init, stage, runs_dir, run_id })
         }
         Cmd::Clean => {
             let removed = dribble_broker::clean_dead_runs();

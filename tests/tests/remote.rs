@@ -141,8 +141,12 @@ impl Run {
     }
 }
 
-fn start_train(mut cmd: Command, dir: &Path) -> (Proc, Run) {
-    cmd.current_dir(dir).args(["train", "--config", "config.toml", "--runs-dir"]).arg(dir.join("runs"));
+fn start_train(cmd: Command, dir: &Path) -> (Proc, Run) {
+    start_train_with(cmd, dir, &[])
+}
+
+fn start_train_with(mut cmd: Command, dir: &Path, extra: &[&str]) -> (Proc, Run) {
+    cmd.current_dir(dir).args(["train", "--config", "config.toml", "--runs-dir"]).arg(dir.join("runs")).args(extra);
     let mut p = Proc::spawn(cmd);
     let f = fields(&p.wait_line("event=run_dir", T));
     let dir = PathBuf::from(&f["path"]);
@@ -164,6 +168,54 @@ fn wait_for(what: &str, timeout: Duration, context: impl Fn() -> String, mut con
 
 fn u(v: &serde_json::Value) -> u64 {
     v.as_u64().unwrap_or(0)
+}
+
+/// A host started before its run (`broker join --run <id>` first, the learner `broker train
+/// --run-id <id>` later): it waits for the unreachable learner — saying so, neither exiting nor
+/// giving up — and joins once the run listens; its chunks make the run's iterations (the run
+/// waits for its remote worker), and the run's end stops it.
+#[test]
+fn a_host_started_before_its_run_waits_for_the_learner_and_joins_once_it_listens() {
+    let tmp = tempdir();
+    let certs = certs(tmp.path(), "127.0.0.1", "hostb");
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    std::fs::write(tmp.path().join("config.toml"), config(&endpoint, &certs, 1, 1)).expect("config");
+    let id = format!("late-{}", std::process::id());
+    let mut join = Command::new(broker_bin());
+    join_args(&mut join, &endpoint, &Run { dir: PathBuf::new(), id: id.clone() }, "hostb", &certs, &tmp.path().join("hosts"));
+    let mut host = Proc::spawn(join);
+    let host_dir = PathBuf::from(&fields(&host.wait_line("event=run_dir", T))["path"]);
+    let gw = || std::fs::read_to_string(host_dir.join("logs/gateway.log")).unwrap_or_default();
+    // No learner yet: after 10 s the gateway says it waits (and is still there).
+    wait_for(
+        "the host saying it waits for the learner",
+        T,
+        || format!("{}\n{}", gw(), host.report()),
+        || gw().contains("gateway: waiting for the learner at"),
+    );
+    assert!(!gw().contains("joined run"), "{}", gw());
+
+    let (mut train, run) = start_train_with(Command::new(broker_bin()), tmp.path(), &["--run-id", &id]);
+    assert_eq!(run.id, id, "the run took the given id");
+    let ctx = || format!("{}\n--- host gateway\n{}", run.logs(), tail(&host_dir.join("logs/gateway.log"), 20));
+    wait_for("the late learner's host joining", T, ctx, || gw().contains(&format!("gateway: joined run {id} as hostb")));
+    wait_for("the host's chunks at the learner", T, ctx, || u(&run.host("hostb")["chunks"]) >= 3);
+    wait_for("iterations made with the host's chunks", T, ctx, || run.iterations() >= 2);
+    let h = run.host("hostb");
+    assert_eq!((u(&h["refused"]), h["joined"].as_bool()), (0, Some(true)), "{}", ctx());
+
+    // A second run under the same id while this one lives is refused, naming it.
+    let mut twin = Command::new(broker_bin());
+    twin.current_dir(tmp.path()).args(["train", "--config", "config.toml", "--run-id", &id, "--runs-dir"]).arg(tmp.path().join("runs2"));
+    let out = twin.output().expect("a second broker train");
+    assert!(!out.status.success(), "a second run took a live run's id");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(&format!("run {id} is already running")), "{err}");
+
+    train.signal(libc::SIGINT);
+    assert!(train.wait_exit(T).success(), "{}", train.report());
+    assert!(host.wait_exit(T).success(), "{}", host.report());
+    assert!(host.stderr_text().contains("the run is over"), "{}", host.report());
 }
 
 #[test]
