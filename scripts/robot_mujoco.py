@@ -247,7 +247,10 @@ def main():
     ap.add_argument("--turn", type=float, default=None,
                     help="the turn test (paper §IV-A): this side is the operator — it commands --turn-command and turns "
                          "it by this many degrees (left positive) once the ball enters the 0.4 m circle 1.5 m past its "
-                         "start; it stops 4 s after the turn")
+                         "start; it stops --turn-hold s after the turn")
+    ap.add_argument("--turn-hold", type=float, default=4.0,
+                    help="--turn: hold the turned command this long, s (4, the paper-style window, to 60; 10 gives "
+                         "dribble-eval --turn-tracks --turn-hold-s 10 its long window)")
     ap.add_argument("--turn-command", type=xy, default=(1.0, 0.0), help="the turn test's command before the turn, m/s")
     ap.add_argument("--turn-start-wait", type=float, default=0.0,
                     help="--turn: command zero for this long after the policy takes over, s (0 to 5; dribble-eval's "
@@ -268,6 +271,8 @@ def main():
 
     if not (0.0 <= a.turn_start_wait <= 5.0):
         sys.exit(f"error: turn_start_wait = {a.turn_start_wait} is not allowed: 0 to 5 s")
+    if not (4.0 <= a.turn_hold <= 60.0):
+        sys.exit(f"error: turn_hold = {a.turn_hold} is not allowed: 4 to 60 s")
     if a.turn_start_wait > 0 and a.turn is None:
         sys.exit(f"error: turn_start_wait = {a.turn_start_wait} needs --turn (it delays the turn test's first command)")
     if sum(x is not None for x in (a.turn, a.target, a.obstacle)) > 1:
@@ -351,8 +356,8 @@ def main():
                     if not waiting and turned_at is None and summ["last_mode"] == rio.MODE_POLICY and math.hypot(bp[0] - ball0[0] - 1.5, bp[1] - ball0[1]) < 0.4:
                         turned_at = t
                         print(f"robot-mujoco: turn test: the ball entered the turn circle at {t:.2f} s", file=sys.stderr)
-                    if turned_at is not None and t - turned_at > 4.0:
-                        exit_reason = "turn test done (4 s after the turn)"
+                    if turned_at is not None and t - turned_at > a.turn_hold:
+                        exit_reason = f"turn test done ({a.turn_hold:g} s after the turn)"
                         stop_at, ended_step = t + 0.5, step
                     ang = math.radians(a.turn) if turned_at is not None else 0.0
                     cx, cy = a.turn_command
