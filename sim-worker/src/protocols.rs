@@ -260,6 +260,16 @@ pub fn turn_results(
     (paper, long)
 }
 
+/// The part of a roll-out's ball track the turn test judges: from its first command on. The
+/// start wait's zero command (`start_wait_s`, [`start_waits`]) is the protocol's device for
+/// spreading the gait phase, not part of the trajectory — counted, the ball resting through it
+/// lowered the mean speed against the 1 m/s command by the wait's share of the track (the paper
+/// averages the ball's speed over each trajectory of the command).
+#[must_use]
+pub fn commanded_track(track: &[TrackPoint], start_wait_s: f64) -> Vec<TrackPoint> {
+    track.iter().copied().filter(|p| p.t >= start_wait_s).collect()
+}
+
 /// The turn test: the ball 0.5 m ahead of the robot, command +x at `speed` (the paper's 1 m/s;
 /// each roll-out's command perturbed by up to ±0.1 m/s per axis); when the ball enters the
 /// 0.4 m circle 1.5 m past its start the command turns by the case's angle ([`TurnOperator`]);
@@ -289,7 +299,7 @@ pub fn turn_test(bench: &Bench<'_>, per_case: usize, settle_s: f64, hold_s: f64,
         .map(|(i, rec)| {
             let case = i / per_case;
             let speed = f64::from((speed + noise[i][0]).hypot(noise[i][1]));
-            let (result, long_result) = turn_results(&rec.ball, settle_s, hold_s, TURNS[case].1, speed);
+            let (result, long_result) = turn_results(&commanded_track(&rec.ball, waits[i]), settle_s, hold_s, TURNS[case].1, speed);
             TurnTrial { case, speed, result, long_result, fell: rec.fell, start_wait_s: waits[i], recording: rec }
         })
         .collect())
@@ -1254,6 +1264,15 @@ mod tests {
         let track = turning_track(-40.0, -40.0, TURN_HOLD_S);
         let (paper, long) = turn_results(&track, 1.0, TURN_HOLD_S, -45.0, 1.0);
         assert!((paper.expect("turned").change_deg + 40.0).abs() < 0.5 && long.is_none());
+        // A start wait's rest before the command is not judged: with it counted, the mean speed
+        // fell by the wait's share of the track; trimmed, it is the trajectory's own.
+        let rest = 0.8;
+        let mut waited: Vec<TrackPoint> = (0..40).map(|k| TrackPoint { t: f64::from(k) * rest / 40.0, x: 0.0, y: 0.0 }).collect();
+        waited.extend(turning_track(30.0, 45.0, 10.0).into_iter().map(|p| TrackPoint { t: p.t + rest, ..p }));
+        let counted = turn_results(&waited, 1.0, 10.0, 45.0, 1.0).0.expect("turned");
+        let judged = turn_results(&commanded_track(&waited, rest), 1.0, 10.0, 45.0, 1.0).0.expect("turned");
+        assert!(counted.mean_speed < judged.mean_speed - 0.03 && (judged.mean_speed - 1.0).abs() < 0.02, "{counted:?} / {judged:?}");
+        assert!((judged.change_deg - 30.0).abs() < 0.5, "{judged:?}");
         // A ball that never reaches the circle: nothing.
         let beside: Vec<TrackPoint> = (0..200).map(|k| TrackPoint { t: f64::from(k) * DT, x: 0.5, y: f64::from(k) * 0.01 }).collect();
         assert_eq!(turn_results(&beside, 1.0, 10.0, 90.0, 1.0), (None, None));

@@ -397,7 +397,7 @@ fn run_protocols(
         let trials = protocols::turn_test(&bench, per, a.settle_s, a.turn_hold_s, a.turn_speed, a.turn_start_wait_s)?;
         let (md, csv) = protocols::turn_report(&trials);
         std::fs::write(a.out.join("turn.csv"), csv)?;
-        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at {} m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on and is held {} s; lines fitted before the turn and from {} s after it to 4 s after it.{} Paper (MuJoCo, 1 m/s): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.turn_speed, a.turn_hold_s, a.settle_s, if a.turn_start_wait_s > 0.0 { format!(" Each roll-out first commands zero for a random 0–{} s (the gait phase at the turn varies).", a.turn_start_wait_s) } else { String::new() });
+        let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at {} m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on and is held {} s; lines fitted before the turn and from {} s after it to 4 s after it.{} Paper (MuJoCo, 1 m/s): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.turn_speed, a.turn_hold_s, a.settle_s, if a.turn_start_wait_s > 0.0 { format!(" Each roll-out first commands zero for a random 0–{} s (the gait phase at the turn varies); its track is judged from the first command on.", a.turn_start_wait_s) } else { String::new() });
         protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
         protocols::turn_heading(&a.out.join("turn-heading.csv"), &a.out.join("turn-heading.png"), &trials)?;
     }
@@ -671,7 +671,8 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
         let start_wait_s = seconds_within(num("start_wait_s").unwrap_or(0.0), 0.0, START_WAIT_MAX_S)
             .map_err(|e| anyhow::anyhow!("{}: start_wait_s = {e}", case_path.display()))?;
         let rec = robot_recording(dir)?;
-        let (result, long_result) = protocols::turn_results(&rec.ball, a.settle_s, a.turn_hold_s, turn_deg, speed);
+        let track = protocols::commanded_track(&rec.ball, start_wait_s);
+        let (result, long_result) = protocols::turn_results(&track, a.settle_s, a.turn_hold_s, turn_deg, speed);
         trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, start_wait_s, recording: rec });
     }
     std::fs::create_dir_all(&a.out)?;
