@@ -275,11 +275,11 @@ mod tests {
     #[test]
     fn bad_rates_are_refused_by_name() {
         let mut r = Rates::all(0.1);
-        assert!(r.validate().unwrap_err().contains("sum to 1.100"));
+        assert!(r.validate().expect_err("over 1").contains("sum to 1.100"));
         r = Rates::all(0.0);
         *r.of_mut(Fault::Delay) = 1.5;
-        assert!(r.validate().unwrap_err().contains("delay = 1.5"));
-        assert!(Fault::from_name("wobble").unwrap_err().contains("out_of_range"));
+        assert!(r.validate().expect_err("1.5").contains("delay = 1.5"));
+        assert!(Fault::from_name("wobble").expect_err("unknown").contains("out_of_range"));
         assert_eq!(Fault::from_name("out_of_range"), Ok(Fault::OutOfRange));
     }
 
