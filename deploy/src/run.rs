@@ -313,9 +313,10 @@ pub fn run(args: &DeployArgs) -> Result<Summary> {
                         continue;
                     }
                     let slot = ((s.header.stamp_ns as f64 - stamp0 as f64) / t_ns as f64).round() as i64;
-                    if slot > take.map_or(last_slot, |t: (i64, RobotState)| t.0) {
+                    // The newest state of a slot not yet served (as before: the last one drained
+                    // of the newest slot); any other is not acted on.
+                    if slot > last_slot && take.is_none_or(|t: (i64, RobotState)| slot >= t.0) {
                         if take.is_some() {
-                            // Two new slots in one drain: the older one is not acted on.
                             sum.state_not_newer += 1;
                         }
                         take = Some((slot, *s));
