@@ -482,6 +482,18 @@ pub(crate) fn check_range(out: &mut Vec<ConfigError>, field: &str, v: f64, lo: f
     }
 }
 
+/// Command-line flags against their ranges, `(flag, value, low, high)` each: the first one
+/// outside (or not finite) as `--flag = value is not allowed: low to high` (the binaries'
+/// `validate`s: deploy, robot-rapier, robot-faults).
+pub fn check_flags(checks: &[(&str, f64, f64, f64)]) -> Result<(), ConfigError> {
+    for &(flag, v, lo, hi) in checks {
+        if !(v.is_finite() && (lo..=hi).contains(&v)) {
+            return Err(err(flag, v, &format!("{lo} to {hi}")));
+        }
+    }
+    Ok(())
+}
+
 impl TrainConfig {
     /// Parses TOML text; unknown keys and wrong types are errors naming the key.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {

@@ -77,6 +77,11 @@ impl Fault {
             .ok_or_else(|| format!("unknown fault {name:?}: one of {}", Self::ALL.map(Self::name).join(", ")))
     }
 
+    /// Its place in [`Fault::ALL`] (the index of its rate and count).
+    fn index(self) -> usize {
+        Self::ALL.iter().position(|g| *g == self).expect("every kind is in ALL")
+    }
+
     /// Whether this kind applies to ball detections (all but `joints`).
     #[must_use]
     pub fn applies_to_ball(self) -> bool {
@@ -97,8 +102,7 @@ impl Rates {
 
     /// The rate of `f`, mutably.
     pub fn of_mut(&mut self, f: Fault) -> &mut f64 {
-        let k = Fault::ALL.iter().position(|g| *g == f).expect("every kind is in ALL");
-        &mut self.0[k]
+        &mut self.0[f.index()]
     }
 
     /// Refuses rates outside [0, 1] or summing over 1, naming them.
@@ -123,14 +127,13 @@ pub struct Counts(pub [u64; 11]);
 impl Counts {
     /// Counts `f`.
     pub fn count(&mut self, f: Fault) {
-        let k = Fault::ALL.iter().position(|g| *g == f).expect("every kind is in ALL");
-        self.0[k] += 1;
+        self.0[f.index()] += 1;
     }
 
     /// The count of `f`.
     #[must_use]
     pub fn of(&self, f: Fault) -> u64 {
-        self.0[Fault::ALL.iter().position(|g| *g == f).expect("every kind is in ALL")]
+        self.0[f.index()]
     }
 }
 

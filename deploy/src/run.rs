@@ -79,7 +79,7 @@ pub struct DeployArgs {
 impl DeployArgs {
     /// Refuses out-of-range settings, naming the flag, the value and what is allowed.
     pub fn validate(&self) -> Result<()> {
-        let checks: [(&str, f64, f64, f64); 8] = [
+        dribble_core::config::check_flags(&[
             ("--ramp-s", self.ramp_s, 0.0, 60.0),
             ("--seconds", self.seconds, 0.0, 1e7),
             ("--stale-cycles", f64::from(self.stale_cycles), 1.0, 1000.0),
@@ -88,12 +88,7 @@ impl DeployArgs {
             ("--min-confidence", f64::from(self.min_confidence), 0.0, 1.0),
             ("--command-timeout-s", self.command_timeout_s, 0.01, 60.0),
             ("--damping-kd-scale", f64::from(self.damping_kd_scale), 0.0, 10.0),
-        ];
-        for (flag, v, lo, hi) in checks {
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                bail!("{flag} = {v} is not allowed: {lo} to {hi}");
-            }
-        }
+        ])?;
         Ok(())
     }
 }

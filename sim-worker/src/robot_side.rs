@@ -158,18 +158,14 @@ pub fn run(a: &RobotSideArgs) -> Result<RobotSideSummary> {
     if !(a.fov_scale >= 1.0 && a.fov_scale <= 3.0) {
         bail!("--fov-scale = {} is not allowed: 1 to 3", a.fov_scale);
     }
-    for (flag, v, lo, hi) in [
+    dribble_core::config::check_flags(&[
         ("--camera-rate", a.camera_rate, 0.1, 120.0),
         ("--camera-latency", a.camera_latency, 0.0, 1.0),
         ("--camera-noise", a.camera_noise, 0.0, 1.0),
         ("--dropout", a.dropout, 0.0, 1.0),
         ("--wait-targets-ms", a.wait_targets_ms, 0.0, 1000.0),
         ("--seconds", a.seconds, 0.0, 1e7),
-    ] {
-        if !(v.is_finite() && (lo..=hi).contains(&v)) {
-            bail!("{flag} = {v} is not allowed: {lo} to {hi}");
-        }
-    }
+    ])?;
     let opts = ScenesOptions {
         fidelity: Fidelity { dt: a.dt, solver_iterations: 1 },
         decimation: a.decimation,

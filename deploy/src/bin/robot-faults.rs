@@ -15,7 +15,7 @@ use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use clap::Parser;
 use dribble_core::robot_io::{percentiles, BallDetection, JointTargets, RobotLink, RobotPublisher, RobotState, MODE_DAMPING, MODE_POLICY};
 use dribble_core::robot_model::RobotModel;
@@ -223,17 +223,13 @@ fn pass(
 #[allow(clippy::too_many_lines)]
 fn run(cli: &Cli) -> Result<Summary> {
     let rates = rates(cli)?;
-    for (flag, v, lo, hi) in [
+    dribble_core::config::check_flags(&[
         ("--delay-max-ms", cli.delay_max_ms, 10.0, 10_000.0),
         ("--outage-every-s", cli.outage_every_s, 0.0, 3600.0),
         ("--outage-s", cli.outage_s, 0.01, 60.0),
         ("--outage-end-margin-s", cli.outage_end_margin_s, 0.0, 3600.0),
         ("--seconds", cli.seconds, 0.0, 1e7),
-    ] {
-        if !(v.is_finite() && (lo..=hi).contains(&v)) {
-            bail!("{flag} = {v} is not allowed: {lo} to {hi}");
-        }
-    }
+    ])?;
     let model = RobotModel::load(&cli.robot_config).map_err(anyhow::Error::msg)?;
     let n = model.joints.len();
     let hi: Vec<f32> = model.limits.iter().map(|l| l[1]).collect();
