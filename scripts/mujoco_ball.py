@@ -1,4 +1,4 @@
-"""The nominal ball in MuJoCo, from assets/ball.toml (generated from core/src/randomization.rs):
+"""The nominal ball in MuJoCo, from assets/ball.toml (generated from task/src/randomization.rs):
 the same size-5 thin shell and losses as sim-worker/src/ball.rs, so a policy judged in MuJoCo
 meets the ball it trained on (docs/TASK.md, "The ball").
 

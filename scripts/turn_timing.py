@@ -5,7 +5,7 @@ turn case, the mean fraction of the commanded turn the ball's heading (and the r
 has made at each time after the turn, and the median times at which the ball's heading
 first passes 10 % (the onset) and 90 % of the turn. `--model` prints, instead, the paper-style
 window's direction error (lines fitted before the turn and from 1 s to 4 s after it, as
-`dribble_core::evaluation::turn_result`) of a ball rolling at a constant speed whose heading
+`dribble_task::evaluation::turn_result`) of a ball rolling at a constant speed whose heading
 starts turning `onset` s after the command and turns at a constant rate for `duration` s:
 the timing a policy has to reach for an error bar (≤ 10 %: the whole turn made ~2 s after the
 command).

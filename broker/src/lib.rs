@@ -13,8 +13,8 @@ use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use dribble_core::config::TrainConfig;
 use dribble_core::RunId;
+use dribble_task::config::TrainConfig;
 
 /// Exit code for refused input.
 pub const EXIT_BAD_INPUT: i32 = 2;
@@ -116,7 +116,7 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
             .ok()
             .map(|d| d.join(&rel))
             .filter(|p| p.exists())
-            .or_else(|| dribble_core::config::repo_root().map(|r| r.join(&rel)).filter(|p| p.exists()));
+            .or_else(|| dribble_core::check::repo_root().map(|r| r.join(&rel)).filter(|p| p.exists()));
         let abs = found.ok_or_else(|| {
             BadInput(format!("run.init_from = {:?}: no such directory or file here or in the repository", cfg.run.init_from))
         })?;
@@ -145,7 +145,7 @@ pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
     // A relative robot path: beside the config file (the current directory when there is none;
     // a resumed run's path is already absolute), else in the repository.
     let config_dir = config_dir.filter(|d| !d.as_os_str().is_empty()).or_else(|| std::env::current_dir().ok());
-    cfg.resolve_robot_path(config_dir.as_deref(), dribble_core::config::repo_root().as_deref()).map_err(|e| BadInput(e.to_string()))?;
+    cfg.resolve_robot_path(config_dir.as_deref(), dribble_core::check::repo_root().as_deref()).map_err(|e| BadInput(e.to_string()))?;
     Ok(cfg)
 }
 
@@ -161,7 +161,7 @@ fn read_stage2_config(cfg: &mut TrainConfig, config_dir: Option<&Path>) -> Resul
     let candidates = [
         config_dir.map(|d| d.join(&rel)),
         std::env::current_dir().ok().map(|d| d.join(&rel)),
-        dribble_core::config::repo_root().map(|r| r.join(&rel)),
+        dribble_core::check::repo_root().map(|r| r.join(&rel)),
     ];
     let path = if rel.is_absolute() { Some(rel.clone()) } else { candidates.into_iter().flatten().find(|p| p.is_file()) };
     let path = path.ok_or_else(|| {
@@ -523,7 +523,7 @@ enum Outcome {
 /// they left (heartbeats, shared memory); returns the outcome and the files still left.
 fn supervise_to_the_end(
     children: &mut [Supervised],
-    run: &dribble_core::config::RunConfig,
+    run: &dribble_task::config::run::RunConfig,
     run_id: &RunId,
 ) -> (Result<Outcome>, usize, Stopped) {
     let rules = Rules {

@@ -8,8 +8,8 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use dribble_core::config::TrainConfig;
 use dribble_core::RunId;
+use dribble_task::config::TrainConfig;
 
 use crate::{die_with_parent, log_file, sibling_binary, timestamp, worker_child, BadInput, Outcome, Spawned, Supervised};
 

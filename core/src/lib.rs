@@ -1,19 +1,16 @@
 //! The one authority on what crosses a process boundary in dribble: wire layouts with versions,
-//! service names, per-run isolation, the task table and config, and the iceoryx2 zero-copy
-//! transport built on them.
+//! service names, per-run isolation, the iceoryx2 zero-copy transport built on them, the robot
+//! interface (messages, the robot model, the camera's geometry) and the config plumbing. The
+//! task itself — its config, observations, rewards, curricula, evaluations — is `dribble-task`.
 
 pub mod camera;
-pub mod config;
-pub mod curriculum;
-pub mod dribble;
+pub mod check;
 pub mod env_counts;
-pub mod evaluation;
+pub mod error;
 pub mod every;
 pub mod fonts;
 pub mod heartbeat;
 pub mod metrics_csv;
-pub mod mirror;
-pub mod randomization;
 pub mod rng;
 pub mod robot_io;
 pub mod robot_model;
@@ -21,7 +18,6 @@ pub mod rollout;
 pub mod run;
 pub mod signals;
 pub mod stages;
-pub mod task;
 pub mod transport;
 pub mod wire;
 
@@ -66,9 +62,9 @@ macro_rules! note {
         let _ = writeln!(std::io::stderr(), $($t)*);
     }};
 }
-pub use task::{TaskKind, TaskSpec};
+pub use error::TransportError;
 pub use transport::{
-    Backpressure, RolloutPublisher, RolloutSample, RolloutSpec, RolloutSubscriber, Transport, TransportError, WeightsPublisher,
-    WeightsSample, WeightsSpec, WeightsSubscriber,
+    Backpressure, RolloutPublisher, RolloutSample, RolloutSpec, RolloutSubscriber, Transport, WeightsPublisher, WeightsSample, WeightsSpec,
+    WeightsSubscriber,
 };
 pub use wire::{RolloutHeader, WeightsHeader, WIRE_VERSION};

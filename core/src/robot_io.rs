@@ -24,8 +24,9 @@ use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 
+use crate::error::TransportError;
 use crate::run::RunId;
-use crate::transport::{Transport, TransportError};
+use crate::transport::Transport;
 
 /// Version of every message layout in this module; bump it on any change of a field.
 pub const ROBOT_INTERFACE_VERSION: u32 = 1;

@@ -66,18 +66,18 @@ impl RunId {
     }
 
     /// Name of one of the run's services: `dribble/<run-id>/<service>`.
-    pub fn service_name(&self, service: &str) -> Result<ServiceName, crate::TransportError> {
+    pub fn service_name(&self, service: &str) -> Result<ServiceName, crate::error::TransportError> {
         let name = format!("dribble/{}/{}", self.0, service);
-        ServiceName::new(&name).map_err(|e| crate::TransportError::Name { name, reason: format!("{e:?}") })
+        ServiceName::new(&name).map_err(|e| crate::error::TransportError::Name { name, reason: format!("{e:?}") })
     }
 
     /// The iceoryx2 configuration of this run: the global config with the run's prefix.
-    pub fn iceoryx_config(&self) -> Result<Config, crate::TransportError> {
+    pub fn iceoryx_config(&self) -> Result<Config, crate::error::TransportError> {
         quiet_iceoryx_logs();
         let mut cfg = Config::global_config().clone();
         let prefix = self.prefix();
-        cfg.global.prefix =
-            FileName::new(prefix.as_bytes()).map_err(|e| crate::TransportError::Name { name: prefix.clone(), reason: format!("{e:?}") })?;
+        cfg.global.prefix = FileName::new(prefix.as_bytes())
+            .map_err(|e| crate::error::TransportError::Name { name: prefix.clone(), reason: format!("{e:?}") })?;
         Ok(cfg)
     }
 
@@ -136,7 +136,7 @@ pub struct CleanupReport {
 
 /// Counts the run's nodes: `(alive, dead)`. Dead nodes are crashed processes whose resources
 /// nobody has removed yet.
-pub fn node_census(run: &RunId) -> Result<(usize, usize), crate::TransportError> {
+pub fn node_census(run: &RunId) -> Result<(usize, usize), crate::error::TransportError> {
     let cfg = run.iceoryx_config()?;
     let (mut alive, mut dead) = (0, 0);
     Node::<ipc::Service>::list(&cfg, |state| {
@@ -147,13 +147,13 @@ pub fn node_census(run: &RunId) -> Result<(usize, usize), crate::TransportError>
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| crate::TransportError::Iceoryx { op: "list nodes", detail: format!("{e:?}") })?;
+    .map_err(|e| crate::error::TransportError::Iceoryx { op: "list nodes", detail: format!("{e:?}") })?;
     Ok((alive, dead))
 }
 
 /// Removes the resources of every dead node of the run (a crashed earlier run with the same id,
 /// a killed worker). Alive nodes are counted and left alone.
-pub fn cleanup_dead_nodes(run: &RunId) -> Result<CleanupReport, crate::TransportError> {
+pub fn cleanup_dead_nodes(run: &RunId) -> Result<CleanupReport, crate::error::TransportError> {
     let cfg = run.iceoryx_config()?;
     let mut report = CleanupReport::default();
     let mut dead = Vec::new();
@@ -165,7 +165,7 @@ pub fn cleanup_dead_nodes(run: &RunId) -> Result<CleanupReport, crate::Transport
         }
         CallbackProgression::Continue
     })
-    .map_err(|e| crate::TransportError::Iceoryx { op: "list nodes", detail: format!("{e:?}") })?;
+    .map_err(|e| crate::error::TransportError::Iceoryx { op: "list nodes", detail: format!("{e:?}") })?;
     for view in dead {
         match view.try_remove_stale_resources() {
             Ok(()) => report.dead_nodes_removed += 1,

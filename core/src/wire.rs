@@ -74,7 +74,7 @@ pub struct WeightsHeader {
     pub payload_len: u64,
     /// Publication time in nanoseconds since the Unix epoch (for latency measurements).
     pub published_unix_ns: u64,
-    /// The curriculum stage the workers must collect in (`dribble_core::curriculum`; 1 for
+    /// The curriculum stage the workers must collect in (`dribble_task::curriculum`; 1 for
     /// tasks without stages).
     pub task_stage: u32,
     /// Zero.

@@ -6,18 +6,19 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use dribble_core::camera::BallPerception;
-use dribble_core::config::TrainConfig;
-use dribble_core::dribble::{
-    gait_legs, gait_reference, rotate_inv, to_heading, write_actor_obs, yaw_roll_pitch, ActorInputs, DribbleConfig, GaitClock,
-};
 use dribble_core::robot_io::{
     BallDetection, JointTargets, RobotMessage, RobotState, DETECTION_PIXEL, DETECTION_POSITION, MAX_JOINTS, MODE_DAMPING, MODE_POLICY,
     MODE_RAMP,
 };
 use dribble_core::robot_model::{pixel_to_optical, RobotModel};
-use dribble_core::task::{write_stand_actor_obs, TaskKind};
-use dribble_core::TaskSpec;
 use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
+use dribble_task::config::TrainConfig;
+use dribble_task::dribble::frames::{rotate_inv, to_heading, yaw_roll_pitch};
+use dribble_task::dribble::gait::{gait_legs, gait_reference, GaitClock};
+use dribble_task::dribble::observation::{write_actor_obs, ActorInputs};
+use dribble_task::dribble::DribbleConfig;
+use dribble_task::spec::{write_stand_actor_obs, TaskKind};
+use dribble_task::TaskSpec;
 use nalgebra::Vector3;
 use tch::Tensor;
 
@@ -39,7 +40,7 @@ impl CheckpointFiles {
         let text =
             std::fs::read_to_string(&self.config).with_context(|| format!("read the checkpoint's config {}", self.config.display()))?;
         let mut cfg = TrainConfig::from_toml(&text).with_context(|| format!("parse {}", self.config.display()))?;
-        cfg.resolve_robot_path(self.config.parent(), dribble_core::config::repo_root().as_deref())?;
+        cfg.resolve_robot_path(self.config.parent(), dribble_core::check::repo_root().as_deref())?;
         Ok(cfg)
     }
 }
@@ -69,7 +70,7 @@ pub struct Policy {
     /// The policy period, s (dt × decimation).
     pub period_s: f64,
     /// The dribbling task's settings it was trained under (its checkpoint's curriculum stage).
-    pub dribble: dribble_core::dribble::DribbleConfig,
+    pub dribble: dribble_task::dribble::DribbleConfig,
 }
 
 impl Policy {
@@ -288,7 +289,7 @@ impl Controller {
         let yaw = yaw_roll_pitch(state.imu_quat_xyzw)[0];
         let seen = optical.and_then(|p| {
             let trunk = self.model.optical_to_trunk(&state.q, p)?;
-            let world = dribble_core::dribble::rotate(state.imu_quat_xyzw, [trunk.x as f32, trunk.y as f32, trunk.z as f32]);
+            let world = dribble_task::dribble::frames::rotate(state.imu_quat_xyzw, [trunk.x as f32, trunk.y as f32, trunk.z as f32]);
             let h = to_heading([0.0; 3], yaw, world);
             Some(Vector3::new(f64::from(h[0]), f64::from(h[1]), 0.0))
         });

@@ -70,7 +70,7 @@ pub struct DeployArgs {
     #[arg(long, default_value_t = 0.5)]
     pub command_timeout_s: f64,
     /// Play the dribbling policy symmetrized: the mean of its action and its mirrored action in
-    /// the mirrored state (`core/src/mirror.rs`), exactly left–right symmetric, as `dribble-eval
+    /// the mirrored state (`task/src/mirror.rs`), exactly left–right symmetric, as `dribble-eval
     /// --symmetric` (twice the inference per cycle).
     #[arg(long)]
     pub symmetric: bool,
@@ -79,7 +79,7 @@ pub struct DeployArgs {
 impl DeployArgs {
     /// Refuses out-of-range settings, naming the flag, the value and what is allowed.
     pub fn validate(&self) -> Result<()> {
-        dribble_core::config::check_flags(&[
+        dribble_core::check::check_flags(&[
             ("--ramp-s", self.ramp_s, 0.0, 60.0),
             ("--seconds", self.seconds, 0.0, 1e7),
             ("--stale-cycles", f64::from(self.stale_cycles), 1.0, 1000.0),

@@ -6,13 +6,14 @@
 use std::path::{Path, PathBuf};
 
 use dribble_core::camera::isometry;
-use dribble_core::dribble::{ball_pixel, rotate_inv};
 use dribble_core::robot_io::{BallDetection, RobotMessage, RobotState, DETECTION_NONE, DETECTION_POSITION};
 use dribble_core::robot_model::RobotModel;
 use dribble_deploy::controller::{resolve_checkpoint, Controller, ControllerConfig, Mode, Policy};
 use dribble_sim_worker::env::{StepBuffers, VecEnv};
 use dribble_sim_worker::t1::SceneState;
 use dribble_sim_worker::t1_stand::PolicyStep;
+use dribble_task::dribble::frames::rotate_inv;
+use dribble_task::dribble::observation::ball_pixel;
 use nalgebra::Point3;
 
 fn repo() -> PathBuf {
@@ -31,15 +32,15 @@ fn robot_state(s: &SceneState, seq: u64) -> RobotState {
     m
 }
 
-fn controller(model_dir: &str) -> (Controller, dribble_core::config::TrainConfig) {
+fn controller(model_dir: &str) -> (Controller, dribble_task::config::TrainConfig) {
     controller_with(model_dir, |_| {})
 }
 
 /// The controller of `model_dir`'s policy with `change` applied to its task settings.
 fn controller_with(
     model_dir: &str,
-    change: impl FnOnce(&mut dribble_core::dribble::DribbleConfig),
-) -> (Controller, dribble_core::config::TrainConfig) {
+    change: impl FnOnce(&mut dribble_task::dribble::DribbleConfig),
+) -> (Controller, dribble_task::config::TrainConfig) {
     let files = resolve_checkpoint(&repo().join(model_dir)).expect("checkpoint");
     let model = RobotModel::load(&repo().join("assets/t1/robot.toml")).expect("model");
     let mut policy = Policy::load(&files, files.read_config().expect("config"), &model).expect("policy");

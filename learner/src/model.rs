@@ -25,7 +25,7 @@ pub struct ModelSpec {
 impl ModelSpec {
     /// The networks a training config asks for (sizes from the configured task).
     #[must_use]
-    pub fn for_config(cfg: &dribble_core::config::TrainConfig) -> Self {
+    pub fn for_config(cfg: &dribble_task::config::TrainConfig) -> Self {
         let t = cfg.task_spec();
         Self {
             obs_dim: t.obs as i64,
@@ -72,9 +72,9 @@ mod tests {
 
     #[test]
     fn the_workers_actor_is_the_learners_actor() {
-        let mut cfg = dribble_core::config::TrainConfig::default();
+        let mut cfg = dribble_task::config::TrainConfig::default();
         cfg.set("env.kind=\"t1-stand\"").expect("set");
         assert_eq!(ActorSpec::for_config(&cfg), ModelSpec::for_config(&cfg).actor());
-        assert_eq!(ModelSpec::for_config(&cfg).obs_dim, dribble_core::task::T1_STAND.obs as i64);
+        assert_eq!(ModelSpec::for_config(&cfg).obs_dim, dribble_task::spec::T1_STAND.obs as i64);
     }
 }

@@ -3,8 +3,8 @@
 //! grad-norm clipping, minibatches × epochs and the adaptive-KL learning-rate rule. Each piece
 //! of arithmetic is a free function, checked by hand in `learner/tests/ppo.rs`.
 
-use dribble_core::config::{PpoConfig, Schedule};
 use dribble_policy::Actor;
+use dribble_task::config::ppo::{PpoConfig, Schedule};
 use tch::{nn, nn::OptimizerConfig, Kind, Tensor};
 
 use crate::model::{Critic, ModelSpec};
@@ -222,9 +222,9 @@ impl Ppo {
     }
 
     /// Takes the symmetry loss's mirrors from the dribbling robot config at `robot`
-    /// (`dribble_core::mirror::dribble_mirrors`); the error says why it has none.
+    /// (`dribble_task::mirror::dribble_mirrors`); the error says why it has none.
     pub fn set_dribble_mirrors(&mut self, robot: &std::path::Path) -> Result<(), String> {
-        let (obs, act) = dribble_core::mirror::dribble_mirrors(robot)?;
+        let (obs, act) = dribble_task::mirror::dribble_mirrors(robot)?;
         let obs_dim = self.actor.obs_norm.mean.size()[0];
         if obs.len() as i64 != obs_dim {
             return Err(format!("{}: its mirror maps {} observations, the actor takes {obs_dim}", robot.display(), obs.len()));

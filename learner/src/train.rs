@@ -14,15 +14,17 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use dribble_core::config::{LearnerDevice, TrainConfig};
-use dribble_core::curriculum::{StageMetrics, SwitchRule};
 use dribble_core::env_counts::{EnvCount, EnvCounts};
 use dribble_core::every::Every;
 use dribble_core::heartbeat::Heartbeat;
 use dribble_core::rollout::{Field, RolloutLayout};
 use dribble_core::stages::{Stage, StageTimes};
-use dribble_core::{RunId, TaskKind, Transport};
+use dribble_core::{RunId, Transport};
 use dribble_policy::{actor_variables, flatten_into, weights_spec};
+use dribble_task::config::run::LearnerDevice;
+use dribble_task::config::TrainConfig;
+use dribble_task::curriculum::{StageMetrics, SwitchRule};
+use dribble_task::TaskKind;
 use tch::{Device, Kind, Tensor};
 
 use crate::checkpoint::{self, Checkpoint, CheckpointMeta};
@@ -118,7 +120,7 @@ struct Progress {
     /// Training seconds before this process started (from the checkpoint).
     wall_before_s: f64,
     best_return: f64,
-    /// The curriculum stage (`dribble_core::curriculum`; 1 without stages).
+    /// The curriculum stage (`dribble_task::curriculum`; 1 without stages).
     stage: u32,
 }
 
@@ -285,7 +287,7 @@ fn init_from_checkpoint(ppo: &mut Ppo, spec: &ModelSpec, cfg: &TrainConfig) -> R
 }
 
 /// Loads a checkpoint whose critic saw the first `old` of today's critic inputs (a task whose
-/// privileged terms were appended to since, `dribble_core::task`): every variable as saved,
+/// privileged terms were appended to since, `dribble_task::spec`): every variable as saved,
 /// but the critic's first layer gets zero weights on the new inputs (its values are the
 /// checkpoint's) and its normaliser mean 0, variance 1 there (the running update takes over).
 pub fn load_widening_critic(vs: &tch::nn::VarStore, weights: &Path, old: i64) -> Result<()> {
@@ -528,7 +530,7 @@ impl Runner {
         let (_, mean_length) = self.episodes.means();
         let spec = self.cfg.env.kind.spec();
         let metric = |name: &str| spec.episode_metrics.iter().position(|m| *m == name).map_or(f64::NAN, |k| self.episodes.metric_mean(k));
-        let max_steps = f64::from(self.cfg.env.dribble.episode_s) / dribble_core::config::POLICY_PERIOD_S;
+        let max_steps = f64::from(self.cfg.env.dribble.episode_s) / dribble_task::config::POLICY_PERIOD_S;
         let m = StageMetrics {
             episode_fraction: mean_length / max_steps,
             end_distance: metric("ball_distance_end"),

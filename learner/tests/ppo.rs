@@ -1,13 +1,13 @@
 //! PPO's arithmetic against hand computation, on constructed batches: no simulator, no IPC.
 
-use dribble_core::config::{PpoConfig, Schedule};
-use dribble_core::mirror::Mirror;
 use dribble_learner::model::ModelSpec;
 use dribble_learner::ppo::{
     adapt_learning_rate, clipped_surrogate, decoupled_surrogate, gae, kl_and_clipfrac, mirror_loss, value_loss, Batch, MirrorMap, Ppo,
     LR_MAX, LR_MIN,
 };
 use dribble_policy::Normalizer;
+use dribble_task::config::ppo::{PpoConfig, Schedule};
+use dribble_task::mirror::Mirror;
 use tch::{nn, Device, Kind, Tensor};
 
 /// A `[T, N]` tensor from rows over time.
@@ -370,8 +370,8 @@ fn the_normaliser_matches_a_two_pass_mean_and_variance() {
 
 #[test]
 fn the_learner_device_follows_what_libtorch_sees_and_cuda_without_a_gpu_is_refused_by_name() {
-    use dribble_core::config::LearnerDevice;
     use dribble_learner::train::learner_device;
+    use dribble_task::config::run::LearnerDevice;
     let gpus = tch::Cuda::device_count();
     assert_eq!(learner_device(LearnerDevice::Cpu).expect("cpu"), tch::Device::Cpu);
     let auto = learner_device(LearnerDevice::Auto).expect("auto is never refused");
@@ -388,7 +388,7 @@ fn the_learner_device_follows_what_libtorch_sees_and_cuda_without_a_gpu_is_refus
 #[test]
 fn an_update_on_the_learners_device_moves_the_batch_there_and_publishes_from_the_cpu() {
     // On a machine without a GPU this is the CPU path; with one, the CUDA path.
-    let device = dribble_learner::train::learner_device(dribble_core::config::LearnerDevice::Auto).expect("auto");
+    let device = dribble_learner::train::learner_device(dribble_task::config::run::LearnerDevice::Auto).expect("auto");
     let spec = ModelSpec { obs_dim: 3, critic_obs_dim: 4, act_dim: 2, actor_hidden: vec![8], critic_hidden: vec![8], init_log_std: 0.0 };
     let cfg = PpoConfig { epochs: 2, minibatches: 2, ..PpoConfig::default() };
     let mut ppo = Ppo::new_on(&spec, &cfg, device).expect("ppo");

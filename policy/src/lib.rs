@@ -28,7 +28,7 @@ pub struct ActorSpec {
 impl ActorSpec {
     /// The actor a training config asks for (sizes from its task's entry in the task table).
     #[must_use]
-    pub fn for_config(cfg: &dribble_core::config::TrainConfig) -> Self {
+    pub fn for_config(cfg: &dribble_task::config::TrainConfig) -> Self {
         let t = cfg.task_spec();
         Self { obs_dim: t.obs as i64, act_dim: t.act as i64, hidden: cfg.model.actor_hidden.clone(), init_log_std: cfg.model.init_log_std }
     }
@@ -103,7 +103,7 @@ pub fn gaussian_entropy(log_std: &Tensor) -> Tensor {
     (log_std + 0.5 * (1.0 + (2.0 * std::f64::consts::PI).ln())).sum(Kind::Float)
 }
 
-/// A signed permutation of the last dimension as tensors (`dribble_core::mirror::Mirror`).
+/// A signed permutation of the last dimension as tensors (`dribble_task::mirror::Mirror`).
 #[derive(Debug)]
 pub struct MirrorMap {
     index: Tensor,
@@ -113,7 +113,7 @@ pub struct MirrorMap {
 impl MirrorMap {
     /// The tensors of `m`.
     #[must_use]
-    pub fn new(m: &dribble_core::mirror::Mirror) -> Self {
+    pub fn new(m: &dribble_task::mirror::Mirror) -> Self {
         let index: Vec<i64> = m.source.iter().map(|&j| j as i64).collect();
         Self { index: Tensor::from_slice(&index), sign: Tensor::from_slice(&m.sign) }
     }
@@ -165,7 +165,7 @@ impl Actor {
 
     /// Makes the mean action the average of the policy's action and its mirrored action in the
     /// mirrored state (`obs` and `act` map an observation and an action to their mirror
-    /// images: `dribble_core::mirror::dribble_mirrors`): a policy trained with the symmetry loss
+    /// images: `dribble_task::mirror::dribble_mirrors`): a policy trained with the symmetry loss
     /// is nearly symmetric, and this makes it exactly so, so that what it does turning left it
     /// does turning right. For playing a policy (evaluation, deploy), not for training: the
     /// learner's log-probabilities and symmetry loss are of the plain policy.
@@ -173,7 +173,7 @@ impl Actor {
     /// # Errors
     ///
     /// When a map's width is not the actor's observation or action width.
-    pub fn symmetrize(&mut self, obs: &dribble_core::mirror::Mirror, act: &dribble_core::mirror::Mirror) -> Result<()> {
+    pub fn symmetrize(&mut self, obs: &dribble_task::mirror::Mirror, act: &dribble_task::mirror::Mirror) -> Result<()> {
         let (obs_dim, act_dim) = (self.obs_norm.mean.size()[0], self.log_std.size()[0]);
         if obs.source.len() as i64 != obs_dim || act.source.len() as i64 != act_dim {
             bail!(
@@ -187,13 +187,13 @@ impl Actor {
     }
 
     /// [`Actor::symmetrize`] with the dribbling task's mirrors for the robot config at `robot`
-    /// (`dribble_core::mirror::dribble_mirrors`): what `dribble-eval` and `deploy --symmetric` play.
+    /// (`dribble_task::mirror::dribble_mirrors`): what `dribble-eval` and `deploy --symmetric` play.
     ///
     /// # Errors
     ///
     /// When the robot config has no mirror, or the mirrors do not fit the actor.
     pub fn symmetrize_dribble(&mut self, robot: &Path) -> Result<()> {
-        let (obs, act) = dribble_core::mirror::dribble_mirrors(robot).map_err(anyhow::Error::msg)?;
+        let (obs, act) = dribble_task::mirror::dribble_mirrors(robot).map_err(anyhow::Error::msg)?;
         self.symmetrize(&obs, &act)
     }
 
@@ -248,7 +248,7 @@ pub fn variables_layout_hash(vars: &[(String, Tensor)]) -> u64 {
 /// The weights service settings for broadcasting `vars` in a run of `cfg` (learner and
 /// workers must agree, so both take them from here).
 #[must_use]
-pub fn weights_spec(vars: &[(String, Tensor)], cfg: &dribble_core::config::TrainConfig) -> dribble_core::WeightsSpec {
+pub fn weights_spec(vars: &[(String, Tensor)], cfg: &dribble_task::config::TrainConfig) -> dribble_core::WeightsSpec {
     dribble_core::WeightsSpec { len: flat_len(vars), layout_hash: variables_layout_hash(vars), max_subscribers: cfg.weights_subscribers() }
 }
 
@@ -335,7 +335,7 @@ pub fn checkpoint_stage(weights: &Path) -> Option<u32> {
 /// The dribbling task settings a checkpoint's policy was trained under: those of the stage its
 /// metadata records (`checkpoint_stage`), else of the run's start stage.
 #[must_use]
-pub fn checkpoint_task(cfg: &dribble_core::config::TrainConfig, weights: &Path) -> dribble_core::dribble::DribbleConfig {
+pub fn checkpoint_task(cfg: &dribble_task::config::TrainConfig, weights: &Path) -> dribble_task::dribble::DribbleConfig {
     let stage = checkpoint_stage(weights).unwrap_or(cfg.curriculum.start_stage);
     cfg.curriculum.task(stage, &cfg.env.dribble).clone()
 }
@@ -412,7 +412,7 @@ mod tests {
 
     #[test]
     fn a_symmetrized_actor_acts_mirrored_in_the_mirrored_state() {
-        use dribble_core::mirror::Mirror;
+        use dribble_task::mirror::Mirror;
         tch::manual_seed(5);
         let vs = nn::VarStore::new(Device::Cpu);
         let mut actor = Actor::new(vs.root() / "actor", &spec());

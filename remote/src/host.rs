@@ -8,9 +8,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use dribble_core::config::TrainConfig;
 use dribble_core::heartbeat::Heartbeat;
 use dribble_core::{RunId, Transport, WeightsPublisher, WeightsSpec};
+use dribble_task::config::TrainConfig;
 use zenoh::bytes::ZBytes;
 use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;

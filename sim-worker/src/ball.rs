@@ -6,12 +6,12 @@
 //! never reverses the spin). Rolling without slipping this decelerates the ball at
 //! a = μ_r·g / (1 + I/(m r²)) = 0.6·μ_r·g, so from v₀ it stops after v₀² / (1.2·μ_r·g):
 //! 2.3 m from 2 m/s with a regulation pitch's μ_r = 0.15, and h / μ_r = 6.7 m after the pitch
-//! standards' ramp from h = 1 m (`dribble_core::randomization`'s note).
+//! standards' ramp from h = 1 m (`dribble_task::randomization`'s note).
 //! Air drag: F = −½·ρ·C_d·π r²·|v|·v with ρ 1.2 kg/m³ and C_d 0.25.
 //! Ground drag (randomized; none on the nominal ball): F = −c·|v_h|·v_h on the horizontal
 //! velocity while the ball touches the ground, DribbleBot's grass model.
 
-use dribble_core::randomization::AIR_DENSITY;
+use dribble_task::randomization::AIR_DENSITY;
 use rapier3d::prelude::*;
 
 /// Ball parameters (all randomizable).
@@ -35,7 +35,7 @@ pub struct BallParams {
 
 impl Default for BallParams {
     fn default() -> Self {
-        use dribble_core::randomization as r;
+        use dribble_task::randomization as r;
         Self {
             radius: r::BALL_RADIUS_M,
             mass: r::BALL_MASS_KG,
@@ -125,7 +125,7 @@ impl Ball {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dribble_core::randomization::{BALL_ROLL_TEST_BAND_M, BALL_ROLL_TEST_HEIGHT_M};
+    use dribble_task::randomization::{BALL_ROLL_TEST_BAND_M, BALL_ROLL_TEST_HEIGHT_M};
 
     const DT: f32 = 0.002;
 
@@ -179,7 +179,7 @@ mod tests {
         assert!((BALL_ROLL_TEST_BAND_M[0]..=BALL_ROLL_TEST_BAND_M[1]).contains(&d), "stopped after {d:.2} m");
         assert!((d - predicted).abs() < 0.1 * predicted, "stopped after {d:.2} m, predicted {predicted:.2} m");
         // The training range's ends are the band's ends.
-        let r = dribble_core::randomization::Randomization::default().ball_rolling_resistance;
+        let r = dribble_task::randomization::Randomization::default().ball_rolling_resistance;
         for (mu, bound) in [(r[0], BALL_ROLL_TEST_BAND_M[1]), (r[1], BALL_ROLL_TEST_BAND_M[0])] {
             let d = roll(BallParams { rolling_resistance: mu, ..p }, ramp_speed());
             assert!((d - bound).abs() < 0.1 * bound, "μ_r {mu}: {d:.2} m, the band's end {bound} m");

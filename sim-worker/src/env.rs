@@ -5,12 +5,12 @@
 use dribble_core::env_counts::EnvCounts;
 pub use dribble_core::rollout::{StepBuffers, StepSlices};
 use dribble_core::stages::StageTimes;
-use dribble_core::TaskSpec;
+use dribble_task::TaskSpec;
 
 /// M environments stepped together. Envs whose episode ends are reset automatically inside
 /// `step`, so `observe` after `step` always describes the next state to act in.
 pub trait VecEnv {
-    /// The task's sizes and reward terms (its entry in `dribble_core::task`).
+    /// The task's sizes and reward terms (its entry in `dribble_task::spec`).
     fn spec(&self) -> TaskSpec;
     /// Number of envs.
     fn num_envs(&self) -> usize;
@@ -34,9 +34,9 @@ pub trait VecEnv {
     fn counts(&self) -> EnvCounts {
         EnvCounts::default()
     }
-    /// Switches to curriculum stage `stage` (`dribble_core::curriculum`), its settings from
+    /// Switches to curriculum stage `stage` (`dribble_task::curriculum`), its settings from
     /// `cfg`, and starts every episode afresh. Only the dribbling task has stages.
-    fn switch_stage(&mut self, stage: u32, cfg: &dribble_core::config::TrainConfig) -> anyhow::Result<()> {
+    fn switch_stage(&mut self, stage: u32, cfg: &dribble_task::config::TrainConfig) -> anyhow::Result<()> {
         let _ = cfg;
         anyhow::bail!("env {} has no curriculum stages (stage {stage} asked for)", self.spec().name)
     }
@@ -120,7 +120,7 @@ mod tests {
 
     #[test]
     fn an_episode_reports_its_return_and_length_once_when_it_ends() {
-        let layout = dribble_core::task::PENDULUM.layout(1, 2);
+        let layout = dribble_task::spec::PENDULUM.layout(1, 2);
         let mut b = StepBuffers::new(&layout);
         let mut e = Episodes::new(2, 3);
         for k in 1..=3 {
@@ -142,7 +142,7 @@ mod tests {
 
     #[test]
     fn an_episode_s_own_time_limit_lasts_for_that_episode_only() {
-        let layout = dribble_core::task::PENDULUM.layout(1, 2);
+        let layout = dribble_task::spec::PENDULUM.layout(1, 2);
         let mut b = StepBuffers::new(&layout);
         let mut e = Episodes::new(2, 3);
         e.set_episode_time_limit(0, 2);

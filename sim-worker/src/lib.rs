@@ -5,6 +5,7 @@ pub mod ball;
 pub mod dribble;
 pub mod env;
 pub mod pendulum;
+pub mod playback;
 pub mod protocols;
 pub mod randomization;
 pub mod render;

@@ -5,13 +5,13 @@
 //! episodes are truncated after 200 steps (never terminated); reset θ ~ U(−π, π), θ̇ ~ U(−1, 1);
 //! observation (cos θ, sin θ, θ̇). The critic sees the same observation.
 
-use dribble_core::task::PENDULUM;
-use dribble_core::TaskSpec;
+use dribble_task::spec::PENDULUM;
+use dribble_task::TaskSpec;
 
 use crate::env::{Episodes, StepSlices, VecEnv};
 
 const MAX_SPEED: f32 = 8.0;
-const MAX_TORQUE: f32 = dribble_core::task::PENDULUM.action.clip;
+const MAX_TORQUE: f32 = dribble_task::spec::PENDULUM.action.clip;
 const DT: f32 = 0.05;
 const G: f32 = 10.0;
 const M: f32 = 1.0;
@@ -113,7 +113,7 @@ pub fn evaluate(actor: &dribble_policy::Actor, episodes: usize, seed: u64) -> Ve
     let mut b = crate::env::StepBuffers::new(&PENDULUM.layout(1, episodes));
     let mut returns = vec![0.0f64; episodes];
     for _ in 0..MAX_EPISODE_STEPS {
-        crate::worker::step_mean_action(&mut env, actor, &mut b.slices());
+        crate::playback::step_mean_action(&mut env, actor, &mut b.slices());
         for (r, x) in returns.iter_mut().zip(&b.reward) {
             *r += f64::from(*x);
         }

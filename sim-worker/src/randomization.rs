@@ -1,8 +1,8 @@
 //! Domain randomization in the simulation: one env's draw from the config's ranges
-//! (`dribble_core::randomization::Randomization`, `[env.randomization]`), sampled per env at
+//! (`dribble_task::randomization::Randomization`, `[env.randomization]`), sampled per env at
 //! reset from a seeded generator and applied by `t1::RobotScenes`.
 
-pub use dribble_core::randomization::Randomization;
+pub use dribble_task::randomization::Randomization;
 
 use dribble_core::rng::SplitMix;
 

@@ -15,11 +15,11 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use dribble_core::camera::{isometry, Camera, Intrinsics};
-use dribble_core::dribble::{rotate_inv, yaw_roll_pitch};
 use dribble_core::robot_io::{
     monotonic_ns, BallDetection, JointTargets, RobotLink, RobotMessage, RobotState, DETECTION_NONE, DETECTION_POSITION,
 };
 use dribble_core::run::RunId;
+use dribble_task::dribble::frames::{rotate_inv, yaw_roll_pitch};
 use nalgebra::Point3;
 use serde::Serialize;
 
@@ -158,7 +158,7 @@ pub fn run(a: &RobotSideArgs) -> Result<RobotSideSummary> {
     if !(a.fov_scale >= 1.0 && a.fov_scale <= 3.0) {
         bail!("--fov-scale = {} is not allowed: 1 to 3", a.fov_scale);
     }
-    dribble_core::config::check_flags(&[
+    dribble_core::check::check_flags(&[
         ("--camera-rate", a.camera_rate, 0.1, 120.0),
         ("--camera-latency", a.camera_latency, 0.0, 1.0),
         ("--camera-noise", a.camera_noise, 0.0, 1.0),

@@ -684,7 +684,7 @@ mod tests {
         // Its camera: on the pelvis, 0.42 m up, looking along the heading tipped down 30°.
         let (p, q) = (s.camera_position, s.camera_orientation);
         assert!((p[2] - s.base_position[2] - 0.42).abs() < 0.03, "camera {p:?}, base {:?}", s.base_position);
-        let look = dribble_core::dribble::rotate(q, [1.0, 0.0, 0.0]);
+        let look = dribble_task::dribble::frames::rotate(q, [1.0, 0.0, 0.0]);
         let down = (-look[2]).asin().to_degrees();
         assert!((down - 30.0).abs() < 3.0, "the optical axis points {down}° down: {look:?}");
         assert!(s.q.iter().chain(&s.tau).all(|x| x.is_finite()));

@@ -5,7 +5,7 @@
 //! end (real physics through the real transport and learner); it is not the paper's dribbling
 //! task, whose observations and rewards come with the task issue.
 //!
-//! Observations: the terms of `T1_STAND` in `core/src/task.rs` (also
+//! Observations: the terms of `T1_STAND` in `task/src/spec.rs` (also
 //! `assets/observations/t1-stand.toml`). Actor (48): gravity in the base frame, base angular
 //! velocity, q − default pose, 0.1 · q̇, the last action. The critic also sees (asymmetric, 56):
 //! base linear velocity in the base frame, base height, foot contact flags, foot normal forces
@@ -18,8 +18,9 @@ use std::path::Path;
 
 use anyhow::{bail, Result};
 use dribble_core::stages::{Stage, StageTimes};
-use dribble_core::task::{write_stand_actor_obs, ObsWriter, T1_STAND};
-use dribble_core::TaskSpec;
+use dribble_task::dribble::frames::rotate_inv;
+use dribble_task::spec::{write_stand_actor_obs, ObsWriter, T1_STAND};
+use dribble_task::TaskSpec;
 
 use crate::env::{Episodes, StepSlices, VecEnv};
 use crate::randomization::Randomization;
@@ -58,7 +59,7 @@ impl PolicyStep {
 
     /// The step a training config asks for.
     #[must_use]
-    pub fn of(env: &dribble_core::config::EnvConfig) -> Self {
+    pub fn of(env: &dribble_task::config::EnvConfig) -> Self {
         Self { dt: env.dt as f32, decimation: env.decimation }
     }
 }
@@ -79,8 +80,6 @@ impl std::fmt::Debug for T1Stand {
         f.debug_struct("T1Stand").field("scenes", &self.scenes).finish_non_exhaustive()
     }
 }
-
-pub use dribble_core::dribble::rotate_inv;
 
 impl T1Stand {
     /// `n` envs of the T1 of `robot` (its `robot.toml`) stepped by `step`, seeded with `seed`,
@@ -235,7 +234,7 @@ mod tests {
 
     #[test]
     fn the_configured_physics_step_reaches_the_scenes_and_the_t1_still_falls_without_a_policy() {
-        let mut cfg = dribble_core::config::TrainConfig::default();
+        let mut cfg = dribble_task::config::TrainConfig::default();
         cfg.set("env.kind=\"t1-stand\"").expect("set");
         cfg.set("env.dt=0.005").expect("set");
         cfg.set("env.decimation=4").expect("set");

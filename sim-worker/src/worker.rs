@@ -9,12 +9,13 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
-use dribble_core::config::TrainConfig;
 use dribble_core::every::Every;
 use dribble_core::rollout::{RolloutLayout, StepSlices};
 use dribble_core::stages::{Stage, StageTimes};
-use dribble_core::{Backpressure, RunId, TaskKind, Transport, TransportError};
+use dribble_core::{Backpressure, RunId, Transport, TransportError};
 use dribble_policy::{actor_variables, unflatten_from, weights_spec, Actor, ActorSpec};
+use dribble_task::config::TrainConfig;
+use dribble_task::TaskKind;
 use tch::{nn, Device, Kind, Tensor};
 
 use crate::env::VecEnv;
@@ -31,7 +32,7 @@ pub struct WorkerArgs {
     pub worker_id: u32,
 }
 
-/// Builds the configured vectorised env (one arm per task of `dribble_core::task`), checked
+/// Builds the configured vectorised env (one arm per task of `dribble_task::spec`), checked
 /// against the sizes its task-table entry promises the learner.
 pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
     let randomization = cfg.env.randomize.then_some(&cfg.env.randomization);
@@ -52,16 +53,6 @@ pub fn make_env(cfg: &TrainConfig, seed: u64) -> Result<Box<dyn VecEnv>> {
         bail!("env {}: built {:?} but the task table lays out {:?}", cfg.env.kind, env.spec(), cfg.task_spec());
     }
     Ok(env)
-}
-
-/// One playback step of every env with `actor`'s mean action (evaluation, renders, studies):
-/// observe into `s`, act deterministically, step.
-pub fn step_mean_action(env: &mut dyn VecEnv, actor: &Actor, s: &mut crate::env::StepSlices<'_>) {
-    env.observe(s);
-    let obs = tch::Tensor::from_slice(s.obs).view([env.num_envs() as i64, env.spec().obs as i64]);
-    let mean = tch::no_grad(|| actor.mean_action(&obs));
-    mean.view([-1]).copy_data(s.action, s.action.len());
-    env.step(s);
 }
 
 /// Timing and counters of a worker, printed on exit.
@@ -152,7 +143,7 @@ pub fn run_standalone(cfg: &TrainConfig, worker_id: u32, seconds: f64) -> Result
 pub fn load_config(path: &std::path::Path) -> Result<TrainConfig> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read config {}", path.display()))?;
     let mut cfg = TrainConfig::from_toml(&text)?;
-    cfg.resolve_robot_path(path.parent(), dribble_core::config::repo_root().as_deref())?;
+    cfg.resolve_robot_path(path.parent(), dribble_core::check::repo_root().as_deref())?;
     Ok(cfg)
 }
 
@@ -293,7 +284,7 @@ mod tests {
     const CLAIMED_OBSERVE_NS: u64 = 1_000_000_000_000;
 
     impl VecEnv for Claims {
-        fn spec(&self) -> dribble_core::TaskSpec {
+        fn spec(&self) -> dribble_task::TaskSpec {
             self.0.spec()
         }
         fn num_envs(&self) -> usize {

@@ -60,7 +60,7 @@ critic_hidden = [16, 16]
 fn dribble() -> String {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let text = std::fs::read_to_string(root.join("configs/dribble-stage1.toml")).expect("stage-1 config");
-    let mut cfg = dribble_core::config::TrainConfig::from_toml(&text).expect("stage-1 config");
+    let mut cfg = dribble_task::config::TrainConfig::from_toml(&text).expect("stage-1 config");
     cfg.run.name = "stop-dribble".into();
     cfg.run.max_env_steps = 0;
     cfg.run.checkpoint_every = 2;

@@ -223,7 +223,7 @@ fn pass(
 #[allow(clippy::too_many_lines)]
 fn run(cli: &Cli) -> Result<Summary> {
     let rates = rates(cli)?;
-    dribble_core::config::check_flags(&[
+    dribble_core::check::check_flags(&[
         ("--delay-max-ms", cli.delay_max_ms, 10.0, 10_000.0),
         ("--outage-every-s", cli.outage_every_s, 0.0, 3600.0),
         ("--outage-s", cli.outage_s, 0.01, 60.0),

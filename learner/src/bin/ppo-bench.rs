@@ -2,9 +2,9 @@
 //! comparison with `scripts/ppo_bench_torch.py`, which runs the same update in PyTorch.
 
 use clap::Parser;
-use dribble_core::config::PpoConfig;
 use dribble_learner::model::ModelSpec;
 use dribble_learner::ppo::{Batch, Ppo};
+use dribble_task::config::ppo::PpoConfig;
 use tch::{Device, Kind, Tensor};
 
 /// Times `Ppo::update` on random data with the paper's networks.
@@ -93,7 +93,7 @@ fn main() -> anyhow::Result<()> {
         batch_copy(&a);
         return Ok(());
     }
-    use dribble_core::config::LearnerDevice;
+    use dribble_task::config::run::LearnerDevice;
     let choice = if a.device == "cuda" { LearnerDevice::Cuda } else { LearnerDevice::Cpu };
     let device = dribble_learner::train::learner_device(choice).map_err(|e| anyhow::anyhow!("--device {}: {}", a.device, e.0))?;
     let spec = ModelSpec {
@@ -120,7 +120,7 @@ fn main() -> anyhow::Result<()> {
         let cfg = PpoConfig {
             epochs: a.epochs,
             minibatches: a.minibatches,
-            schedule: dribble_core::config::Schedule::Fixed,
+            schedule: dribble_task::config::ppo::Schedule::Fixed,
             mirror_coef,
             ..PpoConfig::default()
         };

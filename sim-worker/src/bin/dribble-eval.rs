@@ -22,15 +22,16 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, ValueEnum};
-use dribble_core::task::DRIBBLE;
-use dribble_core::TaskKind;
 use dribble_policy::{checkpoint_at, find_checkpoint, load_actor};
 use dribble_sim_worker::dribble::{Dribble, N_METRICS, OBS_DIM};
 use dribble_sim_worker::env::StepBuffers;
+use dribble_sim_worker::playback::step_mean_action;
 use dribble_sim_worker::protocols::{self, Bench, Mark};
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1_stand::PolicyStep;
-use dribble_sim_worker::worker::{load_config, step_mean_action};
+use dribble_sim_worker::worker::load_config;
+use dribble_task::spec::DRIBBLE;
+use dribble_task::TaskKind;
 
 /// Evaluate a dribble policy.
 #[derive(Parser, Debug)]
@@ -59,13 +60,13 @@ struct Args {
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=200))]
     trials: Option<u32>,
     /// Protocols: drive a walking policy (`configs/t1-walk.toml`) through a scripted dribbler
-    /// (`protocols::WalkerScript`): the operator's ball-velocity command becomes the base
+    /// (`dribble_task::protocols::walk::WalkerScript`): the operator's ball-velocity command becomes the base
     /// velocity that walks the robot round the ball and through it — the paper's
     /// tele-operation baseline with a script for the operator.
     #[arg(long)]
     walker_script: bool,
     /// Play the policy symmetrized: the mean of its action and its mirrored action in the
-    /// mirrored state (`core/src/mirror.rs`), exactly left–right symmetric (`docs/RESULTS.md`,
+    /// mirrored state (`task/src/mirror.rs`), exactly left–right symmetric (`docs/RESULTS.md`,
     /// round 14).
     #[arg(long)]
     symmetric: bool,
@@ -78,7 +79,7 @@ struct Args {
     /// Protocols: the turn test holds the turned command this long, s (the paper-style window
     /// is 4 s; longer, e.g. 10, adds a table with the second line fitted over the hold's second
     /// half, to tell a slow turner from one that never turns; `turn-heading.png` shows both).
-    #[arg(long, default_value_t = protocols::TURN_HOLD_S, value_parser = hold_seconds)]
+    #[arg(long, default_value_t = dribble_task::protocols::turn::TURN_HOLD_S, value_parser = hold_seconds)]
     turn_hold_s: f64,
     /// Protocols: the turn test's command speed before and after the turn, m/s (the paper's 1;
     /// slower tells a speed limit from a steering one).
@@ -361,7 +362,7 @@ fn median(xs: &[f32]) -> Option<f32> {
 /// `<name>-tracks.png`, all tables together in `protocols.md`.
 fn run_protocols(
     a: &Args,
-    cfg: &dribble_core::config::TrainConfig,
+    cfg: &dribble_task::config::TrainConfig,
     weights: &std::path::Path,
     actor: &dribble_policy::Actor,
 ) -> Result<()> {
@@ -375,12 +376,12 @@ fn run_protocols(
         randomization: a.randomize.then_some(&cfg.env.randomization),
         actor,
         seed: a.seed,
-        script: a.walker_script.then(protocols::WalkerScript::default),
+        script: a.walker_script.then(dribble_task::protocols::walk::WalkerScript::default),
     };
     std::fs::create_dir_all(&a.out)?;
     let all = a.protocol == Protocol::All;
     let mut report = format!(
-        "# dribble-eval protocols: {}\n\nrapier, dt {} s × {}, flat ground, {}, field of view × {}, seed {}; the policy's mean action{}; a scripted operator (`sim-worker/src/protocols.rs`){}.\n",
+        "# dribble-eval protocols: {}\n\nrapier, dt {} s × {}, flat ground, {}, field of view × {}, seed {}; the policy's mean action{}; a scripted operator (`task/src/protocols/`){}.\n",
         weights.display(),
         step.dt,
         step.decimation,
@@ -395,7 +396,7 @@ fn run_protocols(
         let per = a.trials.unwrap_or(5) as usize;
         dribble_core::say!("turn test: {} roll-outs", 4 * per);
         let trials = protocols::turn_test(&bench, per, a.settle_s, a.turn_hold_s, a.turn_speed, a.turn_start_wait_s)?;
-        let (md, csv) = protocols::turn_report(&trials);
+        let (md, csv) = dribble_task::protocols::turn::turn_report(&trials);
         std::fs::write(a.out.join("turn.csv"), csv)?;
         let _ = write!(report, "\n## Turn test (paper §IV-A)\n\nBall 0.5 m ahead, command +x at {} m/s (±0.1 per axis per roll-out); the command turns when the ball enters the 0.4 m circle 1.5 m on and is held {} s; lines fitted before the turn and from {} s after it to 4 s after it.{} Paper (MuJoCo, 1 m/s): direction errors 2.16–3.20 %, speed errors 10.3–10.4 %.\n\n{md}", a.turn_speed, a.turn_hold_s, a.settle_s, if a.turn_start_wait_s > 0.0 { format!(" Each roll-out first commands zero for a random 0–{} s (the gait phase at the turn varies); its track is judged from the first command on.", a.turn_start_wait_s) } else { String::new() });
         protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
@@ -417,7 +418,7 @@ fn run_protocols(
         let per = a.trials.unwrap_or(5) as usize;
         dribble_core::say!("tracking error: {} trials", 2 * per);
         let rows = protocols::tracking_error(&bench, per)?;
-        let md = protocols::ate_report(&rows);
+        let md = dribble_task::protocols::target::ate_report(&rows);
         let mut csv = String::from("trial,command_m_s,ate_m_s,fell\n");
         for (i, (s, e, f)) in rows.iter().enumerate() {
             let _ = writeln!(csv, "{i},{s},{},{}", e.map_or(String::new(), |x| format!("{x:.4}")), u8::from(*f));
@@ -427,23 +428,29 @@ fn run_protocols(
     }
     if a.protocol == Protocol::Walk {
         let per = a.trials.unwrap_or(5) as usize;
-        dribble_core::say!("walk test: {} trials", protocols::WALK_DIRECTIONS_DEG.len() * per);
+        dribble_core::say!("walk test: {} trials", dribble_task::protocols::walk::WALK_DIRECTIONS_DEG.len() * per);
         let trials = protocols::walk_test(&bench, per)?;
         let mut csv = String::from("trial,direction_deg,vx_m_s,vy_m_s,heading_change_deg,fell\n");
         for (i, t) in trials.iter().enumerate() {
             let v = t.velocity.map_or(String::from(","), |v| format!("{:.4},{:.4}", v[0], v[1]));
-            let _ = writeln!(csv, "{i},{},{v},{:.1},{}", protocols::WALK_DIRECTIONS_DEG[t.case], t.heading_change_deg, u8::from(t.fell));
+            let _ = writeln!(
+                csv,
+                "{i},{},{v},{:.1},{}",
+                dribble_task::protocols::walk::WALK_DIRECTIONS_DEG[t.case],
+                t.heading_change_deg,
+                u8::from(t.fell)
+            );
         }
         std::fs::write(a.out.join("walk.csv"), csv)?;
         protocols::walk_tracks_png(&a.out.join("walk-tracks.png"), &trials)?;
         let _ = write!(
             report,
             "\n## Walk test (base-velocity tracking)\n\nThe robot facing +x, the ball {} m ahead, a base velocity of {} m/s commanded at each angle from the heading for {} s; the mean velocity from {} s on (along the command, and across it, left positive), and the heading change over the trial.\n\n{}",
-            protocols::WALK_BALL_M,
-            protocols::WALK_SPEED,
-            protocols::WALK_S,
-            protocols::WALK_SETTLE_S,
-            protocols::walk_report(&trials)
+            dribble_task::protocols::walk::WALK_BALL_M,
+            dribble_task::protocols::walk::WALK_SPEED,
+            dribble_task::protocols::walk::WALK_S,
+            dribble_task::protocols::walk::WALK_SETTLE_S,
+            dribble_task::protocols::walk::walk_report(&trials)
         );
     }
     let _ = writeln!(report, "\n({:.0} s wall time on this machine)", started.elapsed().as_secs_f64());
@@ -465,7 +472,7 @@ fn physics_dt(s: &str) -> Result<f64, String> {
 
 /// The physics step to run: the checkpoint's, or `--physics-dt` with the decimation that keeps
 /// the policy's period (which the step must divide).
-fn policy_step(physics_dt: Option<f64>, env: &dribble_core::config::EnvConfig) -> Result<PolicyStep> {
+fn policy_step(physics_dt: Option<f64>, env: &dribble_task::config::EnvConfig) -> Result<PolicyStep> {
     let Some(dt) = physics_dt else {
         return Ok(PolicyStep::of(env));
     };
@@ -513,29 +520,32 @@ fn start_wait_seconds(s: &str) -> Result<f64, String> {
 
 /// `--turn-hold-s`: from the paper-style 4 s to 60 s.
 fn hold_seconds(s: &str) -> Result<f64, String> {
-    seconds_in(s, protocols::TURN_HOLD_S, 60.0)
+    seconds_in(s, dribble_task::protocols::turn::TURN_HOLD_S, 60.0)
 }
 
 /// The dribble-to-target section of `protocols.md`; writes `target.csv` and `target-tracks.png`
 /// into `out`.
-fn target_section(out: &std::path::Path, trials: &[protocols::TargetTrial], engine: &str) -> Result<String> {
-    let names: Vec<String> = protocols::TARGETS.iter().map(|t| format!("target ({}, {})", t[0], t[1])).collect();
-    let md = protocols::target_report(trials, &names);
+fn target_section(out: &std::path::Path, trials: &[dribble_task::protocols::target::TargetTrial], engine: &str) -> Result<String> {
+    let names: Vec<String> = dribble_task::protocols::target::TARGETS.iter().map(|t| format!("target ({}, {})", t[0], t[1])).collect();
+    let md = dribble_task::protocols::target::target_report(trials, &names);
     std::fs::write(out.join("target.csv"), outcomes_csv(trials))?;
     let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, t.target)).collect();
-    let marks: Vec<Mark> =
-        protocols::TARGETS.iter().zip(&names).map(|(t, n)| ((f64::from(t[0]), f64::from(t[1])), 1.0, n.clone())).collect();
+    let marks: Vec<Mark> = dribble_task::protocols::target::TARGETS
+        .iter()
+        .zip(&names)
+        .map(|(t, n)| ((f64::from(t[0]), f64::from(t[1])), 1.0, n.clone()))
+        .collect();
     protocols::tracks_png(&out.join("target-tracks.png"), "dribble to target: ball tracks (× a fall)", &tracks, &names, &marks)?;
-    Ok(format!("\n## Dribble to target (paper §IV-B, {engine})\n\nSuccess: the ball ends within 1 m of the target (the trial ends 2 s after it first gets there, or at 40 s); failure: it enters the 3 m circle, never reaches 1 m and leaves; it leaves the field (±{} × ±{} m); the robot falls. Paper (real robot, 15 trials): 86.7 %, 22.0 s.\n\n{md}", protocols::FIELD_HALF.0, protocols::FIELD_HALF.1))
+    Ok(format!("\n## Dribble to target (paper §IV-B, {engine})\n\nSuccess: the ball ends within 1 m of the target (the trial ends 2 s after it first gets there, or at 40 s); failure: it enters the 3 m circle, never reaches 1 m and leaves; it leaves the field (±{} × ±{} m); the robot falls. Paper (real robot, 15 trials): 86.7 %, 22.0 s.\n\n{md}", dribble_task::protocols::target::FIELD_HALF.0, dribble_task::protocols::target::FIELD_HALF.1))
 }
 
 /// The obstacle section of `protocols.md`; writes `obstacle.csv` and `obstacle-tracks.png`.
-fn obstacle_section(out: &std::path::Path, trials: &[protocols::TargetTrial], engine: &str) -> Result<String> {
+fn obstacle_section(out: &std::path::Path, trials: &[dribble_task::protocols::target::TargetTrial], engine: &str) -> Result<String> {
     let names = vec!["obstacle".to_owned()];
-    let md = protocols::target_report(trials, &names);
+    let md = dribble_task::protocols::target::target_report(trials, &names);
     std::fs::write(out.join("obstacle.csv"), outcomes_csv(trials))?;
-    let (p, r) = protocols::OBSTACLE;
-    let t = protocols::OBSTACLE_TARGET;
+    let (p, r) = dribble_task::protocols::target::OBSTACLE;
+    let t = dribble_task::protocols::target::OBSTACLE_TARGET;
     let tracks: Vec<_> = trials.iter().map(|t| (&t.recording, 0)).collect();
     let marks: Vec<Mark> =
         vec![((f64::from(p[0]), f64::from(p[1])), f64::from(r), "post".into()), ((f64::from(t[0]), f64::from(t[1])), 1.0, "target".into())];
@@ -544,15 +554,15 @@ fn obstacle_section(out: &std::path::Path, trials: &[protocols::TargetTrial], en
 }
 
 /// One row per target or obstacle trial.
-fn outcomes_csv(trials: &[protocols::TargetTrial]) -> String {
+fn outcomes_csv(trials: &[dribble_task::protocols::target::TargetTrial]) -> String {
     use std::fmt::Write as _;
     let mut csv = String::from("trial,target,outcome,time_s,fell,collided,final_ball_x,final_ball_y\n");
     for (i, t) in trials.iter().enumerate() {
         let outcome = match t.outcome {
-            Some(dribble_core::evaluation::TargetOutcome::Success { .. }) => "success",
-            Some(dribble_core::evaluation::TargetOutcome::MissedAndLeft) => "missed_and_left",
-            Some(dribble_core::evaluation::TargetOutcome::LeftField) => "left_field",
-            Some(dribble_core::evaluation::TargetOutcome::TimedOut) => "timed_out",
+            Some(dribble_task::evaluation::TargetOutcome::Success { .. }) => "success",
+            Some(dribble_task::evaluation::TargetOutcome::MissedAndLeft) => "missed_and_left",
+            Some(dribble_task::evaluation::TargetOutcome::LeftField) => "left_field",
+            Some(dribble_task::evaluation::TargetOutcome::TimedOut) => "timed_out",
             None if t.collided => "collided",
             None => "fell",
         };
@@ -579,8 +589,8 @@ fn read_table(path: &std::path::Path) -> Result<toml::Table> {
 
 /// A robot side's `robot/robot.csv` in `dir` as a recording: the part under the policy (mode
 /// 2), time from its first row; a fall where the base is below 0.45 m.
-fn robot_recording(dir: &std::path::Path) -> Result<protocols::Recording> {
-    use dribble_core::evaluation::TrackPoint;
+fn robot_recording(dir: &std::path::Path) -> Result<dribble_task::protocols::Recording> {
+    use dribble_task::evaluation::TrackPoint;
     let path = dir.join("robot/robot.csv");
     let csv = std::fs::read_to_string(&path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let mut lines = csv.lines();
@@ -588,7 +598,7 @@ fn robot_recording(dir: &std::path::Path) -> Result<protocols::Recording> {
     let col = |n: &str| names.iter().position(|h| *h == n).ok_or_else(|| anyhow::anyhow!("{}: no column {n}", path.display()));
     let (t, bx, by, z, mode) = (col("t_s")?, col("ball_x")?, col("ball_y")?, col("base_z")?, col("mode")?);
     let (x, y, yaw) = (col("base_x")?, col("base_y")?, col("yaw")?);
-    let mut rec = protocols::Recording::default();
+    let mut rec = dribble_task::protocols::Recording::default();
     let mut t0 = None;
     for l in lines {
         let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
@@ -605,7 +615,7 @@ fn robot_recording(dir: &std::path::Path) -> Result<protocols::Recording> {
 }
 
 /// `--target-tracks`: the dribble-to-target and obstacle tables from robot-side recordings,
-/// judged by the rules of the rapier protocols (`protocols::judge_target`, `judge_obstacle`).
+/// judged by the rules of the rapier protocols (`dribble_task::protocols::target::judge_target`, `judge_obstacle`).
 fn targets_from_tracks(a: &Args) -> Result<()> {
     let (mut targets, mut obstacle) = (Vec::new(), Vec::new());
     for dir in &a.target_tracks {
@@ -615,14 +625,14 @@ fn targets_from_tracks(a: &Args) -> Result<()> {
         match case.get("task").and_then(toml::Value::as_str) {
             Some("target") => {
                 let k = case.get("target").and_then(toml::Value::as_integer).unwrap_or(-1);
-                let Some(k) = usize::try_from(k).ok().filter(|k| *k < protocols::TARGETS.len()) else {
+                let Some(k) = usize::try_from(k).ok().filter(|k| *k < dribble_task::protocols::target::TARGETS.len()) else {
                     bail!(
                         "{}: target = {k}; allowed: 0 to {} (the index into the three targets)",
                         case_path.display(),
-                        protocols::TARGETS.len() - 1
+                        dribble_task::protocols::target::TARGETS.len() - 1
                     );
                 };
-                targets.push(protocols::judge_target(rec, k));
+                targets.push(dribble_task::protocols::target::judge_target(rec, k));
             }
             Some("obstacle") => {
                 let summary_path = dir.join("robot/summary.toml");
@@ -630,7 +640,7 @@ fn targets_from_tracks(a: &Args) -> Result<()> {
                 let Some(collided) = summary.get("collided").and_then(toml::Value::as_integer) else {
                     bail!("{}: no collided = 0|1 (an obstacle trial's robot side writes it)", summary_path.display());
                 };
-                obstacle.push(protocols::judge_obstacle(rec, collided != 0, None));
+                obstacle.push(dribble_task::protocols::target::judge_obstacle(rec, collided != 0, None));
             }
             other => bail!("{}: task = {other:?}; allowed: \"target\" or \"obstacle\"", case_path.display()),
         }
@@ -664,19 +674,27 @@ fn turn_from_tracks(a: &Args) -> Result<()> {
         let (Some(turn_deg), Some(speed)) = (num("turn_deg"), num("speed")) else {
             bail!("{}: needs turn_deg and speed", case_path.display());
         };
-        let Some(case) = protocols::TURNS.iter().position(|t| (t.1 - turn_deg).abs() < 1e-6) else {
+        let Some(case) = dribble_task::protocols::turn::TURNS.iter().position(|t| (t.1 - turn_deg).abs() < 1e-6) else {
             bail!("{}: turn_deg = {turn_deg}; the cases are ±45 and ±90", dir.display());
         };
         // The robot side's start wait (turn_test_mujoco.sh --start-wait), 0 where none was drawn.
         let start_wait_s = seconds_within(num("start_wait_s").unwrap_or(0.0), 0.0, START_WAIT_MAX_S)
             .map_err(|e| anyhow::anyhow!("{}: start_wait_s = {e}", case_path.display()))?;
         let rec = robot_recording(dir)?;
-        let track = protocols::commanded_track(&rec.ball, start_wait_s);
-        let (result, long_result) = protocols::turn_results(&track, a.settle_s, a.turn_hold_s, turn_deg, speed);
-        trials.push(protocols::TurnTrial { case, speed, result, long_result, fell: rec.fell, start_wait_s, recording: rec });
+        let track = dribble_task::protocols::turn::commanded_track(&rec.ball, start_wait_s);
+        let (result, long_result) = dribble_task::protocols::turn::turn_results(&track, a.settle_s, a.turn_hold_s, turn_deg, speed);
+        trials.push(dribble_task::protocols::turn::TurnTrial {
+            case,
+            speed,
+            result,
+            long_result,
+            fell: rec.fell,
+            start_wait_s,
+            recording: rec,
+        });
     }
     std::fs::create_dir_all(&a.out)?;
-    let (md, csv) = protocols::turn_report(&trials);
+    let (md, csv) = dribble_task::protocols::turn::turn_report(&trials);
     std::fs::write(a.out.join("turn.csv"), csv)?;
     std::fs::write(a.out.join("turn.md"), &md)?;
     protocols::turn_tracks_png(&a.out.join("turn-tracks.png"), &trials)?;
@@ -692,7 +710,7 @@ mod tests {
 
     #[test]
     fn physics_dt_keeps_the_policy_period_and_names_a_step_that_does_not_divide_it() {
-        let env = dribble_core::config::EnvConfig { dt: 0.01, decimation: 2, ..Default::default() };
+        let env = dribble_task::config::EnvConfig { dt: 0.01, decimation: 2, ..Default::default() };
         let step = |dt: Option<f64>| policy_step(dt, &env).map(|s| (s.dt, s.decimation));
         assert_eq!(step(None).expect("the checkpoint's"), (0.01, 2));
         assert_eq!(step(Some(0.002)).expect("the reference"), (0.002, 10));

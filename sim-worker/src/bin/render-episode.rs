@@ -14,16 +14,17 @@ use std::path::PathBuf;
 
 use anyhow::{bail, Result};
 use clap::Parser;
-use dribble_core::task::T1_STAND;
-use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
 use dribble_sim_worker::env::StepBuffers;
+use dribble_sim_worker::playback::step_mean_action;
 use dribble_sim_worker::randomization::Randomization;
 use dribble_sim_worker::render::{draw_frame, write_png, FRAME};
 use dribble_sim_worker::robot::Terrain;
 use dribble_sim_worker::t1::{RobotScenes, ScenesOptions};
 use dribble_sim_worker::t1_stand::{PolicyStep, T1Stand, OBS_DIM};
-use dribble_sim_worker::worker::{load_config, step_mean_action};
+use dribble_sim_worker::worker::load_config;
+use dribble_task::spec::T1_STAND;
+use dribble_task::TaskKind;
 use plotters::prelude::*;
 
 /// Render a robot episode to images.
@@ -215,14 +216,16 @@ mod dribble_view {
     use std::path::Path;
 
     use anyhow::{bail, Result};
-    use dribble_core::dribble::{to_heading, yaw_roll_pitch};
-    use dribble_core::task::DRIBBLE;
     use dribble_policy::{find_checkpoint, load_actor};
     use dribble_sim_worker::dribble::{Dribble, OBS_DIM};
     use dribble_sim_worker::env::StepBuffers;
+    use dribble_sim_worker::playback::step_mean_action;
     use dribble_sim_worker::render::{draw_frame_views, write_png_views, Overlay, View, FRAME};
-    use dribble_sim_worker::t1_stand::{rotate_inv, PolicyStep};
-    use dribble_sim_worker::worker::{load_config, step_mean_action};
+    use dribble_sim_worker::t1_stand::PolicyStep;
+    use dribble_sim_worker::worker::load_config;
+    use dribble_task::dribble::frames::rotate_inv;
+    use dribble_task::dribble::frames::{to_heading, yaw_roll_pitch};
+    use dribble_task::spec::DRIBBLE;
     use plotters::prelude::*;
     use rapier3d::prelude::Vector;
 
@@ -308,7 +311,7 @@ mod dribble_view {
         dribble_core::say!("playing {}", weights.display());
         let r = cfg.env.randomize.then_some(&cfg.env.randomization);
         // Start facing +x (the side view looks along y): the yaw draw is the only change.
-        let mut task = dribble_core::dribble::DribbleConfig { start_yaw_deg: 0.0, ..dribble_policy::checkpoint_task(&cfg, &weights) };
+        let mut task = dribble_task::dribble::DribbleConfig { start_yaw_deg: 0.0, ..dribble_policy::checkpoint_task(&cfg, &weights) };
         if a.commands.is_some() {
             // The scripted command: the ball 0.5 m ahead, nothing drawn, no ball-lost end.
             task.ball_distance = [0.5, 0.5];

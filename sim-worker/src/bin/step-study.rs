@@ -18,17 +18,18 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
-use dribble_core::config::{TrainConfig, POLICY_PERIOD_S};
 use dribble_core::rng::SplitMix;
-use dribble_core::task::T1_STAND;
-use dribble_core::TaskKind;
 use dribble_policy::{find_checkpoint, load_actor, LoadedActor};
 use dribble_sim_worker::ball::{Ball, BallParams};
 use dribble_sim_worker::env::StepBuffers;
+use dribble_sim_worker::playback::step_mean_action;
 use dribble_sim_worker::process_cpu_seconds;
 use dribble_sim_worker::robot::{Fidelity, RobotScene};
 use dribble_sim_worker::t1_stand::{PolicyStep, T1Stand, ACT_DIM, MAX_EPISODE_STEPS, OBS_DIM};
-use dribble_sim_worker::worker::{load_config, step_mean_action};
+use dribble_sim_worker::worker::load_config;
+use dribble_task::config::{TrainConfig, POLICY_PERIOD_S};
+use dribble_task::spec::T1_STAND;
+use dribble_task::TaskKind;
 use rapier3d::prelude::Vector;
 
 /// Run trained policies at several physics steps and compare their behaviour.
@@ -99,11 +100,11 @@ fn decimation_for(dt: f32) -> Result<u32> {
     Ok(d)
 }
 
-fn study_config(cfg: &TrainConfig, a: &Args) -> dribble_core::randomization::Randomization {
+fn study_config(cfg: &TrainConfig, a: &Args) -> dribble_task::randomization::Randomization {
     let mut r = if cfg.env.randomize && !a.no_randomization {
         cfg.env.randomization.clone()
     } else {
-        dribble_core::randomization::Randomization::none()
+        dribble_task::randomization::Randomization::none()
     };
     // The study's own scripted pushes replace the random ones (the same in every run).
     r.push_interval_s = 0.0;

@@ -19,8 +19,8 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
-use dribble_core::config::TrainConfig;
 use dribble_core::{Backpressure, RunId, Transport};
+use dribble_task::config::TrainConfig;
 use dribble_tests::netns::Hosts;
 use dribble_tests::{fields, read_json, Proc};
 
