@@ -6,7 +6,7 @@ set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/env.sh"
 cd "$DRIBBLE_ROOT"
 export DRIBBLE_FUZZ_CASES="${1:-20000}"
-cargo test --release -p dribble-core --test fuzz_config -- --nocapture
+cargo test --release -p dribble-task --test fuzz_config -- --nocapture
 cargo test --release -p dribble-learner --test fuzz_checkpoint -- --nocapture
 cargo test --release -p dribble-core --test fuzz_wire -- --nocapture
 cargo test --release -p dribble-remote --test fuzz_frames -- --nocapture

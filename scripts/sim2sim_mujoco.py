@@ -5,7 +5,7 @@ rapier meets another engine's contacts and integrator. Everything the policy see
 comes from the same tables the Rust side uses:
 
 - the observation, its term order and scales, and the action map: assets/observations/t1-stand.toml
-  (generated from task/src/spec.rs and checked against it by `cargo test -p dribble-core`);
+  (generated from task/src/spec.rs and checked against it by `cargo test -p dribble-task`);
 - joints, default pose, gains and torque limits: assets/t1/robot.toml;
 - the actor: the checkpoint's safetensors (normaliser included), read here without torch;
 - the episodes — each one's randomization draw (gains, torque limits, joint offsets, base mass and

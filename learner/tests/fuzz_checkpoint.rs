@@ -4,7 +4,7 @@
 //! `dribble_policy::load_actor`). No case may panic; a refused file is an error naming it.
 //! The seed is fixed and printed; the case count from `DRIBBLE_FUZZ_CASES` (default 200 per
 //! file; `scripts/fuzz.sh` runs a long campaign). A seeded mutation loop rather than proptest:
-//! see `core/tests/fuzz_config.rs`.
+//! see `task/tests/fuzz_config.rs`.
 
 use std::path::Path;
 
