@@ -71,7 +71,8 @@ pub struct UpdateStats {
     /// Mean standard deviation of the action distribution after the update.
     pub action_std: f64,
     /// Approximate KL between the behaviour policy (the log-probs the workers stored) and the
-    /// learner's policy before the update: 0 up to rounding when no chunk lags.
+    /// learner's policy before the update: 0 up to rounding when no chunk lags. Over the whole
+    /// batch with the decoupled objective; on the first minibatch with the plain one.
     pub behaviour_kl: f64,
     /// The symmetry loss [`mirror_loss`] (unweighted; 0 with `mirror_coef` 0).
     pub mirror_loss: f64,
@@ -279,12 +280,17 @@ impl Ppo {
             }
         };
 
-        // The learner's policy before the update (the proximal policy of the decoupled objective).
-        let prox_lp = tch::no_grad(|| self.actor.evaluate(&obs, &act).0);
-        let behaviour_kl = kl_and_clipfrac(&(&prox_lp - &old_lp), self.cfg.clip_coef).0;
-        // Decoupled: the ratio and the KL against the proximal policy, each sample weighted by
-        // π_prox/π_behaviour; plain: both against the behaviour policy.
-        let (anchor_lp, weight) = if self.cfg.decoupled { (&prox_lp, Some((&prox_lp - &old_lp).exp())) } else { (&old_lp, None) };
+        // Decoupled: the learner's policy before the update (the proximal policy) over the whole
+        // batch, an extra actor pass; the ratio and the KL against it, each sample weighted by
+        // π_prox/π_behaviour. Plain: both against the behaviour policy, and no extra pass — the
+        // behaviour KL is then taken on the first minibatch before its step (a random quarter
+        // of the batch with 4 minibatches), where the policy is still the one before the update.
+        let prox_lp = self.cfg.decoupled.then(|| tch::no_grad(|| self.actor.evaluate(&obs, &act).0));
+        let behaviour_kl = prox_lp.as_ref().map_or(f64::NAN, |p| kl_and_clipfrac(&(p - &old_lp), self.cfg.clip_coef).0);
+        let (anchor_lp, weight) = match &prox_lp {
+            Some(p) => (p, Some((p - &old_lp).exp())),
+            None => (&old_lp, None),
+        };
         let mb = (total / self.cfg.minibatches as i64).max(1);
         let eps = self.cfg.clip_coef;
         let mut s = UpdateStats { explained_variance, behaviour_kl, ..UpdateStats::default() };
@@ -315,6 +321,9 @@ impl Ppo {
                 // The KL this minibatch has already moved (before its own step): past 1.5 ×
                 // target_kl the update ends here.
                 let (kl, clipfrac) = kl_and_clipfrac(&log_ratio, eps);
+                if s.behaviour_kl.is_nan() {
+                    s.behaviour_kl = kl;
+                }
                 if self.cfg.target_kl > 0.0 && kl > 1.5 * self.cfg.target_kl {
                     stopped = true;
                     if epoch_steps > 0.0 {
