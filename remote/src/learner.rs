@@ -13,7 +13,7 @@ use dribble_core::heartbeat::Heartbeat;
 use dribble_core::{Backpressure, RolloutPublisher, RunId, Transport, WeightsSpec, WIRE_VERSION};
 use dribble_task::config::TrainConfig;
 use zenoh::bytes::ZBytes;
-use zenoh::qos::CongestionControl;
+use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 use zenoh::Wait;
 
@@ -265,8 +265,12 @@ pub fn run(args: &LearnerGatewayArgs) -> Result<()> {
         }
     }
     stop.store(true, Ordering::SeqCst);
-    // Tell the hosts the run is over, so they stop instead of waiting for the learner.
-    let _ = session.put(key(&rid, "done"), b"done".to_vec()).congestion_control(CongestionControl::Drop).wait();
+    // Tell the hosts the run is over, so they stop instead of waiting for the learner. At the
+    // highest priority and blocking (up to the link's block timeout): on a slow host's link the
+    // weights' queue is full, and a dropped `done` left that host waiting for the learner for
+    // ever (seen in the multi-host test with host b at 2 Mbit/s).
+    let _ =
+        session.put(key(&rid, "done"), b"done".to_vec()).congestion_control(CongestionControl::Block).priority(Priority::RealTime).wait();
     write_status(&mut status);
     match weights_thread.join() {
         Ok(r) => r?,

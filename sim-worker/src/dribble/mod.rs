@@ -29,6 +29,7 @@ use dribble_task::dribble::held_turn::{policy_steps, HeldTurn};
 use dribble_task::dribble::observation::{ball_pixel, centre_offset, write_actor_obs, ActorInputs, BallSensor};
 use dribble_task::dribble::terms::{raw_terms, RewardInputs, N_TERMS};
 use dribble_task::dribble::DribbleConfig;
+use dribble_task::dribble::{commands, terminations};
 use dribble_task::spec::{ObsWriter, DRIBBLE};
 use dribble_task::TaskSpec;
 
@@ -408,66 +409,25 @@ impl Dribble {
     /// direction). Within an episode (`resample`) a share `turn_share` turns the command now
     /// left or right instead.
     fn sample_command(&mut self, i: usize, resample: bool) -> [f32; 2] {
-        let c = &self.cfg.command;
-        let now = self.runs[i].command;
-        if resample && c.turn_share > 0.0 && now[0].hypot(now[1]) > 1e-3 && self.rng.uniform(0.0, 1.0) < c.turn_share {
-            let side = if self.rng.uniform(0.0, 1.0) < 0.5 { -1.0 } else { 1.0 };
-            let angle = now[1].atan2(now[0]) + side * self.rng.uniform(c.turn_deg[0], c.turn_deg[1]).to_radians();
-            let speed = self.rng.uniform(c.speed[0], c.speed[1]);
-            self.counters.turns += 1;
-            [speed * angle.cos(), speed * angle.sin()]
-        } else if self.rng.uniform(0.0, 1.0) < c.zero_share {
-            [0.0; 2]
-        } else {
-            self.moving_command(i)
-        }
-    }
-
-    /// A command drawn without the zero share: around the robot → ball direction
-    /// (`toward_ball_deg`), else uniform in `vx` × `vy`.
-    fn moving_command(&mut self, i: usize) -> [f32; 2] {
-        let c = &self.cfg.command;
-        if c.toward_ball_deg > 0.0 {
-            let (spread, speed) = (c.toward_ball_deg, c.speed);
-            self.toward_ball(i, spread, speed)
-        } else {
-            [self.rng.uniform(c.vx[0], c.vx[1]), self.rng.uniform(c.vy[0], c.vy[1])]
-        }
-    }
-
-    /// A command along scene `i`'s robot → ball direction turned by up to ±`spread_deg`, its
-    /// speed uniform in `speed`.
-    fn toward_ball(&mut self, i: usize, spread_deg: f32, speed: [f32; 2]) -> [f32; 2] {
         let s = &self.states[i];
-        let toward = (s.ball_position[1] - s.base_position[1]).atan2(s.ball_position[0] - s.base_position[0]);
-        let angle = toward + self.rng.uniform(-spread_deg, spread_deg).to_radians();
-        let speed = self.rng.uniform(speed[0], speed[1]);
-        [speed * angle.cos(), speed * angle.sin()]
+        let (command, turned) =
+            commands::sample_command(&mut self.rng, &self.cfg.command, self.runs[i].command, resample, s.base_position, s.ball_position);
+        if turned {
+            self.counters.turns += 1;
+        }
+        command
     }
 
     /// A turn drill's first command and turn (`env.dribble.drill`; the ball already placed).
     fn draw_drill_turn(&mut self, i: usize) -> ([f32; 2], HeldTurn) {
-        let d = self.cfg.drill.clone();
-        let command = self.toward_ball(i, d.toward_ball_deg, d.speed);
-        (command, self.draw_turn(d.turn_at_s, d.turn_deg))
-    }
-
-    /// A held turn at a time uniform in `at_s` (s) by an angle uniform in `deg`, left or right.
-    fn draw_turn(&mut self, at_s: [f32; 2], deg: [f32; 2]) -> HeldTurn {
-        let at = policy_steps(self.rng.uniform(at_s[0], at_s[1]));
-        let side = if self.rng.uniform(0.0, 1.0) < 0.5 { -1.0 } else { 1.0 };
-        let angle = side * self.rng.uniform(deg[0], deg[1]).to_radians();
-        HeldTurn::new(at, angle)
+        let s = &self.states[i];
+        commands::draw_drill_turn(&mut self.rng, &self.cfg.drill, s.base_position, s.ball_position)
     }
 
     /// A turn-test episode's first command and turn (`command.held_turn_share`), or `None`.
     fn draw_held_turn(&mut self, i: usize) -> Option<([f32; 2], HeldTurn)> {
-        let c = self.cfg.command.clone();
-        if c.held_turn_share <= 0.0 || self.rng.uniform(0.0, 1.0) >= c.held_turn_share {
-            return None;
-        }
-        let command = self.moving_command(i);
-        Some((command, self.draw_turn(c.held_turn_at_s, c.held_turn_deg)))
+        let s = &self.states[i];
+        commands::draw_held_turn(&mut self.rng, &self.cfg.command, s.base_position, s.ball_position)
     }
 
     /// Starts env `i`'s episode: a fresh randomization draw, the robot at the origin with a
@@ -680,8 +640,7 @@ impl Dribble {
     fn fallen(&self, i: usize) -> bool {
         let s = &self.states[i];
         let h = s.base_position[2] - self.terrains[i].nominal_height(s.base_position[0], s.base_position[1]);
-        let g = rotate_inv(s.base_orientation, [0.0, 0.0, -1.0]);
-        h < self.cfg.fall_height || -g[2] < self.cfg.fall_tilt_deg.to_radians().cos()
+        terminations::fell(&self.cfg, h, s.base_orientation)
     }
 }
 
@@ -772,7 +731,7 @@ impl VecEnv for Dribble {
             self.write_obs(i, &mut scratch, c);
             self.times.lap(Stage::Observe, &mut t0);
             let fell = broken.contains(&i) || self.fallen(i);
-            let lost = !fell && self.cfg.ball_lost_distance > 0.0 && dist > self.cfg.ball_lost_distance;
+            let lost = !fell && terminations::ball_lost(&self.cfg, dist);
             let ended = self.episodes.record(i, terms.iter().sum(), fell || lost, out);
             let m = &mut out.episode_metrics[i * N_METRICS..(i + 1) * N_METRICS];
             if ended {

@@ -13,11 +13,13 @@ use crate::spec::{BALL_HISTORY, DRIBBLE};
 use dribble_core::camera::{Camera, Intrinsics, PerceptionConfig};
 use dribble_core::check::{check_range, err, ConfigError};
 
+pub mod commands;
 pub mod frames;
 pub mod gait;
 pub mod held_turn;
 pub mod observation;
 pub mod rewards;
+pub mod terminations;
 pub mod terms;
 
 use rewards::RewardWeights;
