@@ -297,7 +297,7 @@ impl Ppo {
         let mut count = 0.0;
         let mut last_epoch_kl = 0.0;
         let mut stopped = false;
-        for _ in 0..self.cfg.epochs {
+        for epoch in 0..self.cfg.epochs {
             if stopped {
                 break;
             }
@@ -321,7 +321,7 @@ impl Ppo {
                 // The KL this minibatch has already moved (before its own step): past 1.5 ×
                 // target_kl the update ends here.
                 let (kl, clipfrac) = kl_and_clipfrac(&log_ratio, eps);
-                if s.behaviour_kl.is_nan() {
+                if prox_lp.is_none() && epoch == 0 && k == 0 {
                     s.behaviour_kl = kl;
                 }
                 if self.cfg.target_kl > 0.0 && kl > 1.5 * self.cfg.target_kl {
